@@ -1,0 +1,134 @@
+//! `analyze`: poles, zeros, gains, order, type, stability, modes, partial fractions and
+//! impulse samples of one system.
+
+use serde::{Deserialize, Serialize};
+
+use super::conventions::{self, Conventions};
+use super::system::{Complex, SystemOut, SystemSpec, build_system, system_out};
+use super::{Limits, core_err};
+use crate::core::analysis::analyze;
+use crate::error::ApiError;
+
+/// `POST /v1/analyze` body.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct AnalyzeRequest {
+    /// The system.
+    pub system: SystemSpec,
+    /// Number of impulse samples (discrete only; default 10).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub n_samples: Option<u64>,
+}
+
+/// One mode.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ModeOut {
+    /// The pole.
+    pub pole: Complex,
+    /// |s| in rad/s (null for a discrete pole at z = 0).
+    pub natural_frequency: Option<f64>,
+    /// -Re s/|s| (null when s = 0).
+    pub damping: Option<f64>,
+    /// -1/Re s in seconds (null when Re s = 0).
+    pub time_constant: Option<f64>,
+}
+
+/// One partial-fraction term r/(x-p)^k.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct TermOut {
+    /// Pole p.
+    pub pole: Complex,
+    /// Power k.
+    pub power: u32,
+    /// Residue r.
+    pub residue: Complex,
+}
+
+/// Partial fractions.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct PartialFractionsOut {
+    /// Terms sorted by (re, im, power).
+    pub terms: Vec<TermOut>,
+    /// Direct polynomial part (continuous; highest power first).
+    pub direct: Vec<f64>,
+}
+
+/// `analyze` response.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct AnalyzeResponse {
+    /// The system.
+    pub system: SystemOut,
+    /// Poles sorted by (re, im).
+    pub poles: Vec<Complex>,
+    /// Zeros sorted by (re, im).
+    pub zeros: Vec<Complex>,
+    /// zpk gain.
+    pub gain: f64,
+    /// DC gain (null = infinite).
+    pub dc_gain: Option<f64>,
+    /// Order.
+    pub order: u32,
+    /// Relative order.
+    pub relative_order: i32,
+    /// Type: integrators (poles minus zeros at s=0 / z=1).
+    #[serde(rename = "type")]
+    pub system_type: u32,
+    /// Strictly stable.
+    pub stable: bool,
+    /// Marginally stable.
+    pub marginal: bool,
+    /// One mode per pole.
+    pub modes: Vec<ModeOut>,
+    /// Partial fractions.
+    pub partial_fractions: PartialFractionsOut,
+    /// First samples of the inverse z-transform (discrete; null for continuous).
+    pub impulse_samples: Option<Vec<f64>>,
+    /// Conventions applied.
+    pub conventions: Conventions,
+}
+
+/// Runs an analyze request.
+pub fn run(req: &AnalyzeRequest, limits: &Limits) -> Result<AnalyzeResponse, ApiError> {
+    let g = build_system(&req.system, "/system", limits)?;
+    let n = req.n_samples.unwrap_or(10);
+    if n > limits.max_impulse_samples as u64 {
+        return Err(ApiError::invalid(
+            "/n_samples",
+            format!("n_samples {n} is above the limit of {} (configurable: max_impulse_samples)", limits.max_impulse_samples),
+        ));
+    }
+    let a = analyze(&g, n as usize).map_err(|e| core_err(e, "/system"))?;
+    Ok(AnalyzeResponse {
+        system: system_out(&g).map_err(|e| core_err(e, "/system"))?,
+        poles: a.poles.iter().map(|&p| p.into()).collect(),
+        zeros: a.zeros.iter().map(|&p| p.into()).collect(),
+        gain: a.gain,
+        dc_gain: a.dc_gain,
+        order: a.order as u32,
+        relative_order: a.relative_order as i32,
+        system_type: a.system_type as u32,
+        stable: a.stable,
+        marginal: a.marginal,
+        modes: a
+            .modes
+            .iter()
+            .map(|m| ModeOut {
+                pole: m.pole.into(),
+                natural_frequency: m.natural_frequency,
+                damping: m.damping,
+                time_constant: m.time_constant,
+            })
+            .collect(),
+        partial_fractions: PartialFractionsOut {
+            terms: a
+                .partial_fractions
+                .terms
+                .iter()
+                .map(|t| TermOut { pole: t.pole.into(), power: t.power as u32, residue: t.residue.into() })
+                .collect(),
+            direct: a.partial_fractions.direct.clone(),
+        },
+        impulse_samples: a.impulse_samples,
+        conventions: conventions::analyze(g.timebase().is_discrete()),
+    })
+}

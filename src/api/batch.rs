@@ -1,0 +1,109 @@
+//! Batch lines (HTTP NDJSON, `pulso batch`, jobs): `{"id", "op", "params"}` in, and
+//! `{"id", "ok": true, "result"}` or `{"id", "ok": false, "error": {"code", "message", "field"}}`
+//! out. A line that is not valid JSON yields an error result with `id` null and `field` null.
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+use super::{Limits, Op, Request, Response, execute};
+use crate::error::{ApiError, ErrorBody, ErrorKind};
+
+/// One result line.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct BatchResult {
+    /// The request's id, echoed (null when absent or unreadable).
+    pub id: Value,
+    /// Whether `result` (true) or `error` (false) is present.
+    pub ok: bool,
+    /// The operation's response.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub result: Option<Response>,
+    /// The error.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<ErrorBody>,
+}
+
+impl BatchResult {
+    /// A failed item.
+    pub fn failed(id: Value, e: &ApiError) -> Self {
+        BatchResult { id, ok: false, result: None, error: Some(e.body()) }
+    }
+}
+
+/// `POST /v1/batch` JSON body.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct BatchRequest {
+    /// The request lines.
+    pub requests: Vec<Value>,
+}
+
+/// `POST /v1/batch` JSON response.
+#[derive(Clone, Debug, Serialize)]
+pub struct BatchResponse {
+    /// One result per request, in order.
+    pub results: Vec<BatchResult>,
+}
+
+/// Reads a batch item (a JSON value) into its id and request; the error already carries
+/// the item's pointer (`/op`, `/params/...`).
+pub fn parse_item(item: Value) -> (Value, Result<Request, ApiError>) {
+    let Value::Object(mut obj) = item else {
+        return (Value::Null, Err(ApiError::new(ErrorKind::InvalidArgument, "a batch item must be a JSON object {\"id\", \"op\", \"params\"}").with_field("")));
+    };
+    let id = obj.remove("id").unwrap_or(Value::Null);
+    for key in obj.keys() {
+        if key != "op" && key != "params" {
+            let e = ApiError::invalid(format!("/{key}"), format!("unknown member '{key}'; a batch item has id, op and params"));
+            return (id, Err(e));
+        }
+    }
+    let op = match obj.remove("op") {
+        Some(Value::String(s)) => s,
+        Some(_) => return (id, Err(ApiError::invalid("/op", "op must be a string naming the operation"))),
+        None => return (id, Err(ApiError::invalid("/op", "op is missing (e.g. \"c2d\")"))),
+    };
+    let Some(op) = Op::from_name(&op) else {
+        let names: Vec<&str> = Op::ALL.iter().map(|o| o.name()).collect();
+        let e = ApiError::new(ErrorKind::Unimplemented, format!("unknown op '{op}'; accepted: {}", names.join(", "))).with_field("/op");
+        return (id, Err(e));
+    };
+    let params = obj.remove("params").unwrap_or(Value::Object(Default::default()));
+    (id, Request::from_value(op, params).map_err(|e| e.under("/params")))
+}
+
+/// Runs one item.
+pub fn run_item(item: Value, limits: &Limits) -> BatchResult {
+    let (id, req) = parse_item(item);
+    match req.and_then(|r| execute(&r, limits).map_err(|e| e.under("/params"))) {
+        Ok(result) => BatchResult { id, ok: true, result: Some(result), error: None },
+        Err(e) => BatchResult::failed(id, &e),
+    }
+}
+
+/// Parses one NDJSON line (not valid JSON: an error result with id and field null).
+pub fn parse_line(line: &[u8]) -> Result<Value, BatchResult> {
+    serde_json::from_slice::<Value>(line).map_err(|e| BatchResult {
+        id: Value::Null,
+        ok: false,
+        result: None,
+        error: Some(ErrorBody {
+            code: ErrorKind::InvalidArgument.code().into(),
+            message: format!("the line is not valid JSON: {e}"),
+            field: None,
+        }),
+    })
+}
+
+/// Runs one NDJSON line.
+pub fn run_line(line: &[u8], limits: &Limits) -> BatchResult {
+    match parse_line(line) {
+        Ok(v) => run_item(v, limits),
+        Err(r) => r,
+    }
+}
+
+/// True for a line that holds only whitespace (skipped, not an item).
+pub fn is_blank(line: &[u8]) -> bool {
+    line.iter().all(|b| b.is_ascii_whitespace())
+}

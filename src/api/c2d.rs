@@ -1,0 +1,104 @@
+//! `c2d`: a continuous system to a discrete one.
+
+use serde::{Deserialize, Serialize};
+
+use super::conventions::{self, Conventions};
+use super::system::{SystemOut, SystemSpec, build_system, sample_time, system_out};
+use super::{Limits, WarningOut, core_err};
+use crate::core::discretize::{Method, c2d, split_delay};
+use crate::error::ApiError;
+
+/// `POST /v1/c2d` body.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct C2dRequest {
+    /// The continuous system.
+    pub system: SystemSpec,
+    /// Sample time T > 0 in seconds.
+    pub ts: f64,
+    /// Method (default `zoh`); aliases accepted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub method: Option<String>,
+    /// Tustin prewarp frequency in rad/s, 0 < w < pi/T.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub prewarp_frequency: Option<f64>,
+}
+
+/// `c2d` response.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct C2dResponse {
+    /// The discrete system.
+    pub system: SystemOut,
+    /// The canonical name of the method applied.
+    pub method: String,
+    /// Warnings (e.g. a delay rounded to whole samples).
+    pub warnings: Vec<WarningOut>,
+    /// The conventions applied.
+    pub conventions: Conventions,
+}
+
+/// The method names accepted (canonical first, then aliases).
+pub const METHOD_NAMES: &str = "zoh, foh, impulse, pulse, tustin (bilinear), matched, forward_euler (forward, left_rectangle), backward_euler (backward, right_rectangle), simpson";
+
+/// Parses a method name or alias (case-insensitive, '-' or ' ' as '_').
+pub fn parse_method(name: &str, prewarp: Option<f64>, ptr: &str) -> Result<Method, ApiError> {
+    let key = name.trim().to_ascii_lowercase().replace(['-', ' '], "_");
+    let m = match key.as_str() {
+        "zoh" | "zero_order_hold" => Method::Zoh,
+        "foh" | "first_order_hold" | "triangle" => Method::Foh,
+        "impulse" | "impulse_invariant" => Method::Impulse,
+        "pulse" | "sampler" => Method::Pulse,
+        "tustin" | "bilinear" | "trapezoid" => Method::Tustin { prewarp },
+        "matched" => Method::Matched,
+        "forward_euler" | "forward" | "left_rectangle" | "euler" => Method::ForwardEuler,
+        "backward_euler" | "backward" | "right_rectangle" => Method::BackwardEuler,
+        "simpson" => Method::Simpson,
+        _ => {
+            return Err(ApiError::invalid(ptr, format!("unknown method '{name}'; accepted: {METHOD_NAMES}")));
+        }
+    };
+    Ok(m)
+}
+
+/// Runs a c2d request.
+pub fn run(req: &C2dRequest, limits: &Limits) -> Result<C2dResponse, ApiError> {
+    let g = build_system(&req.system, "/system", limits)?;
+    if g.timebase().is_discrete() {
+        return Err(ApiError::invalid(
+            "/system/ts",
+            "c2d takes a continuous system: leave /system/ts out; the sample time goes in /ts",
+        ));
+    }
+    let ts = sample_time(req.ts, "/ts")?;
+    if let Some(w) = req.prewarp_frequency
+        && !w.is_finite()
+    {
+        return Err(ApiError::invalid("/prewarp_frequency", "the prewarp frequency must be a finite number in rad/s"));
+    }
+    let method = parse_method(req.method.as_deref().unwrap_or("zoh"), req.prewarp_frequency, "/method")?;
+    if req.prewarp_frequency.is_some() && !matches!(method, Method::Tustin { .. }) {
+        return Err(ApiError::invalid(
+            "/prewarp_frequency",
+            format!("prewarp_frequency applies to tustin only, not to {}", method.name()),
+        ));
+    }
+    let split = split_delay(g.delay(), ts.get());
+    if split.whole > limits.max_delay_samples {
+        return Err(ApiError::invalid(
+            "/system/delay",
+            format!(
+                "the delay is {} samples of T = {} s, above the limit of {} (configurable: max_delay_samples)",
+                split.whole,
+                ts.get(),
+                limits.max_delay_samples
+            ),
+        ));
+    }
+    let out = c2d(&g, ts, method).map_err(|e| core_err(e, "/system"))?;
+    Ok(C2dResponse {
+        system: system_out(&out.system).map_err(|e| core_err(e, "/system"))?,
+        method: method.name().to_string(),
+        warnings: out.warnings.into_iter().map(WarningOut::from).collect(),
+        conventions: conventions::c2d(method),
+    })
+}

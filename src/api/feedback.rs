@@ -1,0 +1,129 @@
+//! `feedback`: the closed loop `Y/R = C P / (1 - sign C P H)`, continuous, discrete or hybrid.
+
+use serde::{Deserialize, Serialize};
+
+use super::conventions::{self, Conventions};
+use super::system::{Complex, SystemOut, SystemSpec, build_optional, build_system, system_out};
+use super::{Limits, WarningOut, core_err};
+use crate::core::discretize::hold::HoldKind;
+use crate::core::interconnect::{LoopSpec, feedback, minreal};
+use crate::error::ApiError;
+
+/// Default relative tolerance of `minreal` (MATLAB's default, sqrt(eps)).
+pub const MINREAL_TOL: f64 = 1.4901161193847656e-8;
+
+/// `POST /v1/feedback` body.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FeedbackRequest {
+    /// Plant P.
+    pub plant: SystemSpec,
+    /// Controller C (series, before the plant); absent = 1.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub controller: Option<SystemSpec>,
+    /// Sensor H (feedback path); absent = 1.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor: Option<SystemSpec>,
+    /// -1 (default) for negative feedback, +1 for positive.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sign: Option<f64>,
+    /// Hold between a discrete controller and a continuous plant: `zoh` (default) or `foh`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hold: Option<String>,
+    /// Padé order for continuous delays inside a continuous loop (absent: rejected).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pade_order: Option<u32>,
+    /// Cancel pole/zero pairs of the closed loop (default false).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub minreal: Option<bool>,
+    /// Relative tolerance of that cancellation (default sqrt(eps) = 1.49e-8).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub minreal_tolerance: Option<f64>,
+}
+
+/// `feedback` response.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct FeedbackResponse {
+    /// The closed loop Y/R.
+    pub system: SystemOut,
+    /// The open loop C P H (hybrid: D HGH).
+    pub open_loop: SystemOut,
+    /// Closed-loop poles (before any minreal), sorted.
+    pub poles: Vec<Complex>,
+    /// Every closed-loop pole strictly stable.
+    pub stable: bool,
+    /// Warnings.
+    pub warnings: Vec<WarningOut>,
+    /// Conventions applied.
+    pub conventions: Conventions,
+}
+
+/// Runs a feedback request.
+pub fn run(req: &FeedbackRequest, limits: &Limits) -> Result<FeedbackResponse, ApiError> {
+    let plant = build_system(&req.plant, "/plant", limits)?;
+    let controller = build_optional(req.controller.as_ref(), "/controller", limits)?;
+    let sensor = build_optional(req.sensor.as_ref(), "/sensor", limits)?;
+    let sign = req.sign.unwrap_or(-1.0);
+    if sign != -1.0 && sign != 1.0 {
+        return Err(ApiError::invalid("/sign", format!("sign must be -1 (negative feedback) or 1 (positive), got {sign}")));
+    }
+    let hold_name = req.hold.as_deref().unwrap_or("zoh").trim().to_ascii_lowercase();
+    let hold = match hold_name.as_str() {
+        "zoh" => HoldKind::Zoh,
+        "foh" => HoldKind::Foh,
+        other => return Err(ApiError::invalid("/hold", format!("unknown hold '{other}'; accepted: zoh, foh"))),
+    };
+    if let Some(n) = req.pade_order
+        && n as usize > limits.max_pade_order
+    {
+        return Err(ApiError::invalid(
+            "/pade_order",
+            format!("pade_order {n} is above the limit of {} (configurable: max_pade_order)", limits.max_pade_order),
+        ));
+    }
+    let tol = req.minreal_tolerance.unwrap_or(MINREAL_TOL);
+    if !(tol.is_finite() && tol > 0.0 && tol < 1.0) {
+        return Err(ApiError::invalid("/minreal_tolerance", "minreal_tolerance must be a number in (0, 1)"));
+    }
+    // delays must fit the limit once folded
+    let total_order = [Some(&plant), controller.as_ref(), sensor.as_ref()]
+        .into_iter()
+        .flatten()
+        .map(|x| x.order() + x.delay_samples())
+        .sum::<usize>();
+    if total_order > limits.max_order + limits.max_delay_samples {
+        return Err(ApiError::invalid("/plant", "the loop is too large (orders plus folded delays)"));
+    }
+    let spec = LoopSpec {
+        plant,
+        controller,
+        sensor,
+        sign,
+        hold,
+        pade_order: req.pade_order.map(|n| n as usize),
+    };
+    let pointer = |arg: &'static str| format!("/{arg}");
+    let r = feedback(&spec).map_err(|e| ApiError::from_core(e, pointer, "/plant"))?;
+    let mut warnings = Vec::new();
+    let closed = if req.minreal.unwrap_or(false) {
+        let m = minreal(&r.closed, tol).map_err(|e| core_err(e, "/plant"))?;
+        let removed = r.closed.order() - m.order();
+        if removed > 0 {
+            warnings.push(WarningOut {
+                code: "minreal_cancelled".into(),
+                message: format!("minreal cancelled {removed} pole/zero pair(s) within relative tolerance {tol}"),
+            });
+        }
+        m
+    } else {
+        r.closed.clone()
+    };
+    Ok(FeedbackResponse {
+        system: system_out(&closed).map_err(|e| core_err(e, "/plant"))?,
+        open_loop: system_out(&r.open_loop).map_err(|e| core_err(e, "/plant"))?,
+        poles: r.poles.iter().map(|&p| Complex::from(p)).collect(),
+        stable: r.stable,
+        warnings,
+        conventions: conventions::feedback(r.hybrid, &hold_name),
+    })
+}

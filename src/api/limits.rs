@@ -1,0 +1,41 @@
+//! Limits every request is checked against before any work is done. All are configurable
+//! (flags / `PULSO_*` environment, see `config`); the defaults are documented in the README.
+
+/// Request-size and work limits.
+#[derive(Clone, Debug)]
+pub struct Limits {
+    /// Maximum order (denominator degree, states, poles) of any input system.
+    pub max_order: usize,
+    /// Maximum number of points of a time or frequency response.
+    pub max_points: usize,
+    /// Maximum number of items in a synchronous batch.
+    pub max_batch: usize,
+    /// Maximum length of an `expr` in characters.
+    pub max_expr_len: usize,
+    /// Maximum nesting depth of an `expr`.
+    pub max_expr_depth: usize,
+    /// Maximum discrete delay in samples (also `z^-N` in expressions).
+    pub max_delay_samples: usize,
+    /// Maximum `n_samples` of `analyze`.
+    pub max_impulse_samples: usize,
+    /// Maximum Padé order for delays in continuous loops.
+    pub max_pade_order: usize,
+    /// Maximum number of given frequencies of a `frequency` request.
+    pub max_frequencies: usize,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            max_order: 64,
+            max_points: 100_000,
+            max_batch: 10_000,
+            max_expr_len: 10_000,
+            max_expr_depth: 200,
+            max_delay_samples: 100_000,
+            max_impulse_samples: 100_000,
+            max_pade_order: 10,
+            max_frequencies: 100_000,
+        }
+    }
+}

@@ -1,0 +1,227 @@
+//! The transport-neutral layer: requests and responses of the contract (serde), validation
+//! that names every bad field by its JSON pointer, the `conventions` of every response, and
+//! the one dispatch [`execute`] that the HTTP and gRPC doors, batch and jobs all call.
+
+pub mod analyze;
+pub mod batch;
+pub mod c2d;
+pub mod conventions;
+pub mod feedback;
+pub mod limits;
+pub mod system;
+
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+pub use limits::Limits;
+
+use crate::core::CoreError;
+use crate::core::discretize::Warning;
+use crate::error::{ApiError, ErrorKind, pointer_token};
+
+/// A structured warning `{"code", "message"}`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct WarningOut {
+    /// Machine code, e.g. `delay_rounded`.
+    pub code: String,
+    /// Sentence.
+    pub message: String,
+}
+
+impl From<Warning> for WarningOut {
+    fn from(w: Warning) -> Self {
+        WarningOut { code: w.code.to_string(), message: w.message }
+    }
+}
+
+/// A core error about the argument at JSON pointer `base`.
+pub(crate) fn core_err(e: CoreError, base: &str) -> ApiError {
+    let b = base.to_string();
+    ApiError::from_core(e, move |a| if a == "system" { b.clone() } else { format!("/{a}") }, base)
+}
+
+/// The operations.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Op {
+    /// c2d
+    C2d,
+    /// feedback
+    Feedback,
+    /// analyze
+    Analyze,
+}
+
+impl Op {
+    /// Every operation, in documentation order.
+    pub const ALL: [Op; 3] = [Op::C2d, Op::Feedback, Op::Analyze];
+
+    /// The operation's name (batch `op`, URL segment).
+    pub fn name(self) -> &'static str {
+        match self {
+            Op::C2d => "c2d",
+            Op::Feedback => "feedback",
+            Op::Analyze => "analyze",
+        }
+    }
+
+    /// Looks an operation up by name.
+    pub fn from_name(name: &str) -> Option<Op> {
+        Op::ALL.into_iter().find(|o| o.name() == name)
+    }
+}
+
+/// A request of any operation.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Request {
+    /// c2d
+    C2d(c2d::C2dRequest),
+    /// feedback
+    Feedback(feedback::FeedbackRequest),
+    /// analyze
+    Analyze(analyze::AnalyzeRequest),
+}
+
+/// A response of any operation (serialises as the operation's own object).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+#[serde(untagged)]
+pub enum Response {
+    /// c2d
+    C2d(c2d::C2dResponse),
+    /// feedback
+    Feedback(feedback::FeedbackResponse),
+    /// analyze
+    Analyze(analyze::AnalyzeResponse),
+}
+
+impl Request {
+    /// The operation.
+    pub fn op(&self) -> Op {
+        match self {
+            Request::C2d(_) => Op::C2d,
+            Request::Feedback(_) => Op::Feedback,
+            Request::Analyze(_) => Op::Analyze,
+        }
+    }
+
+    /// Decodes an operation's body from JSON bytes (errors carry JSON pointers).
+    pub fn from_slice(op: Op, body: &[u8]) -> Result<Request, ApiError> {
+        let mut de = serde_json::Deserializer::from_slice(body);
+        let r = match op {
+            Op::C2d => Request::C2d(decode_from(&mut de)?),
+            Op::Feedback => Request::Feedback(decode_from(&mut de)?),
+            Op::Analyze => Request::Analyze(decode_from(&mut de)?),
+        };
+        de.end().map_err(json_error)?;
+        Ok(r)
+    }
+
+    /// Decodes an operation's body from a JSON value.
+    pub fn from_value(op: Op, v: serde_json::Value) -> Result<Request, ApiError> {
+        Ok(match op {
+            Op::C2d => Request::C2d(decode_value(v)?),
+            Op::Feedback => Request::Feedback(decode_value(v)?),
+            Op::Analyze => Request::Analyze(decode_value(v)?),
+        })
+    }
+
+    /// A short description for spans and metrics: (c2d method, system order).
+    pub fn summary(&self) -> (Option<String>, Option<usize>) {
+        let order = |s: &system::SystemSpec| {
+            s.den
+                .as_ref()
+                .map(|d| d.len().saturating_sub(1))
+                .or(s.poles.as_ref().map(|p| p.len()))
+                .or(s.a.as_ref().map(|a| a.len()))
+        };
+        match self {
+            Request::C2d(r) => (Some(r.method.clone().unwrap_or_else(|| "zoh".into())), order(&r.system)),
+            Request::Feedback(r) => (None, order(&r.plant)),
+            Request::Analyze(r) => (None, order(&r.system)),
+        }
+    }
+}
+
+/// Runs one request: validation, then the core routine. Pure CPU work; callers run it off
+/// any async runtime.
+pub fn execute(req: &Request, limits: &Limits) -> Result<Response, ApiError> {
+    match req {
+        Request::C2d(r) => c2d::run(r, limits).map(Response::C2d),
+        Request::Feedback(r) => feedback::run(r, limits).map(Response::Feedback),
+        Request::Analyze(r) => analyze::run(r, limits).map(Response::Analyze),
+    }
+}
+
+fn path_to_pointer(path: &serde_path_to_error::Path) -> String {
+    use serde_path_to_error::Segment;
+    let mut out = String::new();
+    for seg in path.iter() {
+        match seg {
+            Segment::Seq { index } => out.push_str(&format!("/{index}")),
+            Segment::Map { key } => out.push_str(&format!("/{}", pointer_token(key))),
+            Segment::Enum { variant } => out.push_str(&format!("/{}", pointer_token(variant))),
+            Segment::Unknown => {}
+        }
+    }
+    out
+}
+
+/// The name between the first pair of backticks of a serde message (`missing field `x``).
+fn backticked(msg: &str) -> Option<&str> {
+    let start = msg.find('`')? + 1;
+    let end = msg[start..].find('`')? + start;
+    Some(&msg[start..end])
+}
+
+fn json_error(e: serde_json::Error) -> ApiError {
+    use serde_json::error::Category;
+    match e.classify() {
+        Category::Syntax | Category::Eof | Category::Io => ApiError::new(
+            ErrorKind::InvalidArgument,
+            format!("the body is not valid JSON: {e}"),
+        ),
+        Category::Data => ApiError::new(ErrorKind::InvalidArgument, e.to_string()),
+    }
+}
+
+fn path_error(e: serde_path_to_error::Error<serde_json::Error>) -> ApiError {
+    let mut pointer = path_to_pointer(e.path());
+    let inner = e.into_inner();
+    if !matches!(inner.classify(), serde_json::error::Category::Data) {
+        return json_error(inner);
+    }
+    let msg = inner.to_string();
+    // serde appends " at line L column C" for slices; drop it from data errors
+    let msg = match msg.rfind(" at line ") {
+        Some(i) => msg[..i].to_string(),
+        None => msg,
+    };
+    if msg.starts_with("missing field") || msg.starts_with("unknown field") {
+        if let Some(name) = backticked(&msg) {
+            pointer.push('/');
+            pointer.push_str(&pointer_token(name));
+        }
+    }
+    let message = if msg.starts_with("invalid type") && msg.contains("expected f64") {
+        format!("{msg} (numbers must be JSON numbers; NaN and infinity are not accepted)")
+    } else {
+        msg
+    };
+    ApiError { kind: ErrorKind::InvalidArgument, message, field: Some(pointer), retry_after: None }
+}
+
+/// Decodes a value of `T` with JSON-pointer errors.
+pub fn decode_value<T: DeserializeOwned>(v: serde_json::Value) -> Result<T, ApiError> {
+    serde_path_to_error::deserialize(v).map_err(path_error)
+}
+
+fn decode_from<'de, T: DeserializeOwned>(de: &mut serde_json::Deserializer<serde_json::de::SliceRead<'de>>) -> Result<T, ApiError> {
+    serde_path_to_error::deserialize(de).map_err(path_error)
+}
+
+/// Decodes JSON bytes into `T` with JSON-pointer errors.
+pub fn decode_slice<T: DeserializeOwned>(body: &[u8]) -> Result<T, ApiError> {
+    let mut de = serde_json::Deserializer::from_slice(body);
+    let v = decode_from(&mut de)?;
+    de.end().map_err(json_error)?;
+    Ok(v)
+}

@@ -1,0 +1,403 @@
+//! The `system` object of the contract: one of four input forms (tf, zpk, ss, expr) plus
+//! `ts` and `delay`, validated into a core [`Tf`] with every error naming its JSON pointer;
+//! and the full system object every response carries.
+
+use serde::{Deserialize, Serialize};
+
+use super::Limits;
+use crate::core::CoreError;
+use crate::core::linalg::{Mat, Vector};
+use crate::core::poly::Poly;
+use crate::core::system::convert::{ss_to_tf, zpk_to_tf};
+use crate::core::system::display::display;
+use crate::core::system::expr::{ParseLimits, parse};
+use crate::core::system::{SampleTime, Ss, Tf, Timebase, Zpk};
+use crate::core::C64;
+use crate::error::ApiError;
+
+/// A complex number `{"re": x, "im": y}` (`im` defaults to 0 on input).
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Complex {
+    /// Real part.
+    pub re: f64,
+    /// Imaginary part.
+    #[serde(default)]
+    pub im: f64,
+}
+
+impl From<C64> for Complex {
+    fn from(z: C64) -> Self {
+        // -0.0 prints as "-0.0"; a zero is a zero
+        let clean = |v: f64| if v == 0.0 { 0.0 } else { v };
+        Complex { re: clean(z.re), im: clean(z.im) }
+    }
+}
+
+impl From<Complex> for C64 {
+    fn from(z: Complex) -> Self {
+        C64::new(z.re, z.im)
+    }
+}
+
+/// A vector given flat (`[1, 0]`) or as rows (`[[1], [0]]` / `[[1, 0]]`).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum VecOrRows {
+    /// Flat list.
+    Flat(Vec<f64>),
+    /// List of rows.
+    Rows(Vec<Vec<f64>>),
+}
+
+/// A scalar given as a number or as `[[d]]`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum ScalarOrRows {
+    /// A number.
+    Scalar(f64),
+    /// `[[d]]` or `[d]`.
+    Rows(VecOrRows),
+}
+
+/// The `system` object as received. Exactly one form: `num`+`den`, `zeros`+`poles`+`gain`,
+/// `a`+`b`+`c`+`d`, or `expr`. A full system object returned by the service (which carries
+/// num/den and zeros/poles/gain and display) is accepted too and read through num/den.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SystemSpec {
+    /// Numerator, highest power first.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub num: Option<Vec<f64>>,
+    /// Denominator, highest power first.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub den: Option<Vec<f64>>,
+    /// Zeros.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zeros: Option<Vec<Complex>>,
+    /// Poles.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub poles: Option<Vec<Complex>>,
+    /// zpk gain.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gain: Option<f64>,
+    /// State matrix (rows).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub a: Option<Vec<Vec<f64>>>,
+    /// Input matrix (n×1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub b: Option<VecOrRows>,
+    /// Output matrix (1×n).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub c: Option<VecOrRows>,
+    /// Feedthrough (1×1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub d: Option<ScalarOrRows>,
+    /// Expression in s or z.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub expr: Option<String>,
+    /// Sample time in seconds; absent or null = continuous.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ts: Option<f64>,
+    /// Delay: seconds (continuous) or whole samples (discrete).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub delay: Option<f64>,
+    /// Ignored on input (present in systems returned by the service).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub display: Option<String>,
+}
+
+/// A delay in the output: whole samples for discrete systems, seconds for continuous ones.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum DelayOut {
+    /// Discrete: samples.
+    Samples(u64),
+    /// Continuous: seconds.
+    Seconds(f64),
+}
+
+impl DelayOut {
+    /// As a number.
+    pub fn value(self) -> f64 {
+        match self {
+            DelayOut::Samples(n) => n as f64,
+            DelayOut::Seconds(s) => s,
+        }
+    }
+}
+
+/// The full system object of every response.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct SystemOut {
+    /// Numerator (leading zeros trimmed), highest power first.
+    pub num: Vec<f64>,
+    /// Denominator (monic), highest power first.
+    pub den: Vec<f64>,
+    /// Sample time (null = continuous).
+    pub ts: Option<f64>,
+    /// Delay: samples (discrete) or seconds (continuous).
+    pub delay: DelayOut,
+    /// Zeros sorted by (re, im).
+    pub zeros: Vec<Complex>,
+    /// Poles sorted by (re, im).
+    pub poles: Vec<Complex>,
+    /// Gain of the zpk view (`num[0]` of the monic form).
+    pub gain: f64,
+    /// One-line human text; parses back as an `expr`.
+    pub display: String,
+}
+
+/// Builds the output object of a system.
+pub fn system_out(tf: &Tf) -> Result<SystemOut, CoreError> {
+    let mut zeros = tf.zeros()?;
+    let mut poles = tf.poles()?;
+    crate::core::roots::sort_roots(&mut zeros);
+    crate::core::roots::sort_roots(&mut poles);
+    let delay = if tf.timebase().is_discrete() {
+        DelayOut::Samples(tf.delay_samples() as u64)
+    } else {
+        DelayOut::Seconds(tf.delay())
+    };
+    Ok(SystemOut {
+        num: tf.num().coeffs().to_vec(),
+        den: tf.den().coeffs().to_vec(),
+        ts: tf.ts(),
+        delay,
+        zeros: zeros.into_iter().map(Complex::from).collect(),
+        poles: poles.into_iter().map(Complex::from).collect(),
+        gain: tf.gain(),
+        display: display(tf),
+    })
+}
+
+fn finite_vec(v: &[f64], ptr: &str, what: &str) -> Result<(), ApiError> {
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(ApiError::invalid(format!("{ptr}/{i}"), format!("{what} coefficients must be finite numbers")));
+    }
+    Ok(())
+}
+
+fn check_order(n: usize, ptr: &str, what: &str, limits: &Limits) -> Result<(), ApiError> {
+    if n > limits.max_order {
+        return Err(ApiError::invalid(
+            ptr,
+            format!("{what} has order {n}, above the limit of {} (configurable: max_order)", limits.max_order),
+        ));
+    }
+    Ok(())
+}
+
+fn vec_of(v: &VecOrRows, ptr: &str, want_rows: bool, n: usize) -> Result<Vec<f64>, ApiError> {
+    let flat: Vec<f64> = match v {
+        VecOrRows::Flat(x) => x.clone(),
+        VecOrRows::Rows(rows) => {
+            if want_rows {
+                // n×1: every row has one element
+                if let Some(i) = rows.iter().position(|r| r.len() != 1) {
+                    return Err(ApiError::invalid(format!("{ptr}/{i}"), "b is n×1: every row holds one number"));
+                }
+                rows.iter().map(|r| r[0]).collect()
+            } else {
+                if rows.len() != 1 {
+                    return Err(ApiError::invalid(ptr, "c is 1×n: one row of n numbers"));
+                }
+                rows[0].clone()
+            }
+        }
+    };
+    if flat.len() != n {
+        return Err(ApiError::invalid(ptr, format!("expected {n} entries to match a ({n}×{n}), got {}", flat.len())));
+    }
+    finite_vec(&flat, ptr, "state-space")?;
+    Ok(flat)
+}
+
+fn complex_list(v: &[Complex], ptr: &str) -> Result<Vec<C64>, ApiError> {
+    for (i, z) in v.iter().enumerate() {
+        if !z.re.is_finite() || !z.im.is_finite() {
+            return Err(ApiError::invalid(format!("{ptr}/{i}"), "re and im must be finite numbers"));
+        }
+    }
+    Ok(v.iter().map(|&z| z.into()).collect())
+}
+
+/// The timebase a request's `ts` names (null/absent = continuous).
+pub fn timebase_of(ts: Option<f64>, ptr: &str) -> Result<Timebase, ApiError> {
+    match ts {
+        None => Ok(Timebase::Continuous),
+        Some(t) => SampleTime::new(t).map(Timebase::Discrete).ok_or_else(|| {
+            ApiError::invalid(ptr, format!("ts must be a sample time > 0 in seconds (got {t}); omit it or send null for a continuous system"))
+        }),
+    }
+}
+
+/// A sample time that must be present and > 0.
+pub fn sample_time(ts: f64, ptr: &str) -> Result<SampleTime, ApiError> {
+    SampleTime::new(ts).ok_or_else(|| ApiError::invalid(ptr, format!("the sample time must be a number > 0 in seconds (got {ts})")))
+}
+
+/// Validates a `system` object found at JSON pointer `ptr` and builds the core model.
+pub fn build_system(spec: &SystemSpec, ptr: &str, limits: &Limits) -> Result<Tf, ApiError> {
+    let has_tf = spec.num.is_some() || spec.den.is_some();
+    let has_zpk = spec.zeros.is_some() || spec.poles.is_some() || spec.gain.is_some();
+    let has_ss = spec.a.is_some() || spec.b.is_some() || spec.c.is_some() || spec.d.is_some();
+    let has_expr = spec.expr.is_some();
+    // a returned system object: num/den plus the zpk view
+    let returned_object = spec.num.is_some() && spec.den.is_some() && has_zpk && !has_ss && !has_expr;
+    let forms = [has_tf, has_zpk && !returned_object, has_ss, has_expr].iter().filter(|&&x| x).count();
+    if forms == 0 {
+        return Err(ApiError::invalid(
+            ptr,
+            "give the system in one form: num and den, zeros/poles/gain, a/b/c/d, or expr",
+        ));
+    }
+    if forms > 1 {
+        return Err(ApiError::invalid(
+            ptr,
+            "the system mixes forms; give exactly one of: num and den, zeros/poles/gain, a/b/c/d, or expr",
+        ));
+    }
+    let ts_ptr = format!("{ptr}/ts");
+    let delay_ptr = format!("{ptr}/delay");
+    let mut tb = timebase_of(spec.ts, &ts_ptr)?;
+    let mut delay = spec.delay.unwrap_or(0.0);
+    if !delay.is_finite() || delay < 0.0 {
+        return Err(ApiError::invalid(&delay_ptr, format!("the delay must be a number >= 0 (got {delay})")));
+    }
+    let map_core = |e: CoreError| {
+        ApiError::from_core(e, |_| ptr.to_string(), ptr)
+    };
+    let tf = if has_tf {
+        let num_ptr = format!("{ptr}/num");
+        let den_ptr = format!("{ptr}/den");
+        let num = spec.num.as_ref().ok_or_else(|| ApiError::invalid(&num_ptr, "num is missing (den is given)"))?;
+        let den = spec.den.as_ref().ok_or_else(|| ApiError::invalid(&den_ptr, "den is missing (num is given)"))?;
+        if num.is_empty() {
+            return Err(ApiError::invalid(&num_ptr, "num is empty; give at least one coefficient, highest power first"));
+        }
+        if den.is_empty() {
+            return Err(ApiError::invalid(&den_ptr, "den is empty; give at least one coefficient, highest power first"));
+        }
+        finite_vec(num, &num_ptr, "numerator")?;
+        finite_vec(den, &den_ptr, "denominator")?;
+        let nump = Poly::new(num.clone());
+        let denp = Poly::new(den.clone());
+        if denp.is_zero() {
+            return Err(ApiError::invalid(&den_ptr, "the denominator is all zeros; give at least one non-zero coefficient"));
+        }
+        check_order(denp.degree(), &den_ptr, "the denominator", limits)?;
+        check_order(nump.degree(), &num_ptr, "the numerator", limits)?;
+        check_delay(tb, delay, &delay_ptr, limits)?;
+        let (poles, zeros) = if returned_object {
+            let p = spec.poles.as_deref().map(|v| complex_list(v, &format!("{ptr}/poles"))).transpose()?;
+            let z = spec.zeros.as_deref().map(|v| complex_list(v, &format!("{ptr}/zeros"))).transpose()?;
+            (p, z)
+        } else {
+            (None, None)
+        };
+        Tf::with_roots(nump, denp, tb, delay, poles, zeros).map_err(map_core)?
+    } else if has_zpk {
+        let zeros = spec.zeros.as_deref().unwrap_or(&[]);
+        let poles = spec.poles.as_deref().unwrap_or(&[]);
+        let gain = spec.gain.ok_or_else(|| ApiError::invalid(format!("{ptr}/gain"), "gain is missing (zeros/poles given)"))?;
+        if !gain.is_finite() {
+            return Err(ApiError::invalid(format!("{ptr}/gain"), "the gain must be a finite number"));
+        }
+        check_order(poles.len(), &format!("{ptr}/poles"), "the pole list", limits)?;
+        check_order(zeros.len(), &format!("{ptr}/zeros"), "the zero list", limits)?;
+        let z = complex_list(zeros, &format!("{ptr}/zeros"))?;
+        let p = complex_list(poles, &format!("{ptr}/poles"))?;
+        check_delay(tb, delay, &delay_ptr, limits)?;
+        let zpk = Zpk::new(z, p, gain).map_err(map_core)?;
+        zpk_to_tf(&zpk, tb, delay).map_err(map_core)?
+    } else if has_ss {
+        let a = spec.a.as_ref().ok_or_else(|| ApiError::invalid(format!("{ptr}/a"), "a is missing"))?;
+        let n = a.len();
+        check_order(n, &format!("{ptr}/a"), "the state matrix", limits)?;
+        if let Some(i) = a.iter().position(|r| r.len() != n) {
+            return Err(ApiError::invalid(format!("{ptr}/a/{i}"), format!("a must be square: row {i} has {} entries, expected {n}", a[i].len())));
+        }
+        for (i, row) in a.iter().enumerate() {
+            finite_vec(row, &format!("{ptr}/a/{i}"), "state-space")?;
+        }
+        let b = spec.b.as_ref().ok_or_else(|| ApiError::invalid(format!("{ptr}/b"), "b is missing"))?;
+        let c = spec.c.as_ref().ok_or_else(|| ApiError::invalid(format!("{ptr}/c"), "c is missing"))?;
+        let b = vec_of(b, &format!("{ptr}/b"), true, n)?;
+        let c = vec_of(c, &format!("{ptr}/c"), false, n)?;
+        let d = match &spec.d {
+            None => 0.0,
+            Some(ScalarOrRows::Scalar(x)) => *x,
+            Some(ScalarOrRows::Rows(v)) => {
+                let f = vec_of(v, &format!("{ptr}/d"), true, 1)?;
+                f[0]
+            }
+        };
+        if !d.is_finite() {
+            return Err(ApiError::invalid(format!("{ptr}/d"), "d must be a finite number"));
+        }
+        check_delay(tb, delay, &delay_ptr, limits)?;
+        let mut am = Mat::zeros(n, n);
+        for i in 0..n {
+            for j in 0..n {
+                am[(i, j)] = a[i][j];
+            }
+        }
+        let ss = Ss { a: am, b: Vector::from_vec(b), c: Vector::from_vec(c), d };
+        ss_to_tf(&ss, tb, delay).map_err(map_core)?
+    } else {
+        let expr_ptr = format!("{ptr}/expr");
+        let src = spec.expr.as_deref().unwrap_or_default();
+        let pl = ParseLimits {
+            max_len: limits.max_expr_len,
+            max_depth: limits.max_expr_depth,
+            max_degree: limits.max_order,
+            max_delay_samples: limits.max_delay_samples,
+        };
+        let parsed = parse(src, &pl).map_err(|e| ApiError::invalid(&expr_ptr, format!("{} in the expression", e)))?;
+        match (parsed.var, tb) {
+            (Some('z'), Timebase::Continuous) => {
+                return Err(ApiError::invalid(
+                    &ts_ptr,
+                    "the expression is in z (discrete) but ts is missing; give the sample time ts > 0",
+                ));
+            }
+            (Some('s'), Timebase::Discrete(_)) => {
+                return Err(ApiError::invalid(
+                    &ts_ptr,
+                    "the expression is in s (continuous) but ts is given; omit ts, or write the system in z",
+                ));
+            }
+            _ => {}
+        }
+        if parsed.var.is_none() && tb.is_discrete() {
+            tb = timebase_of(spec.ts, &ts_ptr)?;
+        }
+        delay += parsed.delay;
+        check_delay(tb, delay, &delay_ptr, limits)?;
+        Tf::new(parsed.num, parsed.den, tb, delay).map_err(|e| ApiError::from_core(e, |_| expr_ptr.clone(), &expr_ptr))?
+    };
+    Ok(tf)
+}
+
+fn check_delay(tb: Timebase, delay: f64, ptr: &str, limits: &Limits) -> Result<(), ApiError> {
+    if tb.is_discrete() {
+        if delay.fract() != 0.0 {
+            return Err(ApiError::invalid(ptr, format!("a discrete delay is a whole number of samples N (z^-N), got {delay}")));
+        }
+        if delay > limits.max_delay_samples as f64 {
+            return Err(ApiError::invalid(
+                ptr,
+                format!("the delay {delay} samples is above the limit of {} (configurable: max_delay_samples)", limits.max_delay_samples),
+            ));
+        }
+    } else if delay > 1e9 {
+        return Err(ApiError::invalid(ptr, format!("the delay {delay} s is absurdly large")));
+    }
+    Ok(())
+}
+
+/// A request's optional system found at `ptr` (None when absent).
+pub fn build_optional(spec: Option<&SystemSpec>, ptr: &str, limits: &Limits) -> Result<Option<Tf>, ApiError> {
+    spec.map(|s| build_system(s, ptr, limits)).transpose()
+}

@@ -1,0 +1,405 @@
+//! Interconnections: series, parallel, Padé approximants, minimal realisation and the
+//! closed loop `Y/R = C P / (1 - sign C P H)` (CONVENTIONS §3).
+//!
+//! * All-discrete loops: with `D~_X = D_X z^{N_X}` (every delay folded),
+//!   `num = N_C N_P D~_H`, `den = D~_C D~_P D~_H - sign N_C N_P N_H`, delay 0; then the §1
+//!   normalisation (monic, common z^k removed). No other cancellation (as MATLAB's `feedback`).
+//! * Continuous loops: the same algebra in s. A delay inside the loop has no rational closed
+//!   loop and is rejected, unless a Padé order is given (each delay is then replaced by its
+//!   `[n/n]` Padé approximant).
+//! * Hybrid loops (discrete controller D(z), continuous plant P(s) behind a hold): P is
+//!   replaced by its exact hold equivalent `HG(z)` (zoh, or foh) at the controller's T,
+//!   fractional delay included. A continuous sensor H(s) (sampler after the sensor) gives
+//!   `Y/R = D HG / (1 - sign D HGH)` with `HGH` the hold equivalent of `P H`; the poles of P
+//!   that HG and HGH share are kept once (their common denominator factor is divided out).
+
+use crate::core::discretize::hold::{HoldKind, hold_equivalent};
+use crate::core::discretize::split_delay;
+use crate::core::poly::Poly;
+use crate::core::system::{Tf, Timebase};
+use crate::core::{C64, CoreError};
+
+/// Boundary tolerance of the stability tests (CONVENTIONS §4b): a root within
+/// `1e-6 max(1, |p|)` of the imaginary axis / unit circle counts as on it.
+pub const BOUNDARY_TOL: f64 = 1e-6;
+
+/// True when `p` is strictly stable: `Re p < 0` (continuous) or `|p| < 1` (discrete), by
+/// more than the boundary tolerance.
+pub fn pole_is_stable(p: C64, discrete: bool) -> bool {
+    let tol = BOUNDARY_TOL * p.norm().max(1.0);
+    if discrete { p.norm() < 1.0 - tol } else { p.re < -tol }
+}
+
+fn check_same_timebase(a: &Tf, b: &Tf, what: &str) -> Result<(), CoreError> {
+    if !a.timebase().same_as(b.timebase()) {
+        let name = |t: Timebase| match t.ts() {
+            None => "continuous".to_string(),
+            Some(ts) => format!("discrete with ts = {ts} s"),
+        };
+        return Err(CoreError::invalid(format!(
+            "{what}: the systems must share a timebase, but one is {} and the other {}",
+            name(a.timebase()),
+            name(b.timebase())
+        )));
+    }
+    Ok(())
+}
+
+fn union_roots(a: Result<Vec<C64>, CoreError>, b: Result<Vec<C64>, CoreError>) -> Option<Vec<C64>> {
+    match (a, b) {
+        (Ok(mut x), Ok(y)) => {
+            x.extend(y);
+            Some(x)
+        }
+        _ => None,
+    }
+}
+
+/// `a b`: delays add; poles and zeros are the unions of both (kept exactly).
+pub fn series(a: &Tf, b: &Tf) -> Result<Tf, CoreError> {
+    check_same_timebase(a, b, "series")?;
+    let num = a.num().mul(b.num());
+    let den = a.den().mul(b.den());
+    let zeros = if num.is_zero() { Some(Vec::new()) } else { union_roots(a.zeros(), b.zeros()) };
+    Tf::with_roots(num, den, a.timebase(), a.delay() + b.delay(), union_roots(a.poles(), b.poles()), zeros)
+}
+
+/// `D~ = den z^N` and the numerator: the discrete delay folded into the denominator.
+fn folded(x: &Tf) -> (Poly, Poly) {
+    let n = x.delay_samples();
+    (x.num().clone(), x.den().shift(n))
+}
+
+/// `a + b`. Discrete delays are folded when they differ; continuous ones must be equal.
+pub fn parallel(a: &Tf, b: &Tf) -> Result<Tf, CoreError> {
+    check_same_timebase(a, b, "parallel")?;
+    if a.delay() == b.delay() {
+        let num = a.num().mul(b.den()).add(&b.num().mul(a.den()));
+        return Tf::new(num, a.den().mul(b.den()), a.timebase(), a.delay());
+    }
+    if !a.timebase().is_discrete() {
+        return Err(CoreError::invalid(
+            "parallel: continuous systems with different delays have no rational sum; approximate the delays with pade first",
+        ));
+    }
+    let (na, da) = folded(a);
+    let (nb, db) = folded(b);
+    Tf::new(na.mul(&db).add(&nb.mul(&da)), da.mul(&db), a.timebase(), 0.0)
+}
+
+/// The `[n/n]` Padé approximant of `e^{-tau s}`: `sum_k c_k (-tau s)^k / sum_k c_k (tau s)^k`,
+/// `c_k = (2n-k)! n! / ((2n)! k! (n-k)!)` (numerator, denominator; highest power first).
+pub fn pade(tau: f64, order: usize) -> (Poly, Poly) {
+    let n = order;
+    let mut c = vec![1.0; n + 1];
+    for k in 1..=n {
+        // c_k / c_{k-1} = (n - k + 1) / (k (2n - k + 1))
+        c[k] = c[k - 1] * (n - k + 1) as f64 / (k as f64 * (2 * n - k + 1) as f64);
+    }
+    let mut num = vec![0.0; n + 1];
+    let mut den = vec![0.0; n + 1];
+    for k in 0..=n {
+        let tk = tau.powi(k as i32) * c[k];
+        num[n - k] = if k % 2 == 1 { -tk } else { tk };
+        den[n - k] = tk;
+    }
+    (Poly::new(num), Poly::new(den))
+}
+
+/// Replaces a continuous delay by its Padé approximant of the given order.
+pub fn pade_system(x: &Tf, order: usize) -> Result<Tf, CoreError> {
+    if x.timebase().is_discrete() || x.delay() == 0.0 || order == 0 {
+        return Ok(x.clone());
+    }
+    let (pn, pd) = pade(x.delay(), order);
+    Tf::new(x.num().mul(&pn), x.den().mul(&pd), x.timebase(), 0.0)
+}
+
+/// Minimal realisation: cancels every zero that lies within `tol max(1, |p|)` of a pole
+/// (nearest first; conjugates cancel as pairs because both lists are conjugate-closed).
+/// The zpk gain is kept.
+pub fn minreal(x: &Tf, tol: f64) -> Result<Tf, CoreError> {
+    let mut poles = x.poles()?;
+    let mut zeros = x.zeros()?;
+    let mut kept_zeros = Vec::new();
+    zeros.sort_by(|a, b| a.im.total_cmp(&b.im));
+    for z in zeros {
+        let best = poles
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (i, (p - z).norm()))
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        match best {
+            Some((i, d)) if d <= tol * poles[i].norm().max(1.0) => {
+                poles.swap_remove(i);
+            }
+            _ => kept_zeros.push(z),
+        }
+    }
+    // keep exact conjugate symmetry of the survivors
+    let poles = crate::core::system::zpk::conjugate_closed(&poles).unwrap_or(poles);
+    let kept_zeros = crate::core::system::zpk::conjugate_closed(&kept_zeros).unwrap_or(kept_zeros);
+    let num = Poly::from_roots(&kept_zeros).scale(x.gain());
+    let den = Poly::from_roots(&poles);
+    Tf::with_roots(num, den, x.timebase(), x.delay(), Some(poles), Some(kept_zeros))
+}
+
+/// The parts of a loop: `Y/R = C P / (1 - sign C P H)`.
+#[derive(Clone, Debug)]
+pub struct LoopSpec {
+    /// Plant P (continuous or discrete).
+    pub plant: Tf,
+    /// Controller C in series before the plant (absent = 1).
+    pub controller: Option<Tf>,
+    /// Sensor H in the feedback path (absent = 1).
+    pub sensor: Option<Tf>,
+    /// -1 for negative feedback (the default), +1 for positive.
+    pub sign: f64,
+    /// The hold between a discrete controller and a continuous plant (zoh or foh).
+    pub hold: HoldKind,
+    /// Padé order for continuous delays inside a continuous loop (None = reject them).
+    pub pade_order: Option<usize>,
+}
+
+/// A closed loop and what was computed along the way.
+#[derive(Clone, Debug)]
+pub struct LoopResult {
+    /// The closed loop Y/R.
+    pub closed: Tf,
+    /// The open loop C P H (for hybrid loops: D HGH, discrete).
+    pub open_loop: Tf,
+    /// Closed-loop poles.
+    pub poles: Vec<C64>,
+    /// Every closed-loop pole strictly stable.
+    pub stable: bool,
+    /// Whether the loop was hybrid (continuous plant behind a hold).
+    pub hybrid: bool,
+}
+
+/// Closes a loop (see the module documentation).
+pub fn feedback(spec: &LoopSpec) -> Result<LoopResult, CoreError> {
+    let sign = spec.sign;
+    let p = &spec.plant;
+    let c = spec.controller.as_ref();
+    let h = spec.sensor.as_ref();
+    let any_discrete = c.is_some_and(|x| x.timebase().is_discrete())
+        || h.is_some_and(|x| x.timebase().is_discrete())
+        || p.timebase().is_discrete();
+    if !any_discrete {
+        return continuous_loop(spec);
+    }
+    // the loop's sample time: every discrete part must share it
+    let mut tb: Option<Timebase> = None;
+    for (name, part) in [("controller", c), ("plant", Some(p)), ("sensor", h)] {
+        if let Some(x) = part.filter(|x| x.timebase().is_discrete()) {
+            match tb {
+                None => tb = Some(x.timebase()),
+                Some(t) if t.same_as(x.timebase()) => {}
+                Some(t) => {
+                    return Err(CoreError::invalid(format!(
+                        "the discrete parts must share one sample time, but the {name} has ts = {} s and another part ts = {} s",
+                        x.ts().unwrap_or(0.0),
+                        t.ts().unwrap_or(0.0)
+                    ))
+                    .at(name)
+                    .member("ts"));
+                }
+            }
+        }
+    }
+    let tb = tb.unwrap_or(Timebase::Continuous);
+    let Timebase::Discrete(ts) = tb else {
+        return Err(CoreError::invalid("internal: no discrete part"));
+    };
+    if let Some(cx) = c.filter(|x| !x.timebase().is_discrete()) {
+        let _ = cx;
+        return Err(CoreError::invalid(
+            "a continuous controller cannot drive a loop with discrete parts; discretize the controller (c2d) or give a continuous plant and sensor",
+        )
+        .at("controller"));
+    }
+    let one = Tf::gain_only(1.0, tb)?;
+    let d = c.cloned().unwrap_or_else(|| one.clone());
+    if p.timebase().is_discrete() {
+        if let Some(hx) = h.filter(|x| !x.timebase().is_discrete()) {
+            let _ = hx;
+            return Err(CoreError::invalid(
+                "a continuous sensor cannot close a loop around a discrete plant; discretize the sensor (c2d)",
+            )
+            .at("sensor"));
+        }
+        let hh = h.cloned().unwrap_or_else(|| one.clone());
+        return discrete_loop(&d, p, &hh, sign, false);
+    }
+    // hybrid: continuous plant behind a hold
+    if c.is_none() {
+        return Err(CoreError::invalid(
+            "a continuous plant in a loop with a discrete sensor needs a discrete controller (the hold sits after the controller)",
+        )
+        .at("controller"));
+    }
+    let t = ts.get();
+    let hg = hold_equivalent(p, ts, spec.hold, split_delay(p.delay(), t)).map_err(|e| e.at("plant"))?;
+    match h {
+        Some(hx) if !hx.timebase().is_discrete() => {
+            let ph = series(p, hx)?;
+            let hgh = hold_equivalent(&ph, ts, spec.hold, split_delay(ph.delay(), t)).map_err(|e| e.at("sensor"))?;
+            hybrid_sensor_loop(&d, &hg, &hgh, sign)
+        }
+        _ => {
+            let hh = h.cloned().unwrap_or_else(|| one.clone());
+            discrete_loop(&d, &hg, &hh, sign, true)
+        }
+    }
+}
+
+fn finish(num: Poly, den: Poly, tb: Timebase, open_loop: Tf, hybrid: bool) -> Result<LoopResult, CoreError> {
+    let closed = Tf::new(num, den, tb, 0.0)?;
+    if !closed.is_finite() {
+        return Err(CoreError::not_computable("the closed-loop coefficients overflow"));
+    }
+    let mut poles = closed.poles()?;
+    crate::core::roots::sort_roots(&mut poles);
+    let discrete = tb.is_discrete();
+    let stable = poles.iter().all(|&p| pole_is_stable(p, discrete));
+    Ok(LoopResult { closed, open_loop, poles, stable, hybrid })
+}
+
+fn discrete_loop(c: &Tf, p: &Tf, h: &Tf, sign: f64, hybrid: bool) -> Result<LoopResult, CoreError> {
+    let (nc, dc) = folded(c);
+    let (np, dp) = folded(p);
+    let (nh, dh) = folded(h);
+    let ncp = nc.mul(&np);
+    let num = ncp.mul(&dh);
+    let den = dc.mul(&dp).mul(&dh).sub(&ncp.mul(&nh).scale(sign));
+    let open_loop = series(&series(c, p)?, h)?;
+    finish(num, den, p.timebase(), open_loop, hybrid)
+}
+
+/// `Y/R = D HG / (1 - sign D HGH)`, with the factor HG and HGH share divided out.
+fn hybrid_sensor_loop(d: &Tf, hg: &Tf, hgh: &Tf, sign: f64) -> Result<LoopResult, CoreError> {
+    let (nd, dd) = folded(d);
+    let (n1, d1) = folded(hg);
+    let (n2, d2) = folded(hgh);
+    let (u1, u2) = split_common(&d1, &d2);
+    let num = nd.mul(&n1).mul(&u2);
+    let den = u1.mul(&dd.mul(&d2).sub(&nd.mul(&n2).scale(sign)));
+    let open_loop = series(d, hgh)?;
+    finish(num, den, hg.timebase(), open_loop, true)
+}
+
+/// For `d1 = G U1`, `d2 = G U2` with the largest common factor G found by z-power counting
+/// and exact division: returns `(U1, U2)`.
+fn split_common(d1: &Poly, d2: &Poly) -> (Poly, Poly) {
+    let z1 = d1.trailing_zeros();
+    let z2 = d2.trailing_zeros();
+    let mut r1 = d1.clone();
+    r1.drop_trailing(z1);
+    let mut r2 = d2.clone();
+    r2.drop_trailing(z2);
+    let zc = z1.min(z2);
+    let (q, r) = r2.div_rem(&r1);
+    let scale = r2.max_abs().max(1.0);
+    if r.max_abs() <= 1e-9 * scale {
+        (Poly::monomial(z1 - zc), q.shift(z2 - zc))
+    } else {
+        let mut a = d1.clone();
+        a.drop_trailing(zc);
+        let mut b = d2.clone();
+        b.drop_trailing(zc);
+        (a, b)
+    }
+}
+
+fn continuous_loop(spec: &LoopSpec) -> Result<LoopResult, CoreError> {
+    let parts = [("plant", Some(&spec.plant)), ("controller", spec.controller.as_ref()), ("sensor", spec.sensor.as_ref())];
+    for (name, part) in parts {
+        if let Some(x) = part
+            && x.delay() > 0.0
+            && spec.pade_order.is_none()
+        {
+            return Err(CoreError::invalid(format!(
+                "the {name} has a delay of {} s inside a continuous loop, which has no rational closed loop; discretize the loop first (a discrete controller, or c2d), or pass pade_order to approximate the delay",
+                x.delay()
+            ))
+            .at(name)
+            .member("delay"));
+        }
+    }
+    let order = spec.pade_order.unwrap_or(0);
+    let p = pade_system(&spec.plant, order)?;
+    let one = Tf::gain_only(1.0, Timebase::Continuous)?;
+    let c = match &spec.controller {
+        Some(x) => pade_system(x, order)?,
+        None => one.clone(),
+    };
+    let h = match &spec.sensor {
+        Some(x) => pade_system(x, order)?,
+        None => one,
+    };
+    let ncp = c.num().mul(p.num());
+    let num = ncp.mul(h.den());
+    let den = c.den().mul(p.den()).mul(h.den()).sub(&ncp.mul(h.num()).scale(spec.sign));
+    let open_loop = series(&series(&c, &p)?, &h)?;
+    finish(num, den, Timebase::Continuous, open_loop, false)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::core::system::SampleTime;
+
+    fn ctf(num: &[f64], den: &[f64]) -> Tf {
+        Tf::new(Poly::new(num.to_vec()), Poly::new(den.to_vec()), Timebase::Continuous, 0.0).unwrap()
+    }
+
+    #[test]
+    fn unity_feedback_poles_are_roots_of_den_plus_num() {
+        let g = ctf(&[2.0, 1.0], &[1.0, 3.0, 2.0, 0.0]);
+        let spec = LoopSpec { plant: g, controller: None, sensor: None, sign: -1.0, hold: HoldKind::Zoh, pade_order: None };
+        let r = feedback(&spec).unwrap();
+        assert_eq!(r.closed.den().coeffs(), &[1.0, 3.0, 4.0, 1.0]);
+        assert_eq!(r.closed.num().coeffs(), &[2.0, 1.0]);
+        assert!(r.stable);
+    }
+
+    #[test]
+    fn pade_first_order() {
+        let (n, d) = pade(2.0, 1);
+        assert_eq!(n.coeffs(), &[-1.0, 1.0]);
+        assert_eq!(d.coeffs(), &[1.0, 1.0]);
+        let (n2, d2) = pade(1.0, 2);
+        // (1 - s/2 + s^2/12)/(1 + s/2 + s^2/12)
+        assert!((n2.coeffs()[0] - 1.0 / 12.0).abs() < 1e-16 && (d2.coeffs()[1] - 0.5).abs() < 1e-16);
+    }
+
+    #[test]
+    fn continuous_delay_in_loop_is_rejected_without_pade() {
+        let g = ctf(&[1.0], &[1.0, 1.0]).with_delay(0.5).unwrap();
+        let mut spec = LoopSpec { plant: g, controller: None, sensor: None, sign: -1.0, hold: HoldKind::Zoh, pade_order: None };
+        let e = feedback(&spec).unwrap_err();
+        assert!(e.message.contains("pade_order"));
+        spec.pade_order = Some(2);
+        let r = feedback(&spec).unwrap();
+        assert_eq!(r.closed.order(), 3);
+    }
+
+    #[test]
+    fn mismatched_sample_times_name_both() {
+        let d1 = Timebase::Discrete(SampleTime::new(0.1).unwrap());
+        let d2 = Timebase::Discrete(SampleTime::new(0.2).unwrap());
+        let p = Tf::new(Poly::constant(1.0), Poly::new(vec![1.0, -0.5]), d1, 0.0).unwrap();
+        let c = Tf::new(Poly::constant(1.0), Poly::new(vec![1.0, -0.5]), d2, 0.0).unwrap();
+        let spec = LoopSpec { plant: p, controller: Some(c), sensor: None, sign: -1.0, hold: HoldKind::Zoh, pade_order: None };
+        let e = feedback(&spec).unwrap_err();
+        assert!(e.message.contains("0.1") && e.message.contains("0.2"), "{}", e.message);
+    }
+
+    #[test]
+    fn minreal_cancels_common_factor() {
+        let g = ctf(&[1.0, 3.0], &[1.0, 4.0, 3.0]); // (s+3)/((s+1)(s+3))
+        let m = minreal(&g, 1e-9).unwrap();
+        assert_eq!(m.den().coeffs().len(), 2);
+        assert!((m.den().coeffs()[1] - 1.0).abs() < 1e-12);
+    }
+}

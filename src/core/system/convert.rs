@@ -1,0 +1,178 @@
+//! Conversions between the transfer-function, zpk and state-space forms.
+//!
+//! * zpk -> tf: `num = k prod(x - z_i)`, `den = prod(x - p_i)` from real linear and
+//!   quadratic factors; the roots are kept as the tf's known poles/zeros.
+//! * tf -> zpk: roots of `num` and `den` ([`crate::core::roots`]), gain `num[0]`.
+//! * tf -> ss: controllable canonical form (first-row companion), then a diagonal
+//!   power-of-two similarity (Parlett–Reinsch balancing), which leaves the transfer
+//!   function exactly unchanged and makes the exponentials well conditioned.
+//! * ss -> tf: `den = det(xI - A)` from the eigenvalues of A; `num = den(x) G(x)` truncated,
+//!   from the Markov parameters `h_0 = d`, `h_k = c A^(k-1) b` (exactly
+//!   `det(xI - A + bc) - det(xI - A) + d det(xI - A)`), computed on `A / sigma` with `sigma`
+//!   a power of two near `|A|`, so every term has the same scale.
+
+use super::{Ss, Tf, Timebase, Zpk};
+use crate::core::linalg::{self, Mat, Vector};
+use crate::core::poly::Poly;
+use crate::core::{C64, CoreError};
+
+/// zpk -> tf (roots kept as known poles and zeros).
+pub fn zpk_to_tf(zpk: &Zpk, timebase: Timebase, delay: f64) -> Result<Tf, CoreError> {
+    let num = Poly::from_roots(&zpk.zeros).scale(zpk.gain);
+    let den = Poly::from_roots(&zpk.poles);
+    let zeros = if zpk.gain == 0.0 { Vec::new() } else { zpk.zeros.clone() };
+    Tf::with_roots(num, den, timebase, delay, Some(zpk.poles.clone()), Some(zeros))
+}
+
+/// tf -> zpk.
+pub fn tf_to_zpk(tf: &Tf) -> Result<Zpk, CoreError> {
+    Ok(Zpk { zeros: tf.zeros()?, poles: tf.poles()?, gain: tf.gain() })
+}
+
+/// A balanced controllable-canonical realisation of a proper transfer function.
+pub fn realize(tf: &Tf) -> Result<Ss, CoreError> {
+    if !tf.is_proper() {
+        return Err(CoreError::invalid(format!(
+            "the system is improper (numerator degree {} > denominator degree {}) and has no state-space realisation",
+            tf.num().degree(),
+            tf.den().degree()
+        )));
+    }
+    let n = tf.order();
+    let den = tf.den().coeffs();
+    let mut num = vec![0.0; n + 1];
+    let nc = tf.num().coeffs();
+    num[n + 1 - nc.len()..].copy_from_slice(nc);
+    let d = num[0];
+    let mut a = Mat::zeros(n, n);
+    let mut b = Vector::zeros(n);
+    let mut c = Vector::zeros(n);
+    for j in 0..n {
+        a[(0, j)] = -den[j + 1];
+        c[j] = num[j + 1] - d * den[j + 1];
+    }
+    for i in 1..n {
+        a[(i, i - 1)] = 1.0;
+    }
+    if n > 0 {
+        b[0] = 1.0;
+    }
+    let (ab, scale) = linalg::balance(&a);
+    for i in 0..n {
+        b[i] /= scale[i];
+        c[i] *= scale[i];
+    }
+    Ok(Ss { a: ab, b, c, d })
+}
+
+/// ss -> tf (see the module documentation for the method).
+pub fn ss_to_tf(ss: &Ss, timebase: Timebase, delay: f64) -> Result<Tf, CoreError> {
+    let n = ss.order();
+    if !ss.a.iter().chain(ss.b.iter()).chain(ss.c.iter()).all(|v| v.is_finite()) || !ss.d.is_finite() {
+        return Err(CoreError::invalid("state-space matrices must hold finite numbers"));
+    }
+    if n == 0 {
+        return Tf::new(Poly::constant(ss.d), Poly::constant(1.0), timebase, delay);
+    }
+    let norm = ss.a.iter().map(|v| v.abs()).fold(0.0, f64::max);
+    let sigma = if norm > 0.0 { 2f64.powi(norm.log2().round() as i32) } else { 1.0 };
+    let a_s = &ss.a / sigma;
+    let ev_s = linalg::eigenvalues(&a_s)?;
+    let den_s = Poly::from_roots(&ev_s);
+    // Markov parameters of the scaled system: h'_k = c (A/sigma)^(k-1) b
+    let mut h = vec![0.0; n + 1];
+    let mut v = ss.b.clone();
+    for hk in h.iter_mut().skip(1) {
+        *hk = ss.c.dot(&v);
+        v = &a_s * v;
+    }
+    let ds = den_s.coeffs();
+    // num_j = sigma^j [a'_j d + (1/sigma) sum_{i<j} a'_i h'_{j-i}]
+    let mut num = vec![0.0; n + 1];
+    let mut sig_pow = 1.0;
+    for j in 0..=n {
+        let mut acc = ds[j] * ss.d;
+        let mut conv = 0.0;
+        for i in 0..j {
+            conv += ds[i] * h[j - i];
+        }
+        acc += conv / sigma;
+        num[j] = acc * sig_pow;
+        sig_pow *= sigma;
+    }
+    let mut den = Vec::with_capacity(n + 1);
+    let mut sig_pow = 1.0;
+    for &dj in ds {
+        den.push(dj * sig_pow);
+        sig_pow *= sigma;
+    }
+    let poles: Vec<C64> = ev_s.iter().map(|z| z * sigma).collect();
+    Tf::with_roots(Poly::new(num), Poly::new(den), timebase, delay, Some(poles), None)
+}
+
+/// The numerator `num(z)` of degree `deg den` such that `num/den` has the Markov parameters
+/// `h_0, h_1, ...` (`num/den = sum_k h_k x^-k`): `num_j = sum_{i<=j} den_i h_(j-i)`.
+/// `h` must hold at least `deg den + 1` values.
+pub fn numerator_from_markov(den: &Poly, h: &[f64]) -> Poly {
+    let d = den.coeffs();
+    let n = d.len() - 1;
+    let mut num = vec![0.0; n + 1];
+    for j in 0..=n {
+        let mut acc = 0.0;
+        for i in 0..=j {
+            acc += d[i] * h[j - i];
+        }
+        num[j] = acc;
+    }
+    Poly::new(num)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: &[f64], b: &[f64], rel: f64) -> bool {
+        let s = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= rel * s)
+    }
+
+    #[test]
+    fn tf_ss_tf_round_trip() {
+        let tf = Tf::new(
+            Poly::new(vec![2.0, 3.0, -1.0, 5.0]),
+            Poly::new(vec![1.0, 6.0, 11.0, 6.0]),
+            Timebase::Continuous,
+            0.0,
+        )
+        .unwrap();
+        let ss = realize(&tf).unwrap();
+        let back = ss_to_tf(&ss, Timebase::Continuous, 0.0).unwrap();
+        assert!(close(back.num().coeffs(), tf.num().coeffs(), 1e-13), "{:?}", back.num());
+        assert!(close(back.den().coeffs(), tf.den().coeffs(), 1e-13), "{:?}", back.den());
+    }
+
+    #[test]
+    fn zpk_round_trip() {
+        let zpk = Zpk::new(
+            vec![C64::new(-1.0, 0.0)],
+            vec![C64::new(-2.0, 3.0), C64::new(-2.0, -3.0), C64::new(-0.5, 0.0)],
+            4.0,
+        )
+        .unwrap();
+        let tf = zpk_to_tf(&zpk, Timebase::Continuous, 0.0).unwrap();
+        assert_eq!(tf.num().coeffs(), &[4.0, 4.0]);
+        // (s^2 + 4s + 13)(s + 0.5) = s^3 + 4.5 s^2 + 15 s + 6.5
+        assert_eq!(tf.den().coeffs(), &[1.0, 4.5, 15.0, 6.5]);
+        let back = tf_to_zpk(&tf).unwrap();
+        assert_eq!(back.poles.len(), 3);
+        assert_eq!(back.gain, 4.0);
+    }
+
+    #[test]
+    fn markov_numerator() {
+        // 1/(z - 0.5) = z^-1 + 0.5 z^-2 + ...
+        let den = Poly::new(vec![1.0, -0.5]);
+        let num = numerator_from_markov(&den, &[0.0, 1.0]);
+        assert_eq!(num.coeffs(), &[1.0]);
+    }
+}

@@ -1,0 +1,16 @@
+//! pulso: analysis of sampled-data control systems.
+//!
+//! ```text
+//! HTTP/JSON (axum) ─┐
+//! gRPC (tonic)     ─┤                         ┌─> core::discretize / interconnect / margins / timeresp
+//! pulso batch CLI  ─┼─> api::execute(Request) ┤
+//! jobs worker      ─┘   (validate → dispatch) └─> Response | ApiError{kind, message, field}
+//! ```
+//!
+//! [`core`] is pure mathematics; [`api`] holds the transport-neutral requests, responses,
+//! validation and the one dispatch every door calls.
+
+pub mod api;
+pub mod cli;
+pub mod core;
+pub mod error;
