@@ -91,7 +91,7 @@ fn on_boundary(p: C64, discrete: bool) -> bool {
     if discrete { (p.norm() - 1.0).abs() <= tol } else { p.re.abs() <= tol }
 }
 
-fn at_dc_point(p: C64, discrete: bool) -> bool {
+pub(crate) fn at_dc_point(p: C64, discrete: bool) -> bool {
     let x = if discrete { C64::new(1.0, 0.0) } else { C64::new(0.0, 0.0) };
     (p - x).norm() <= BOUNDARY_TOL * p.norm().max(1.0)
 }

@@ -9,12 +9,13 @@
 pub mod analysis;
 pub mod discretize;
 pub mod error;
-// pub mod freqresp;
+pub mod freqresp;
 pub mod interconnect;
 pub mod linalg;
-// pub mod margins;
+pub mod margins;
 pub mod poly;
 pub mod roots;
+pub mod solve;
 pub mod system;
 // pub mod timeresp;
 

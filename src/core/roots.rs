@@ -224,6 +224,23 @@ fn polish_complex(p: &Poly, dp: &Poly, z0: C64) -> C64 {
     z
 }
 
+/// The positive real roots of a real polynomial (with multiplicity collapsed), ascending:
+/// roots with `|im| <= 1e-6 |z|` and `re > 0`, each Newton-polished in real arithmetic.
+/// Callers that need full precision refine these estimates on their own function.
+pub fn positive_real_roots(p: &Poly) -> Result<Vec<f64>, LinalgError> {
+    let all = roots(p)?;
+    let dp = p.derivative();
+    let mut out: Vec<f64> = all
+        .iter()
+        .filter(|z| z.re > 0.0 && z.im.abs() <= 1e-6 * z.norm())
+        .map(|z| polish_real(p, &dp, z.re))
+        .filter(|x| *x > 0.0)
+        .collect();
+    out.sort_by(|a, b| a.total_cmp(b));
+    out.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * a.abs().max(b.abs()));
+    Ok(out)
+}
+
 /// Sorts roots by real part, then imaginary part, ascending (the contract's order).
 pub fn sort_roots(r: &mut [C64]) {
     r.sort_by(|a, b| a.re.total_cmp(&b.re).then(a.im.total_cmp(&b.im)));

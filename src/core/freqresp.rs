@@ -1,0 +1,387 @@
+//! Frequency response (CONVENTIONS §4b): `G(jw) e^{-jw tau}` for continuous systems,
+//! `G(e^{jwT}) z^-N` for discrete ones; magnitude (abs, dB), phase in degrees unwrapped
+//! continuously from the lowest frequency, real and imaginary parts, and the exact
+//! bandwidth.
+//!
+//! Phase: at the first frequency `-90 q + principal arg(G x^q)` (q = poles minus zeros at
+//! s = 0 / z = 1, so 1/s^3 starts at -270 as MATLAB shows), then each step adds the
+//! increment of arg G wrapped into (-180, 180]; a delay adds `-w tau` (discrete `-w T N`).
+//!
+//! Exact crossings (bandwidth here, gain and phase crossovers in `margins`) use the
+//! polynomials of `G` on the imaginary axis: `P(jw) = Re_P(w) + j Im_P(w)` with real
+//! polynomials `Re_P`, `Im_P` ([`split_jw`]); discrete systems go to the w-plane by
+//! `z = (1+p)/(1-p)`, `p = j tan(wT/2)` ([`bilinear_pair`]), which maps the unit circle
+//! `0 < w < pi/T` onto the imaginary axis `0 < v < inf`. Candidate roots of those
+//! polynomials are polished by Brent's method on the directly evaluated response.
+
+use crate::core::analysis::at_dc_point;
+use crate::core::poly::Poly;
+use crate::core::roots::positive_real_roots;
+use crate::core::solve::brent;
+use crate::core::system::{Tf, Timebase};
+use crate::core::{C64, CoreError};
+
+/// Frequency-response data on a grid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FreqData {
+    /// Frequencies in rad/s.
+    pub w: Vec<f64>,
+    /// |G|.
+    pub magnitude: Vec<f64>,
+    /// 20 log10 |G|.
+    pub magnitude_db: Vec<f64>,
+    /// Unwrapped phase in degrees.
+    pub phase: Vec<f64>,
+    /// Re G.
+    pub real: Vec<f64>,
+    /// Im G.
+    pub imag: Vec<f64>,
+}
+
+/// `P(jw) = re(w) + j im(w)`: the two real polynomials in `w`.
+pub fn split_jw(p: &Poly) -> (Poly, Poly) {
+    let c = p.coeffs();
+    let n = p.degree();
+    let mut re = vec![0.0; n + 1];
+    let mut im = vec![0.0; n + 1];
+    for (i, &a) in c.iter().enumerate() {
+        let k = n - i; // power of s
+        // (j w)^k = j^k w^k; j^k cycles 1, j, -1, -j
+        match k % 4 {
+            0 => re[i] = a,
+            1 => im[i] = a,
+            2 => re[i] = -a,
+            _ => im[i] = -a,
+        }
+    }
+    (Poly::new(re), Poly::new(im))
+}
+
+/// The w-plane pair of a discrete rational `num/den`: with `n = max(deg num, deg den)`,
+/// `N~(p) = sum_k a_k (1+p)^k (1-p)^(n-k)` and likewise `D~`, so that
+/// `num(z)/den(z) = N~(p)/D~(p)` at `z = (1+p)/(1-p)`.
+pub fn bilinear_pair(num: &Poly, den: &Poly) -> (Poly, Poly) {
+    let n = num.degree().max(den.degree());
+    let plus = Poly::new(vec![1.0, 1.0]);
+    let minus = Poly::new(vec![-1.0, 1.0]);
+    (num.compose_rational(&plus, &minus, n), den.compose_rational(&plus, &minus, n))
+}
+
+/// `P(sigma u)` as a polynomial in u.
+pub fn scale_arg(p: &Poly, sigma: f64) -> Poly {
+    let n = p.degree();
+    let c: Vec<f64> = p.coeffs().iter().enumerate().map(|(i, &a)| a * sigma.powi((n - i) as i32)).collect();
+    Poly::new(c)
+}
+
+/// A polynomial in `x = w^2` from one that is even in `w` (odd-power coefficients ignored).
+pub fn even_to_x(p: &Poly) -> Poly {
+    let c = p.coeffs();
+    let n = p.degree();
+    let mut out = Vec::new();
+    for (i, &a) in c.iter().enumerate() {
+        if (n - i) % 2 == 0 {
+            out.push(a);
+        }
+    }
+    Poly::new(out)
+}
+
+/// A power of two near the geometric mean of the non-zero root magnitudes of `a` and `b`
+/// (1 when there are none): the frequency scale that keeps the crossing polynomials
+/// well conditioned.
+pub fn characteristic_scale(roots: &[C64]) -> f64 {
+    let logs: Vec<f64> = roots.iter().map(|z| z.norm()).filter(|&m| m > 1e-300 && m.is_finite()).map(f64::ln).collect();
+    if logs.is_empty() {
+        return 1.0;
+    }
+    let g = (logs.iter().sum::<f64>() / logs.len() as f64).exp();
+    2f64.powi(g.log2().round() as i32)
+}
+
+/// The rational part on the imaginary axis of its own variable: for continuous systems
+/// `(num, den)` in s; for discrete ones the w-plane pair, with the discrete delay folded
+/// into the denominator when `fold_delay` is set.
+pub(crate) fn axis_pair(g: &Tf, fold_delay: bool) -> (Poly, Poly) {
+    match g.timebase() {
+        Timebase::Continuous => (g.num().clone(), g.den().clone()),
+        Timebase::Discrete(_) => {
+            let den = if fold_delay { g.den().shift(g.delay_samples()) } else { g.den().clone() };
+            bilinear_pair(g.num(), &den)
+        }
+    }
+}
+
+/// Axis variable (w for continuous, v = tan(wT/2) for discrete) to frequency, and back.
+pub(crate) fn axis_to_w(tb: Timebase, u: f64) -> f64 {
+    match tb {
+        Timebase::Continuous => u,
+        Timebase::Discrete(t) => 2.0 * u.atan() / t.get(),
+    }
+}
+
+/// q: poles minus zeros at the DC point (s = 0 / z = 1).
+pub fn integrator_count(g: &Tf) -> Result<i64, CoreError> {
+    let d = g.timebase().is_discrete();
+    let p = g.poles()?.iter().filter(|&&z| at_dc_point(z, d)).count() as i64;
+    let z = g.zeros()?.iter().filter(|&&z| at_dc_point(z, d)).count() as i64;
+    Ok(p - z)
+}
+
+fn wrap180(deg: f64) -> f64 {
+    // into (-180, 180]
+    let mut x = deg % 360.0;
+    if x <= -180.0 {
+        x += 360.0;
+    } else if x > 180.0 {
+        x -= 360.0;
+    }
+    x
+}
+
+/// The frequency response on the given frequencies (used as they are).
+pub fn freqresp(g: &Tf, w: &[f64]) -> Result<FreqData, CoreError> {
+    let q = integrator_count(g)?;
+    let tb = g.timebase();
+    let mut out = FreqData {
+        w: w.to_vec(),
+        magnitude: Vec::with_capacity(w.len()),
+        magnitude_db: Vec::with_capacity(w.len()),
+        phase: Vec::with_capacity(w.len()),
+        real: Vec::with_capacity(w.len()),
+        imag: Vec::with_capacity(w.len()),
+    };
+    let delay_rad = |wk: f64| match tb {
+        Timebase::Continuous => wk * g.delay(),
+        Timebase::Discrete(t) => wk * t.get() * g.delay_samples() as f64,
+    };
+    let mut prev_arg = 0.0;
+    let mut rational_phase = 0.0;
+    for (k, &wk) in w.iter().enumerate() {
+        let x = match tb {
+            Timebase::Continuous => C64::new(0.0, wk),
+            Timebase::Discrete(t) => C64::from_polar(1.0, wk * t.get()),
+        };
+        let gr = g.eval_rational(x);
+        let arg = gr.arg().to_degrees();
+        if k == 0 {
+            let x0 = if tb.is_discrete() { C64::new(1.0, 0.0) } else { C64::new(0.0, 0.0) };
+            let gq = gr * (x - x0).powi(q as i32);
+            rational_phase = -90.0 * q as f64 + wrap180(gq.arg().to_degrees());
+        } else {
+            rational_phase += wrap180(arg - prev_arg);
+        }
+        prev_arg = arg;
+        let full = gr * C64::from_polar(1.0, -delay_rad(wk));
+        let mag = gr.norm();
+        out.magnitude.push(mag);
+        out.magnitude_db.push(20.0 * mag.log10());
+        out.phase.push(rational_phase - delay_rad(wk).to_degrees());
+        out.real.push(full.re);
+        out.imag.push(full.im);
+    }
+    Ok(out)
+}
+
+/// An automatic log grid: decades chosen from the poles and zeros (one below the slowest,
+/// one above the fastest); discrete grids end at the Nyquist frequency pi/T.
+pub fn auto_grid(g: &Tf, n: usize) -> Result<Vec<f64>, CoreError> {
+    let tb = g.timebase();
+    let mut mags: Vec<f64> = Vec::new();
+    for z in g.poles()?.into_iter().chain(g.zeros()?) {
+        let m = match tb {
+            Timebase::Continuous => z.norm(),
+            Timebase::Discrete(t) => {
+                if z.norm() == 0.0 {
+                    continue;
+                }
+                (C64::new(z.re, if z.im == 0.0 { 0.0 } else { z.im }).ln() / t.get()).norm()
+            }
+        };
+        if m > 1e-12 && m.is_finite() {
+            mags.push(m);
+        }
+    }
+    let (lo, hi) = if mags.is_empty() {
+        (0.1, 10.0)
+    } else {
+        let mn = mags.iter().cloned().fold(f64::INFINITY, f64::min);
+        let mx = mags.iter().cloned().fold(0.0, f64::max);
+        (10f64.powf(mn.log10().floor() - 1.0), 10f64.powf(mx.log10().ceil() + 1.0))
+    };
+    let (lo, hi) = match tb {
+        Timebase::Continuous => (lo, hi),
+        Timebase::Discrete(t) => {
+            let nyq = std::f64::consts::PI / t.get();
+            (lo.min(nyq / 1000.0), nyq)
+        }
+    };
+    Ok(log_grid(lo, hi, n))
+}
+
+/// `n` log-spaced points from `lo` to `hi` inclusive.
+pub fn log_grid(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    if n == 0 {
+        return Vec::new();
+    }
+    if n == 1 {
+        return vec![lo];
+    }
+    let (a, b) = (lo.log10(), hi.log10());
+    let mut v: Vec<f64> = (0..n).map(|i| 10f64.powf(a + (b - a) * i as f64 / (n - 1) as f64)).collect();
+    v[0] = lo;
+    v[n - 1] = hi;
+    v
+}
+
+/// Frequencies in `(0, w_limit)` where `|G_rational|` equals `level`, exact: positive roots
+/// of `|N(ju)|^2 - level^2 |D(ju)|^2` in the axis variable, polished by Brent on `log|G|`.
+pub(crate) fn magnitude_crossings(g: &Tf, level: f64, fold_delay: bool) -> Result<Vec<f64>, CoreError> {
+    let tb = g.timebase();
+    let (n, d) = axis_pair(g, fold_delay);
+    let mut all_roots = g.poles()?;
+    all_roots.extend(g.zeros()?);
+    let sigma = match tb {
+        Timebase::Continuous => characteristic_scale(&all_roots),
+        Timebase::Discrete(_) => {
+            let mut r = crate::core::roots::roots(&d)?;
+            r.extend(crate::core::roots::roots(&n)?);
+            characteristic_scale(&r)
+        }
+    };
+    let (nr, ni) = split_jw(&scale_arg(&n, sigma));
+    let (dr, di) = split_jw(&scale_arg(&d, sigma));
+    let poly = nr.mul(&nr).add(&ni.mul(&ni)).sub(&dr.mul(&dr).add(&di.mul(&di)).scale(level * level));
+    if poly.is_zero() {
+        return Ok(Vec::new());
+    }
+    let x = even_to_x(&poly);
+    let cands = positive_real_roots(&x)?;
+    let logmag = |w: f64| -> f64 {
+        let x = match tb {
+            Timebase::Continuous => C64::new(0.0, w),
+            Timebase::Discrete(t) => C64::from_polar(1.0, w * t.get()),
+        };
+        g.eval_rational(x).norm().ln() - level.ln()
+    };
+    let mut out = Vec::new();
+    for xr in cands {
+        let u = xr.sqrt() * sigma;
+        let w = axis_to_w(tb, u);
+        if !(w > 0.0) || !w.is_finite() {
+            continue;
+        }
+        if let Timebase::Discrete(t) = tb
+            && w >= std::f64::consts::PI / t.get()
+        {
+            continue;
+        }
+        out.push(polish(logmag, w));
+    }
+    out.sort_by(|a, b| a.total_cmp(b));
+    out.dedup_by(|a, b| (*a - *b).abs() <= 1e-10 * a.abs().max(b.abs()));
+    Ok(out)
+}
+
+/// Refines a root estimate `w0` of `f` with Brent in a bracket that grows from 1e-8
+/// relative; returns `w0` unchanged when no sign change is found (a tangency).
+pub(crate) fn polish(mut f: impl FnMut(f64) -> f64, w0: f64) -> f64 {
+    let f0 = f(w0);
+    if f0 == 0.0 {
+        return w0;
+    }
+    let mut r = 1e-8;
+    for _ in 0..12 {
+        let a = w0 * (1.0 - r);
+        let b = w0 * (1.0 + r);
+        let fa = f(a);
+        let fb = f(b);
+        if fa.signum() != f0.signum() {
+            return brent(&mut f, a, w0, 0.0).unwrap_or(w0);
+        }
+        if fb.signum() != f0.signum() {
+            return brent(&mut f, w0, b, 0.0).unwrap_or(w0);
+        }
+        r *= 8.0;
+        if r > 0.1 {
+            break;
+        }
+    }
+    w0
+}
+
+/// The bandwidth: the first frequency where `|G|` falls to `10^(-3/20) |G(0)|`, exact;
+/// `None` when the DC gain is 0 or infinite or `|G|` never falls that far (discrete: within
+/// (0, pi/T)). A delay does not change it.
+pub fn bandwidth(g: &Tf) -> Result<Option<f64>, CoreError> {
+    let Some(dc) = g.dc_gain() else { return Ok(None) };
+    if dc == 0.0 {
+        return Ok(None);
+    }
+    let level = 10f64.powf(-3.0 / 20.0) * dc.abs();
+    let crossings = magnitude_crossings(g, level, false)?;
+    let tb = g.timebase();
+    let mag = |w: f64| {
+        let x = match tb {
+            Timebase::Continuous => C64::new(0.0, w),
+            Timebase::Discrete(t) => C64::from_polar(1.0, w * t.get()),
+        };
+        g.eval_rational(x).norm()
+    };
+    // the first genuine downward crossing (skip tangencies)
+    for w in crossings {
+        let below = mag(w * (1.0 + 1e-6)) < level;
+        let above = mag(w * (1.0 - 1e-6)) > level;
+        if below && above {
+            return Ok(Some(w));
+        }
+    }
+    Ok(None)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::core::system::SampleTime;
+
+    fn ctf(num: &[f64], den: &[f64]) -> Tf {
+        Tf::new(Poly::new(num.to_vec()), Poly::new(den.to_vec()), Timebase::Continuous, 0.0).unwrap()
+    }
+
+    #[test]
+    fn first_order_bandwidth_is_the_pole() {
+        // 1/(s+2): |G| = 1/sqrt(w^2+4) = 10^(-3/20)/2 at w = 2 sqrt(10^(3/10) - 1)
+        let g = ctf(&[1.0], &[1.0, 2.0]);
+        let bw = bandwidth(&g).unwrap().unwrap();
+        let want = 2.0 * (10f64.powf(0.3) - 1.0).sqrt();
+        assert!((bw - want).abs() < 1e-14 * want, "{bw} vs {want}");
+    }
+
+    #[test]
+    fn triple_integrator_phase_starts_at_minus_270() {
+        let g = ctf(&[1.0], &[1.0, 0.0, 0.0, 0.0]);
+        let f = freqresp(&g, &[0.1, 1.0, 10.0]).unwrap();
+        for p in f.phase {
+            assert!((p + 270.0).abs() < 1e-12, "{p}");
+        }
+    }
+
+    #[test]
+    fn delay_adds_linear_phase() {
+        let g = ctf(&[1.0], &[1.0, 1.0]).with_delay(0.5).unwrap();
+        let f = freqresp(&g, &[1.0, 20.0]).unwrap();
+        let want = -(20f64.atan()).to_degrees() - (10.0f64).to_degrees();
+        assert!((f.phase[1] - want).abs() < 1e-9);
+    }
+
+    #[test]
+    fn discrete_bandwidth_within_nyquist() {
+        // first-order lag sampled: 0.5/(z-0.5) has DC gain 1
+        let tb = Timebase::Discrete(SampleTime::new(0.1).unwrap());
+        let g = Tf::new(Poly::new(vec![0.5]), Poly::new(vec![1.0, -0.5]), tb, 0.0).unwrap();
+        let bw = bandwidth(&g).unwrap().unwrap();
+        let m = g.freq_response(bw).norm();
+        assert!((m - 10f64.powf(-0.15)).abs() < 1e-13);
+        assert!(bw < std::f64::consts::PI / 0.1);
+    }
+}
