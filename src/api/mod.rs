@@ -7,7 +7,10 @@ pub mod batch;
 pub mod c2d;
 pub mod conventions;
 pub mod feedback;
+pub mod frequency;
 pub mod limits;
+pub mod margins;
+pub mod step;
 pub mod system;
 
 use serde::de::DeserializeOwned;
@@ -49,11 +52,17 @@ pub enum Op {
     Feedback,
     /// analyze
     Analyze,
+    /// margins
+    Margins,
+    /// step
+    Step,
+    /// frequency
+    Frequency,
 }
 
 impl Op {
     /// Every operation, in documentation order.
-    pub const ALL: [Op; 3] = [Op::C2d, Op::Feedback, Op::Analyze];
+    pub const ALL: [Op; 6] = [Op::C2d, Op::Feedback, Op::Margins, Op::Step, Op::Analyze, Op::Frequency];
 
     /// The operation's name (batch `op`, URL segment).
     pub fn name(self) -> &'static str {
@@ -61,6 +70,9 @@ impl Op {
             Op::C2d => "c2d",
             Op::Feedback => "feedback",
             Op::Analyze => "analyze",
+            Op::Margins => "margins",
+            Op::Step => "step",
+            Op::Frequency => "frequency",
         }
     }
 
@@ -79,6 +91,12 @@ pub enum Request {
     Feedback(feedback::FeedbackRequest),
     /// analyze
     Analyze(analyze::AnalyzeRequest),
+    /// margins
+    Margins(margins::MarginsRequest),
+    /// step
+    Step(step::StepRequest),
+    /// frequency
+    Frequency(frequency::FrequencyRequest),
 }
 
 /// A response of any operation (serialises as the operation's own object).
@@ -91,6 +109,12 @@ pub enum Response {
     Feedback(feedback::FeedbackResponse),
     /// analyze
     Analyze(analyze::AnalyzeResponse),
+    /// margins
+    Margins(margins::MarginsResponse),
+    /// step
+    Step(step::StepResponse),
+    /// frequency
+    Frequency(frequency::FrequencyResponse),
 }
 
 impl Request {
@@ -100,6 +124,9 @@ impl Request {
             Request::C2d(_) => Op::C2d,
             Request::Feedback(_) => Op::Feedback,
             Request::Analyze(_) => Op::Analyze,
+            Request::Margins(_) => Op::Margins,
+            Request::Step(_) => Op::Step,
+            Request::Frequency(_) => Op::Frequency,
         }
     }
 
@@ -110,6 +137,9 @@ impl Request {
             Op::C2d => Request::C2d(decode_from(&mut de)?),
             Op::Feedback => Request::Feedback(decode_from(&mut de)?),
             Op::Analyze => Request::Analyze(decode_from(&mut de)?),
+            Op::Margins => Request::Margins(decode_from(&mut de)?),
+            Op::Step => Request::Step(decode_from(&mut de)?),
+            Op::Frequency => Request::Frequency(decode_from(&mut de)?),
         };
         de.end().map_err(json_error)?;
         Ok(r)
@@ -121,6 +151,9 @@ impl Request {
             Op::C2d => Request::C2d(decode_value(v)?),
             Op::Feedback => Request::Feedback(decode_value(v)?),
             Op::Analyze => Request::Analyze(decode_value(v)?),
+            Op::Margins => Request::Margins(decode_value(v)?),
+            Op::Step => Request::Step(decode_value(v)?),
+            Op::Frequency => Request::Frequency(decode_value(v)?),
         })
     }
 
@@ -137,6 +170,9 @@ impl Request {
             Request::C2d(r) => (Some(r.method.clone().unwrap_or_else(|| "zoh".into())), order(&r.system)),
             Request::Feedback(r) => (None, order(&r.plant)),
             Request::Analyze(r) => (None, order(&r.system)),
+            Request::Margins(r) => (None, order(&r.system)),
+            Request::Step(r) => (None, order(&r.system)),
+            Request::Frequency(r) => (None, order(&r.system)),
         }
     }
 }
@@ -148,6 +184,9 @@ pub fn execute(req: &Request, limits: &Limits) -> Result<Response, ApiError> {
         Request::C2d(r) => c2d::run(r, limits).map(Response::C2d),
         Request::Feedback(r) => feedback::run(r, limits).map(Response::Feedback),
         Request::Analyze(r) => analyze::run(r, limits).map(Response::Analyze),
+        Request::Margins(r) => margins::run(r, limits).map(Response::Margins),
+        Request::Step(r) => step::run(r, limits).map(Response::Step),
+        Request::Frequency(r) => frequency::run(r, limits).map(Response::Frequency),
     }
 }
 

@@ -3,8 +3,8 @@
 //! continuously from the lowest frequency, real and imaginary parts, and the exact
 //! bandwidth.
 //!
-//! Phase: at the first frequency `-90 q + principal arg(G x^q)` (q = poles minus zeros at
-//! s = 0 / z = 1, so 1/s^3 starts at -270 as MATLAB shows), then each step adds the
+//! Phase: at the first frequency the branch `-90 q + wrap(arg G + 90 q)` (q = poles minus zeros
+//! at s = 0 / z = 1, so 1/s^3 starts at -270 as MATLAB shows), then each step adds the
 //! increment of arg G wrapped into (-180, 180]; a delay adds `-w tau` (discrete `-w T N`).
 //!
 //! Exact crossings (bandwidth here, gain and phase crossovers in `margins`) use the
@@ -165,9 +165,9 @@ pub fn freqresp(g: &Tf, w: &[f64]) -> Result<FreqData, CoreError> {
         let gr = g.eval_rational(x);
         let arg = gr.arg().to_degrees();
         if k == 0 {
-            let x0 = if tb.is_discrete() { C64::new(1.0, 0.0) } else { C64::new(0.0, 0.0) };
-            let gq = gr * (x - x0).powi(q as i32);
-            rational_phase = -90.0 * q as f64 + wrap180(gq.arg().to_degrees());
+            // the branch of arg G that starts at -90 q (G without its q integrators has its
+            // principal value); for s^-q exactly arg(G s^q) - 90 q
+            rational_phase = -90.0 * q as f64 + wrap180(arg + 90.0 * q as f64);
         } else {
             rational_phase += wrap180(arg - prev_arg);
         }

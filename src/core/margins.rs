@@ -23,7 +23,6 @@
 
 use crate::core::freqresp::{axis_pair, axis_to_w, characteristic_scale, even_to_x, magnitude_crossings, polish, scale_arg, split_jw};
 use crate::core::interconnect::{BOUNDARY_TOL, pole_is_stable};
-use crate::core::poly::Poly;
 use crate::core::roots::{positive_real_roots, roots};
 use crate::core::solve::brent;
 use crate::core::system::{Tf, Timebase};
@@ -425,6 +424,7 @@ fn nyquist_stable(l: &Tf) -> Result<bool, CoreError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::core::poly::Poly;
 
     fn ctf(num: &[f64], den: &[f64], delay: f64) -> Tf {
         Tf::new(Poly::new(num.to_vec()), Poly::new(den.to_vec()), Timebase::Continuous, delay).unwrap()

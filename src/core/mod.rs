@@ -17,7 +17,7 @@ pub mod poly;
 pub mod roots;
 pub mod solve;
 pub mod system;
-// pub mod timeresp;
+pub mod timeresp;
 
 /// Complex double.
 pub type C64 = num_complex::Complex64;

@@ -1,0 +1,122 @@
+//! `frequency`: Bode and Nyquist data (CONVENTIONS §4b).
+
+use serde::{Deserialize, Serialize};
+
+use super::conventions::{self, Conventions};
+use super::system::{SystemSpec, build_system};
+use super::{Limits, core_err};
+use crate::core::freqresp::{auto_grid, bandwidth, freqresp, log_grid};
+use crate::error::ApiError;
+
+/// Default number of points of the automatic grid.
+pub const DEFAULT_POINTS: usize = 400;
+
+/// `POST /v1/frequency` body.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FrequencyRequest {
+    /// The system.
+    pub system: SystemSpec,
+    /// Frequencies in rad/s, used as they are (> 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frequencies: Option<Vec<f64>>,
+    /// Lowest frequency of a log grid (rad/s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub w_min: Option<f64>,
+    /// Highest frequency of a log grid (rad/s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub w_max: Option<f64>,
+    /// Points of the log grid (default 400).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub n_points: Option<u64>,
+}
+
+/// `frequency` response.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct FrequencyResponse {
+    /// rad/s.
+    pub frequencies: Vec<f64>,
+    /// |G|.
+    pub magnitude: Vec<f64>,
+    /// dB.
+    pub magnitude_db: Vec<f64>,
+    /// Degrees, unwrapped from the lowest frequency.
+    pub phase: Vec<f64>,
+    /// Re G (delay included).
+    pub real: Vec<f64>,
+    /// Im G (delay included).
+    pub imag: Vec<f64>,
+    /// Bandwidth in rad/s (null when undefined).
+    pub bandwidth: Option<f64>,
+    /// Conventions applied.
+    pub conventions: Conventions,
+}
+
+/// The frequency grid of a request.
+pub fn grid(req: &FrequencyRequest, g: &crate::core::system::Tf, limits: &Limits) -> Result<Vec<f64>, ApiError> {
+    if let Some(w) = &req.frequencies {
+        if req.w_min.is_some() || req.w_max.is_some() || req.n_points.is_some() {
+            return Err(ApiError::invalid("/frequencies", "give frequencies, or w_min/w_max/n_points, not both"));
+        }
+        if w.is_empty() {
+            return Err(ApiError::invalid("/frequencies", "frequencies is empty; give at least one frequency in rad/s"));
+        }
+        if w.len() > limits.max_frequencies {
+            return Err(ApiError::invalid(
+                "/frequencies",
+                format!("{} frequencies are above the limit of {} (configurable: max_frequencies)", w.len(), limits.max_frequencies),
+            ));
+        }
+        if let Some(i) = w.iter().position(|x| !(x.is_finite() && *x > 0.0)) {
+            return Err(ApiError::invalid(format!("/frequencies/{i}"), "frequencies must be finite numbers > 0 (rad/s)"));
+        }
+        return Ok(w.clone());
+    }
+    let n = match req.n_points {
+        None => DEFAULT_POINTS,
+        Some(n) if n >= 1 && n <= limits.max_points as u64 => n as usize,
+        Some(n) => {
+            return Err(ApiError::invalid(
+                "/n_points",
+                format!("n_points must lie in [1, {}] (configurable: max_points), got {n}", limits.max_points),
+            ));
+        }
+    };
+    for (v, p) in [(req.w_min, "/w_min"), (req.w_max, "/w_max")] {
+        if let Some(x) = v
+            && !(x.is_finite() && x > 0.0)
+        {
+            return Err(ApiError::invalid(p, format!("must be a finite frequency > 0 in rad/s (got {x})")));
+        }
+    }
+    match (req.w_min, req.w_max) {
+        (None, None) => auto_grid(g, n).map_err(|e| core_err(e, "/system")),
+        (lo, hi) => {
+            let auto = auto_grid(g, 2).map_err(|e| core_err(e, "/system"))?;
+            let lo = lo.unwrap_or(auto[0]);
+            let hi = hi.unwrap_or(auto[1]);
+            if lo >= hi {
+                return Err(ApiError::invalid("/w_max", format!("w_max ({hi}) must be greater than w_min ({lo})")));
+            }
+            Ok(log_grid(lo, hi, n))
+        }
+    }
+}
+
+/// Runs a frequency request.
+pub fn run(req: &FrequencyRequest, limits: &Limits) -> Result<FrequencyResponse, ApiError> {
+    let g = build_system(&req.system, "/system", limits)?;
+    let w = grid(req, &g, limits)?;
+    let f = freqresp(&g, &w).map_err(|e| core_err(e, "/system"))?;
+    let bw = bandwidth(&g).map_err(|e| core_err(e, "/system"))?;
+    Ok(FrequencyResponse {
+        frequencies: f.w,
+        magnitude: f.magnitude,
+        magnitude_db: f.magnitude_db,
+        phase: f.phase,
+        real: f.real,
+        imag: f.imag,
+        bandwidth: bw,
+        conventions: conventions::frequency(),
+    })
+}

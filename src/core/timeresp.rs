@@ -1,0 +1,906 @@
+//! Time responses and step information (CONVENTIONS §5).
+//!
+//! Continuous systems are simulated exactly at the output instants: with a balanced
+//! realisation `(A, b, c, d)` the state under a held input obeys
+//! `x(t + h) = e^{Ah} x(t) + F1(h) u`, `F1(h) = int_0^h e^{As} ds b`, from one exponential of
+//! `[[A, b], [0, 0]] h` (exact for piecewise-constant inputs); monomial inputs `t^i/i!`
+//! (step, ramp, ...) use the augmented chain of integrators, which is exact too. Discrete
+//! systems run their difference equation at multiples of T. A delay shifts the response
+//! exactly: `y(t) = 0` for `t < tau` and `y(t) = y_0(t - tau)` after, right-continuous at
+//! `tau` (`y(tau) = amplitude D`); continuous fractional delays are exact.
+//!
+//! Step info (MATLAB's definitions, §5): for continuous systems every event time (the
+//! rise levels, the settling band, the extrema) is a root of the *exact* response, not a
+//! grid instant: the grid brackets it, then Brent's method runs on the Taylor polynomial
+//! of `y` around the bracket's left end (`y^(j) = c A^(j-1)(A x + b u)`; the interval is
+//! split so that `|A| h <= 1`, where 30 terms reach double precision), so the answer does
+//! not depend on the grid. Discrete events are sample instants. Systems that are not
+//! strictly stable get `stable = false` and every info field `None`.
+
+use crate::core::interconnect::pole_is_stable;
+use crate::core::linalg::{self, Mat};
+use crate::core::roots::cluster_roots;
+use crate::core::solve::brent;
+use crate::core::system::convert::realize;
+use crate::core::system::{Tf, Timebase};
+use crate::core::{C64, CoreError};
+
+/// Step-response options (validated by the caller).
+#[derive(Clone, Debug)]
+pub struct StepOptions {
+    /// Horizon (automatic when None).
+    pub t_final: Option<f64>,
+    /// Continuous time step (automatic when None).
+    pub dt: Option<f64>,
+    /// Number of points (alternative to dt).
+    pub n_points: Option<usize>,
+    /// Settling band as a fraction of |y_final| (0.02).
+    pub settling_tolerance: f64,
+    /// Rise-time limits as fractions of y_final ([0.1, 0.9]).
+    pub rise_limits: (f64, f64),
+    /// Step amplitude (1).
+    pub amplitude: f64,
+    /// Upper bound on the number of points.
+    pub max_points: usize,
+}
+
+impl Default for StepOptions {
+    fn default() -> Self {
+        StepOptions {
+            t_final: None,
+            dt: None,
+            n_points: None,
+            settling_tolerance: 0.02,
+            rise_limits: (0.1, 0.9),
+            amplitude: 1.0,
+            max_points: 100_000,
+        }
+    }
+}
+
+/// Step information; `None` where a quantity does not exist (or the system is unstable).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StepInfo {
+    /// Rise time (limits of `rise_limits`).
+    pub rise_time: Option<f64>,
+    /// Settling time.
+    pub settling_time: Option<f64>,
+    /// Minimum of y over [t_hi, t_final].
+    pub settling_min: Option<f64>,
+    /// Maximum of y over [t_hi, t_final].
+    pub settling_max: Option<f64>,
+    /// Overshoot in percent.
+    pub overshoot: Option<f64>,
+    /// Undershoot in percent.
+    pub undershoot: Option<f64>,
+    /// max |y|.
+    pub peak: Option<f64>,
+    /// Its first time.
+    pub peak_time: Option<f64>,
+    /// amplitude * G(0).
+    pub steady_state: Option<f64>,
+}
+
+/// A step response with its information.
+#[derive(Clone, Debug)]
+pub struct StepResponse {
+    /// Time instants.
+    pub t: Vec<f64>,
+    /// Output samples.
+    pub y: Vec<f64>,
+    /// Step information.
+    pub info: StepInfo,
+    /// All poles strictly stable.
+    pub stable: bool,
+}
+
+/// Every pole strictly stable (marginal poles count as not stable).
+pub fn strictly_stable(g: &Tf) -> Result<bool, CoreError> {
+    let d = g.timebase().is_discrete();
+    Ok(g.poles()?.into_iter().all(|p| pole_is_stable(p, d)))
+}
+
+/// Equivalent continuous poles: `p` or `ln(z)/T` (z = 0 is skipped).
+fn s_poles(g: &Tf) -> Result<Vec<C64>, CoreError> {
+    let ps = g.poles()?;
+    Ok(match g.timebase() {
+        Timebase::Continuous => ps,
+        Timebase::Discrete(t) => ps
+            .into_iter()
+            .filter(|z| z.norm() > 0.0)
+            .map(|z| C64::new(z.re, if z.im == 0.0 { 0.0 } else { z.im }).ln() / t.get())
+            .collect(),
+    })
+}
+
+/// The automatic horizon: long enough for the slowest mode to settle inside `tol` (with
+/// a margin that grows with its multiplicity), or a few growth / oscillation periods for
+/// unstable and marginal systems; plus the delay.
+pub fn auto_t_final(g: &Tf, tol: f64) -> Result<f64, CoreError> {
+    let sp = s_poles(g)?;
+    let delay = match g.timebase() {
+        Timebase::Continuous => g.delay(),
+        Timebase::Discrete(t) => g.delay_samples() as f64 * t.get(),
+    };
+    let tiny = 1e-9;
+    let unstable: Vec<&C64> = sp.iter().filter(|p| p.re > tiny * p.norm().max(1.0)).collect();
+    let stable_part: Vec<C64> = sp.iter().copied().filter(|p| p.re < -tiny * p.norm().max(1.0)).collect();
+    let axis: Vec<&C64> = sp.iter().filter(|p| p.re.abs() <= tiny * p.norm().max(1.0)).collect();
+    let settle = if stable_part.is_empty() {
+        0.0
+    } else {
+        let clusters = cluster_roots(&stable_part, 1e-3);
+        let (sigma, m) = clusters.iter().map(|(p, m)| (-p.re, *m)).fold((f64::INFINITY, 1), |acc, x| if x.0 < acc.0 { x } else { acc });
+        1.5 * ((1.0 / tol).ln() + 2.0 + 2.0 * (m as f64 - 1.0)) / sigma
+    };
+    let mut t = settle;
+    if let Some(s) = unstable.iter().map(|p| p.re).reduce(f64::max) {
+        t = t.min(5.0 / s).max(5.0 / s);
+    }
+    if !axis.is_empty() {
+        let w = axis.iter().map(|p| p.im.abs()).filter(|w| *w > 0.0).fold(f64::INFINITY, f64::min);
+        let osc = if w.is_finite() { 4.0 * std::f64::consts::TAU / w } else { 0.0 };
+        t = t.max(osc).max(if settle > 0.0 { settle } else { 10.0 });
+    }
+    if t == 0.0 || !t.is_finite() {
+        t = 10.0;
+    }
+    if let Timebase::Discrete(ts) = g.timebase() {
+        t = t.max(10.0 * ts.get());
+    }
+    Ok((t + delay).clamp(1e-9, 1e12))
+}
+
+/// The continuous time step: about 1000 points over the horizon, fine enough for ~25 points
+/// per period of the fastest oscillation, within `max_points`.
+pub fn auto_dt(g: &Tf, t_final: f64, max_points: usize) -> Result<f64, CoreError> {
+    let sp = s_poles(g)?;
+    let mut dt = t_final / 1000.0;
+    for p in sp {
+        if p.im.abs() > 0.0 && p.re.abs() < 5.0 * p.im.abs() {
+            dt = dt.min(std::f64::consts::TAU / (25.0 * p.im.abs()));
+        }
+    }
+    let min_dt = t_final / (max_points.max(2) - 1) as f64;
+    Ok(dt.max(min_dt))
+}
+
+/// The grid of a step request: `(t_final, dt, count)` with `count` points (continuous:
+/// `t_k = k dt`, k = 0..round(t_final/dt); discrete: `t_k = k T`, k = 0..floor(t_final/T + 1e-9)).
+pub fn step_grid(g: &Tf, o: &StepOptions) -> Result<(f64, f64, usize), CoreError> {
+    match g.timebase() {
+        Timebase::Discrete(t) => {
+            let ts = t.get();
+            let tf = match (o.t_final, o.n_points) {
+                (Some(tf), _) => tf,
+                (None, Some(n)) => (n.max(1) - 1) as f64 * ts,
+                (None, None) => auto_t_final(g, o.settling_tolerance)?,
+            };
+            let k = (tf / ts + 1e-9).floor();
+            if k + 1.0 > o.max_points as f64 {
+                return Err(too_many(k + 1.0, o.max_points));
+            }
+            Ok((tf, ts, k as usize + 1))
+        }
+        Timebase::Continuous => {
+            let tf = match o.t_final {
+                Some(tf) => tf,
+                None => match (o.dt, o.n_points) {
+                    (Some(dt), Some(n)) => dt * (n.max(2) - 1) as f64,
+                    _ => auto_t_final(g, o.settling_tolerance)?,
+                },
+            };
+            let dt = match (o.dt, o.n_points) {
+                (Some(dt), _) => dt,
+                (None, Some(n)) => tf / (n.max(2) - 1) as f64,
+                (None, None) => auto_dt(g, tf, o.max_points)?,
+            };
+            let k = (tf / dt).round();
+            if k + 1.0 > o.max_points as f64 {
+                return Err(too_many(k + 1.0, o.max_points));
+            }
+            Ok((tf, dt, k as usize + 1))
+        }
+    }
+}
+
+fn too_many(n: f64, max: usize) -> CoreError {
+    CoreError::invalid(format!(
+        "the time grid would have {n} points, above the limit of {max}; use a larger dt, fewer n_points or a shorter t_final"
+    ))
+    .at("n_points")
+}
+
+/// The step response and its information (module documentation).
+pub fn step(g: &Tf, o: &StepOptions) -> Result<StepResponse, CoreError> {
+    if !g.is_proper() {
+        return Err(CoreError::invalid(format!(
+            "the system is improper (numerator degree {} > denominator degree {}); its step response contains impulses",
+            g.num().degree(),
+            g.den().degree()
+        )));
+    }
+    let (_, dt, count) = step_grid(g, o)?;
+    let stable = strictly_stable(g)?;
+    let y_final = g.dc_gain().map(|k| k * o.amplitude);
+    let (t, y, info) = match g.timebase() {
+        Timebase::Discrete(ts) => {
+            let t: Vec<f64> = (0..count).map(|k| k as f64 * ts.get()).collect();
+            let y = discrete_response(g, &vec![o.amplitude; count]);
+            let info = if stable { discrete_info(&y, ts.get(), y_final.unwrap_or(0.0), o) } else { StepInfo::default() };
+            (t, y, info)
+        }
+        Timebase::Continuous => {
+            let sim = StepSim::new(g, o.amplitude)?;
+            let t: Vec<f64> = (0..count).map(|k| k as f64 * dt).collect();
+            let run = sim.run(&t, dt)?;
+            let info = if stable { continuous_info(&sim, &run, y_final.unwrap_or(0.0), o)? } else { StepInfo::default() };
+            (t, run.y, info)
+        }
+    };
+    if y.iter().any(|v| !v.is_finite()) {
+        return Err(CoreError::not_computable("the response overflows over this horizon; shorten t_final"));
+    }
+    Ok(StepResponse { t, y, info, stable })
+}
+
+// ------------------------------------------------------------------------------------
+// discrete
+// ------------------------------------------------------------------------------------
+
+/// The response of a discrete system to the input sequence `u` (u_k at k T), by its
+/// difference equation `y_k = sum b_i u_{k-i-lag} - sum a_i y_{k-i}` (den monic), delay
+/// included.
+pub fn discrete_response(g: &Tf, u: &[f64]) -> Vec<f64> {
+    let den = g.den().coeffs();
+    let num = g.num().coeffs();
+    let n = den.len() - 1;
+    let lag = g.delay_samples() + (n + 1 - num.len().min(n + 1));
+    let mut y = vec![0.0; u.len()];
+    for k in 0..u.len() {
+        let mut acc = 0.0;
+        for (i, &b) in num.iter().enumerate() {
+            let j = k as i64 - (lag + i) as i64;
+            if j >= 0 {
+                acc += b * u[j as usize];
+            }
+        }
+        for i in 1..=n.min(k) {
+            acc -= den[i] * y[k - i];
+        }
+        y[k] = acc;
+    }
+    y
+}
+
+fn discrete_info(y: &[f64], ts: f64, yf: f64, o: &StepOptions) -> StepInfo {
+    let k_last = y.len() - 1;
+    let mut info = StepInfo { steady_state: Some(yf), ..StepInfo::default() };
+    let (pk, pt) = y.iter().enumerate().fold((f64::NEG_INFINITY, 0), |acc, (k, v)| if v.abs() > acc.0 { (v.abs(), k) } else { acc });
+    info.peak = Some(pk);
+    info.peak_time = Some(pt as f64 * ts);
+    if yf == 0.0 {
+        return info;
+    }
+    let sgn = yf.signum();
+    let (yl, yh) = (o.rise_limits.0 * yf, o.rise_limits.1 * yf);
+    let beta = o.settling_tolerance * yf.abs();
+    let maxs = y.iter().map(|v| sgn * v).fold(f64::NEG_INFINITY, f64::max);
+    let mins = y.iter().map(|v| sgn * v).fold(f64::INFINITY, f64::min);
+    info.overshoot = Some((100.0 * (maxs - yf.abs()) / yf.abs()).max(0.0));
+    info.undershoot = Some((-100.0 * mins / yf.abs()).max(0.0));
+    if let Some(ihi) = y.iter().position(|v| sgn * (v - yh) >= 0.0) {
+        let ilo = y[..ihi].iter().rposition(|v| sgn * (v - yl) < 0.0);
+        let start = ilo.map(|i| (i + 1) as f64 * ts).unwrap_or(0.0);
+        info.rise_time = Some(ihi as f64 * ts - start);
+        let tail = &y[ihi..];
+        info.settling_min = Some(tail.iter().cloned().fold(f64::INFINITY, f64::min));
+        info.settling_max = Some(tail.iter().cloned().fold(f64::NEG_INFINITY, f64::max));
+    }
+    match y.iter().rposition(|v| (v - yf).abs() > beta) {
+        None => info.settling_time = Some(0.0),
+        Some(i) if i == k_last => {
+            info.settling_time = None;
+            info.settling_min = None;
+            info.settling_max = None;
+        }
+        Some(i) => info.settling_time = Some((i + 1) as f64 * ts),
+    }
+    info
+}
+
+// ------------------------------------------------------------------------------------
+// continuous
+// ------------------------------------------------------------------------------------
+
+/// Exact step simulation of a continuous system.
+struct StepSim {
+    n: usize,
+    a: Vec<f64>,
+    b: Vec<f64>,
+    c: Vec<f64>,
+    d: f64,
+    amp: f64,
+    tau: f64,
+    anorm: f64,
+}
+
+/// The simulated grid: samples and the state at every grid instant after the delay.
+struct Run {
+    y: Vec<f64>,
+    /// first grid index at or after tau
+    k0: usize,
+    /// undelayed state at each grid index >= k0 (row k - k0)
+    x: Vec<f64>,
+    /// time and state of the partial piece [tau, t_k0] when t_k0 > tau
+    dt: f64,
+    t: Vec<f64>,
+}
+
+fn matvec(n: usize, m: &[f64], x: &[f64], out: &mut [f64]) {
+    for i in 0..n {
+        let row = &m[i * n..(i + 1) * n];
+        out[i] = row.iter().zip(x).map(|(a, b)| a * b).sum();
+    }
+}
+
+impl StepSim {
+    fn new(g: &Tf, amp: f64) -> Result<StepSim, CoreError> {
+        let ss = realize(&g.without_delay())?;
+        let n = ss.order();
+        let mut a = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                a[i * n + j] = ss.a[(i, j)];
+            }
+        }
+        let anorm = (0..n).map(|i| (0..n).map(|j| a[i * n + j].abs()).sum::<f64>()).fold(0.0, f64::max);
+        Ok(StepSim {
+            n,
+            a,
+            b: ss.b.iter().copied().collect(),
+            c: ss.c.iter().copied().collect(),
+            d: ss.d,
+            amp,
+            tau: g.delay(),
+            anorm,
+        })
+    }
+
+    /// `(e^{Ah}, F1(h) amp)` as row-major matrix and vector.
+    fn exp_pair(&self, h: f64) -> Result<(Vec<f64>, Vec<f64>), CoreError> {
+        let n = self.n;
+        let mut m = Mat::zeros(n + 1, n + 1);
+        for i in 0..n {
+            for j in 0..n {
+                m[(i, j)] = self.a[i * n + j] * h;
+            }
+            m[(i, n)] = self.b[i] * h;
+        }
+        let e = linalg::expm(&m).map_err(|_| CoreError::not_computable("e^{A dt} overflows; use a smaller dt"))?;
+        let mut phi = vec![0.0; n * n];
+        let mut gam = vec![0.0; n];
+        for i in 0..n {
+            for j in 0..n {
+                phi[i * n + j] = e[(i, j)];
+            }
+            gam[i] = e[(i, n)] * self.amp;
+        }
+        Ok((phi, gam))
+    }
+
+    fn output(&self, x: &[f64]) -> f64 {
+        self.c.iter().zip(x).map(|(a, b)| a * b).sum::<f64>() + self.d * self.amp
+    }
+
+    fn advance(&self, phi: &[f64], gam: &[f64], x: &[f64], out: &mut [f64]) {
+        matvec(self.n, phi, x, out);
+        for i in 0..self.n {
+            out[i] += gam[i];
+        }
+    }
+
+    fn run(&self, t: &[f64], dt: f64) -> Result<Run, CoreError> {
+        let n = self.n;
+        let tol = 1e-9 * dt;
+        let k0 = t.iter().position(|&tk| tk >= self.tau - tol).unwrap_or(t.len());
+        let mut y = vec![0.0; t.len()];
+        let mut xs = vec![0.0; (t.len() - k0) * n];
+        if k0 < t.len() {
+            let s0 = (t[k0] - self.tau).max(0.0);
+            if s0 > 0.0 {
+                let (_, g0) = self.exp_pair(s0)?;
+                xs[..n].copy_from_slice(&g0);
+            }
+            let (phi, gam) = self.exp_pair(dt)?;
+            let mut next = vec![0.0; n];
+            for k in k0..t.len() {
+                let i = k - k0;
+                let x = &xs[i * n..(i + 1) * n];
+                y[k] = self.output(x);
+                if k + 1 < t.len() {
+                    self.advance(&phi, &gam, x, &mut next);
+                    xs[(i + 1) * n..(i + 2) * n].copy_from_slice(&next);
+                }
+            }
+        }
+        Ok(Run { y, k0, x: xs, dt, t: t.to_vec() })
+    }
+
+    /// Taylor coefficients (ascending) of y(s + h) for h in [0, len] from state x, with
+    /// `anorm len <= 1` assumed.
+    fn taylor(&self, x: &[f64], len: f64) -> Vec<f64> {
+        let n = self.n;
+        let mut coeffs = vec![self.output(x)];
+        if n == 0 {
+            return coeffs;
+        }
+        // v_1 = A x + b u; v_{j+1} = A v_j; y^(j) = c v_j
+        let mut v = vec![0.0; n];
+        matvec(n, &self.a, x, &mut v);
+        for i in 0..n {
+            v[i] += self.b[i] * self.amp;
+        }
+        let mut fact = 1.0;
+        let mut w = vec![0.0; n];
+        let scale = coeffs[0].abs().max(self.c.iter().map(|c| c.abs()).sum::<f64>() * x.iter().map(|v| v.abs()).fold(0.0, f64::max));
+        for j in 1..=40 {
+            fact *= j as f64;
+            let cj: f64 = self.c.iter().zip(&v).map(|(a, b)| a * b).sum::<f64>() / fact;
+            coeffs.push(cj);
+            let vnorm = v.iter().map(|x| x.abs()).fold(0.0, f64::max);
+            if j >= 3 && vnorm * len.powi(j as i32) / fact <= 1e-18 * scale.max(1e-300) {
+                break;
+            }
+            matvec(n, &self.a, &v, &mut w);
+            std::mem::swap(&mut v, &mut w);
+        }
+        coeffs
+    }
+}
+
+/// The exact response on one grid interval `[t0, t0 + len]` starting from state `x0`,
+/// split into sub-intervals with `|A| h <= 1`, each with its Taylor polynomial.
+struct Piece {
+    t0: f64,
+    h: f64,
+    polys: Vec<Vec<f64>>,
+}
+
+impl Piece {
+    fn new(sim: &StepSim, t0: f64, len: f64, x0: &[f64]) -> Result<Piece, CoreError> {
+        let m = if sim.anorm * len <= 1.0 { 1 } else { ((sim.anorm * len).ceil() as usize).min(1 << 16) };
+        let h = len / m as f64;
+        let mut polys = Vec::with_capacity(m);
+        let mut x = x0.to_vec();
+        if m == 1 {
+            polys.push(sim.taylor(&x, h));
+        } else {
+            let (phi, gam) = sim.exp_pair(h)?;
+            let mut next = vec![0.0; sim.n];
+            for _ in 0..m {
+                polys.push(sim.taylor(&x, h));
+                sim.advance(&phi, &gam, &x, &mut next);
+                std::mem::swap(&mut x, &mut next);
+            }
+        }
+        Ok(Piece { t0, h, polys })
+    }
+
+    fn locate(&self, t: f64) -> (usize, f64) {
+        let r = ((t - self.t0) / self.h).floor().max(0.0) as usize;
+        let i = r.min(self.polys.len() - 1);
+        (i, t - self.t0 - i as f64 * self.h)
+    }
+
+    fn y(&self, t: f64) -> f64 {
+        let (i, h) = self.locate(t);
+        self.polys[i].iter().rev().fold(0.0, |acc, &c| acc * h + c)
+    }
+
+    fn dy(&self, t: f64) -> f64 {
+        let (i, h) = self.locate(t);
+        let p = &self.polys[i];
+        let mut acc = 0.0;
+        for j in (1..p.len()).rev() {
+            acc = acc * h + j as f64 * p[j];
+        }
+        acc
+    }
+
+    fn end(&self) -> f64 {
+        self.t0 + self.h * self.polys.len() as f64
+    }
+}
+
+impl Run {
+    fn state(&self, k: usize, n: usize) -> &[f64] {
+        let i = k - self.k0;
+        &self.x[i * n..(i + 1) * n]
+    }
+
+    /// The piece ending at grid index k (k >= k0): [t_{k-1}, t_k], or [tau, t_k0].
+    fn piece_ending_at(&self, sim: &StepSim, k: usize) -> Result<Piece, CoreError> {
+        if k == self.k0 {
+            let len = (self.t[k] - sim.tau).max(0.0);
+            Piece::new(sim, sim.tau, len, &vec![0.0; sim.n])
+        } else {
+            Piece::new(sim, self.t[k - 1], self.dt, self.state(k - 1, sim.n))
+        }
+    }
+}
+
+/// Continuous step info with exact event times (module documentation).
+fn continuous_info(sim: &StepSim, run: &Run, yf: f64, o: &StepOptions) -> Result<StepInfo, CoreError> {
+    let y = &run.y;
+    let last = y.len() - 1;
+    let t_final = run.t[last];
+    let k0 = run.k0;
+    let mut info = StepInfo { steady_state: Some(yf), ..StepInfo::default() };
+    if k0 > last {
+        // the delay is longer than the horizon: y = 0 throughout
+        info.peak = Some(0.0);
+        info.peak_time = Some(0.0);
+        return Ok(info);
+    }
+    let y_tau = sim.d * sim.amp; // y(tau+)
+    // extremum of s*y (s = +1 max, -1 min) over [from_t, t_final], refined around the grid
+    let extremum = |s: f64, from_k: usize, from_t: f64, from_y: f64| -> Result<(f64, f64), CoreError> {
+        let mut best = (s * from_y, from_t);
+        let mut kbest = None;
+        for k in from_k.max(k0)..=last {
+            if run.t[k] >= from_t && s * y[k] > best.0 {
+                best = (s * y[k], run.t[k]);
+                kbest = Some(k);
+            }
+        }
+        if let Some(k) = kbest {
+            // look for an interior stationary point in the adjacent pieces
+            for kk in [k, k + 1] {
+                if kk < k0 || kk > last || (kk == k0 && run.t[k0] <= sim.tau) {
+                    continue;
+                }
+                let p = run.piece_ending_at(sim, kk)?;
+                let (a, b) = (p.t0.max(from_t), p.end());
+                if b <= a {
+                    continue;
+                }
+                let (da, db) = (p.dy(a), p.dy(b));
+                if s * da > 0.0 && s * db < 0.0
+                    && let Some(r) = brent(|t| p.dy(t), a, b, 0.0)
+                {
+                    let v = p.y(r);
+                    if s * v > best.0 {
+                        best = (s * v, r);
+                    }
+                }
+            }
+        }
+        Ok((s * best.0, best.1))
+    };
+    // peak = max |y| over [0, t_final]; y = 0 before tau
+    let (ymax, tmax) = extremum(1.0, k0, sim.tau, y_tau)?;
+    let (ymin, tmin) = extremum(-1.0, k0, sim.tau, y_tau)?;
+    let (pk, pt) = if ymax.abs() > ymin.abs() || (ymax.abs() == ymin.abs() && tmax <= tmin) {
+        (ymax.abs(), tmax)
+    } else {
+        (ymin.abs(), tmin)
+    };
+    let (pk, pt) = if pk > 0.0 { (pk, pt) } else { (0.0, 0.0) };
+    info.peak = Some(pk);
+    info.peak_time = Some(pt);
+    if yf == 0.0 {
+        return Ok(info);
+    }
+    let sgn = yf.signum();
+    let (maxs, mins) = if sgn > 0.0 { (ymax.max(0.0), ymin.min(0.0)) } else { (-ymin.min(0.0), -ymax.max(0.0)) };
+    info.overshoot = Some((100.0 * (maxs - yf.abs()) / yf.abs()).max(0.0));
+    info.undershoot = Some((-100.0 * mins / yf.abs()).max(0.0));
+    let yl = o.rise_limits.0 * yf;
+    let yh = o.rise_limits.1 * yf;
+    let beta = o.settling_tolerance * yf.abs();
+    // t_hi: first t with sgn (y - yh) >= 0
+    let g_hi = |v: f64| sgn * (v - yh);
+    let g_lo = |v: f64| sgn * (v - yl);
+    let mut t_hi = None;
+    if g_hi(y_tau) >= 0.0 {
+        t_hi = Some((sim.tau, k0));
+    } else if let Some(k) = (k0..=last).find(|&k| g_hi(y[k]) >= 0.0) {
+        let start_is_tau = k == k0;
+        if start_is_tau && run.t[k0] <= sim.tau {
+            t_hi = Some((run.t[k], k));
+        } else {
+            let p = run.piece_ending_at(sim, k)?;
+            let r = brent(|t| g_hi(p.y(t)), p.t0, p.end(), 0.0).unwrap_or(run.t[k]);
+            t_hi = Some((r, k));
+        }
+    }
+    if let Some((thi, khi)) = t_hi {
+        // t_lo: last rise through yl before t_hi
+        let mut t_lo = None;
+        let mut k = khi;
+        while k > k0 || (k == k0 && run.t[k0] > sim.tau) {
+            let p = run.piece_ending_at(sim, k)?;
+            let a = p.t0;
+            let b = p.end().min(thi);
+            let ya = if k == k0 { y_tau } else { y[k - 1] };
+            let yb = if b < p.end() { p.y(b) } else { y[k] };
+            if g_lo(ya) < 0.0 && g_lo(yb) >= 0.0 {
+                t_lo = Some(brent(|t| g_lo(p.y(t)), a, b, 0.0).unwrap_or(b));
+                break;
+            }
+            if k == k0 {
+                break;
+            }
+            k -= 1;
+        }
+        let t_lo = t_lo.unwrap_or(sim.tau);
+        info.rise_time = Some(thi - t_lo);
+        let y_at_hi = yh;
+        let (smax, _) = extremum(1.0, khi, thi, y_at_hi)?;
+        let (smin, _) = extremum(-1.0, khi, thi, y_at_hi)?;
+        info.settling_max = Some(smax);
+        info.settling_min = Some(smin);
+    }
+    // settling: last t with |y - yf| = beta
+    let outside = |v: f64| (v - yf).abs() > beta;
+    if outside(y[last]) {
+        info.settling_time = None;
+        info.settling_min = None;
+        info.settling_max = None;
+        return Ok(info);
+    }
+    let ks = (k0..last).rev().find(|&k| outside(y[k]));
+    let settle = match ks {
+        Some(k) => {
+            let p = run.piece_ending_at(sim, k + 1)?;
+            let upper = y[k] > yf;
+            let f = |t: f64| {
+                let v = p.y(t);
+                if upper { v - (yf + beta) } else { (yf - beta) - v }
+            };
+            brent(f, p.t0, p.end(), 0.0).unwrap_or(run.t[k + 1])
+        }
+        None => {
+            // inside at every grid instant from t_k0 on: the entry is at tau or in [tau, t_k0]
+            if !outside(y_tau) || run.t[k0] <= sim.tau {
+                sim.tau
+            } else {
+                let p = run.piece_ending_at(sim, k0)?;
+                let upper = y_tau > yf;
+                let f = |t: f64| {
+                    let v = p.y(t);
+                    if upper { v - (yf + beta) } else { (yf - beta) - v }
+                };
+                brent(f, p.t0, p.end(), 0.0).unwrap_or(run.t[k0])
+            }
+        }
+    };
+    info.settling_time = Some(settle.min(t_final));
+    Ok(info)
+}
+
+// ------------------------------------------------------------------------------------
+// other inputs
+// ------------------------------------------------------------------------------------
+
+/// An input signal for [`simulate`].
+#[derive(Clone, Copy, Debug)]
+pub enum Input<'a> {
+    /// Unit impulse (continuous: `y = c e^{At} b`, the direct term's impulse omitted;
+    /// discrete: the unit pulse at k = 0).
+    Impulse,
+    /// The monomial reference `r_i(t) = t^i / i!` (0 = step, 1 = ramp, 2 = parabola, ...).
+    Monomial(u32),
+    /// Samples `u_k` at the grid instants, held constant in between (continuous) or used
+    /// as the input sequence (discrete).
+    Samples(&'a [f64]),
+}
+
+/// The response to `input` at `t_k = k dt` (continuous) or `k T` (discrete), k < `count`,
+/// exact at the instants (module documentation). Delays included.
+pub fn simulate(g: &Tf, input: Input, dt: f64, count: usize) -> Result<Vec<f64>, CoreError> {
+    if !g.is_proper() {
+        return Err(CoreError::invalid("the system is improper; its response contains impulses"));
+    }
+    if let Input::Samples(u) = input
+        && u.len() != count
+    {
+        return Err(CoreError::invalid(format!("{} input samples for {count} instants", u.len())));
+    }
+    match g.timebase() {
+        Timebase::Discrete(ts) => {
+            let t = ts.get();
+            let u: Vec<f64> = match input {
+                Input::Impulse => (0..count).map(|k| if k == 0 { 1.0 } else { 0.0 }).collect(),
+                Input::Monomial(i) => (0..count).map(|k| monomial(k as f64 * t, i)).collect(),
+                Input::Samples(u) => u.to_vec(),
+            };
+            Ok(discrete_response(g, &u))
+        }
+        Timebase::Continuous => continuous_simulate(g, input, dt, count),
+    }
+}
+
+fn monomial(t: f64, i: u32) -> f64 {
+    (1..=i).fold(1.0, |acc, j| acc * t / j as f64)
+}
+
+fn continuous_simulate(g: &Tf, input: Input, dt: f64, count: usize) -> Result<Vec<f64>, CoreError> {
+    let ss = realize(&g.without_delay())?;
+    let n = ss.order();
+    let tau = g.delay();
+    let mut y = vec![0.0; count];
+    match input {
+        Input::Impulse | Input::Monomial(_) => {
+            // augmented chain: z = [x; w_i .. w_0], x' = A x + b w_i, w_j' = w_{j-1}, w_0' = 0
+            let i = match input {
+                Input::Monomial(i) => i as usize + 1,
+                _ => 0,
+            };
+            let m = n + i;
+            let mut big = Mat::zeros(m, m);
+            for r in 0..n {
+                for c in 0..n {
+                    big[(r, c)] = ss.a[(r, c)];
+                }
+                if i > 0 {
+                    big[(r, n)] = ss.b[r];
+                }
+            }
+            for j in 0..i.saturating_sub(1) {
+                big[(n + j, n + j + 1)] = 1.0;
+            }
+            let mut z0 = vec![0.0; m];
+            if i == 0 {
+                z0[..n].copy_from_slice(ss.b.as_slice());
+            } else {
+                z0[m - 1] = 1.0;
+            }
+            let out = |z: &[f64]| -> f64 {
+                let mut v: f64 = (0..n).map(|r| ss.c[r] * z[r]).sum();
+                if i > 0 {
+                    v += ss.d * z[n];
+                }
+                v
+            };
+            let expm_at = |h: f64| linalg::expm(&(&big * h)).map_err(|_| CoreError::not_computable("e^{A dt} overflows"));
+            let k0 = (0..count).find(|&k| k as f64 * dt >= tau - 1e-9 * dt).unwrap_or(count);
+            if k0 < count {
+                let s0 = (k0 as f64 * dt - tau).max(0.0);
+                let e0 = expm_at(s0)?;
+                let step = expm_at(dt)?;
+                let mut z = nalgebra::DVector::from_vec(z0);
+                z = &e0 * z;
+                for (k, yk) in y.iter_mut().enumerate().skip(k0) {
+                    *yk = out(z.as_slice());
+                    if k + 1 < count {
+                        z = &step * z;
+                    }
+                }
+            }
+        }
+        Input::Samples(u) => {
+            // delay tau = N dt + theta: on [t_k, t_k+theta) the held input is u_{k-N-1}, then u_{k-N}
+            let split = crate::core::discretize::split_delay(tau, dt);
+            let aug = |h: f64| -> Result<(Mat, nalgebra::DVector<f64>), CoreError> {
+                let mut mm = Mat::zeros(n + 1, n + 1);
+                for r in 0..n {
+                    for c in 0..n {
+                        mm[(r, c)] = ss.a[(r, c)] * h;
+                    }
+                    mm[(r, n)] = ss.b[r] * h;
+                }
+                let e = linalg::expm(&mm).map_err(|_| CoreError::not_computable("e^{A dt} overflows"))?;
+                Ok((e.view((0, 0), (n, n)).into_owned(), e.view((0, n), (n, 1)).column(0).into_owned()))
+            };
+            let theta = split.theta;
+            let (e1, g1) = aug(theta)?;
+            let (e2, g2) = aug(dt - theta)?;
+            let held = |k: i64| if k >= 0 && (k as usize) < count { u[k as usize] } else { 0.0 };
+            let mut x = nalgebra::DVector::<f64>::zeros(n);
+            let nd = split.whole as i64;
+            for k in 0..count {
+                let cur = held(k as i64 - nd);
+                y[k] = ss.c.dot(&x) + ss.d * if theta > 0.0 { held(k as i64 - nd - 1) } else { cur };
+                let prev = held(k as i64 - nd - 1);
+                let mid = if theta > 0.0 { &e1 * &x + &g1 * prev } else { x.clone() };
+                x = &e2 * mid + &g2 * cur;
+            }
+        }
+    }
+    Ok(y)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::core::poly::Poly;
+    use crate::core::system::SampleTime;
+
+    fn ctf(num: &[f64], den: &[f64], delay: f64) -> Tf {
+        Tf::new(Poly::new(num.to_vec()), Poly::new(den.to_vec()), Timebase::Continuous, delay).unwrap()
+    }
+
+    fn opts(tf: f64, dt: f64) -> StepOptions {
+        StepOptions { t_final: Some(tf), dt: Some(dt), ..StepOptions::default() }
+    }
+
+    #[test]
+    fn first_order_closed_forms() {
+        // K/(tau s + 1): rise tau ln 9, settling tau ln 50
+        let tau = 0.7;
+        let g = ctf(&[3.0], &[tau, 1.0], 0.0);
+        let r = step(&g, &opts(10.0, 0.013)).unwrap();
+        let i = r.info;
+        assert!((i.rise_time.unwrap() - tau * 9f64.ln()).abs() < 1e-12, "{:?}", i.rise_time);
+        assert!((i.settling_time.unwrap() - tau * 50f64.ln()).abs() < 1e-12, "{:?}", i.settling_time);
+        assert_eq!(i.steady_state, Some(3.0));
+        assert_eq!(i.overshoot, Some(0.0));
+        // y(t) = 3 (1 - e^{-t/tau}) on the grid
+        for (t, y) in r.t.iter().zip(&r.y) {
+            assert!((y - 3.0 * (1.0 - (-t / tau).exp())).abs() < 1e-13);
+        }
+    }
+
+    #[test]
+    fn second_order_closed_forms() {
+        let (wn, zeta) = (5.875f64, 0.4);
+        let g = ctf(&[wn * wn], &[1.0, 2.0 * zeta * wn, wn * wn], 0.0);
+        let r = step(&g, &opts(4.0, 0.01)).unwrap();
+        let wd = wn * (1.0 - zeta * zeta).sqrt();
+        let os = 100.0 * (-zeta * std::f64::consts::PI / (1.0 - zeta * zeta).sqrt()).exp();
+        assert!((r.info.peak_time.unwrap() - std::f64::consts::PI / wd).abs() < 1e-12);
+        assert!((r.info.overshoot.unwrap() - os).abs() < 1e-10);
+    }
+
+    #[test]
+    fn info_does_not_depend_on_the_grid() {
+        let g = ctf(&[8.0, 18.0, 32.0], &[1.0, 6.0, 14.0, 24.0], 0.3);
+        let a = step(&g, &opts(8.0, 0.002)).unwrap().info;
+        let b = step(&g, &opts(8.0, 0.001)).unwrap().info;
+        for (x, y) in [
+            (a.rise_time, b.rise_time),
+            (a.settling_time, b.settling_time),
+            (a.peak, b.peak),
+            (a.peak_time, b.peak_time),
+            (a.overshoot, b.overshoot),
+            (a.settling_min, b.settling_min),
+        ] {
+            let (x, y) = (x.unwrap(), y.unwrap());
+            assert!((x - y).abs() <= 1e-9 * y.abs(), "{x} vs {y}");
+        }
+    }
+
+    #[test]
+    fn unstable_has_no_info() {
+        let tb = Timebase::Discrete(SampleTime::new(1.0).unwrap());
+        let g = Tf::new(Poly::new(vec![1.0, 0.0]), Poly::new(vec![1.0, 3.0, 2.0]), tb, 0.0).unwrap();
+        let r = step(&g, &StepOptions { t_final: Some(10.0), ..StepOptions::default() }).unwrap();
+        assert!(!r.stable);
+        assert_eq!(r.info, StepInfo::default());
+        assert_eq!(r.y[..6], [0.0, 1.0, -2.0, 5.0, -10.0, 21.0]);
+    }
+
+    #[test]
+    fn ramp_and_impulse_closed_forms() {
+        // 1/(s+1): impulse e^{-t}; ramp t - 1 + e^{-t}
+        let g = ctf(&[1.0], &[1.0, 1.0], 0.0);
+        let imp = simulate(&g, Input::Impulse, 0.1, 30).unwrap();
+        let ramp = simulate(&g, Input::Monomial(1), 0.1, 30).unwrap();
+        for k in 0..30 {
+            let t = k as f64 * 0.1;
+            assert!((imp[k] - (-t).exp()).abs() < 1e-14);
+            assert!((ramp[k] - (t - 1.0 + (-t).exp())).abs() < 1e-14);
+        }
+        // held samples with a fractional delay: a constant input is a delayed step
+        let gd = ctf(&[1.0], &[1.0, 1.0], 0.25);
+        let u = vec![1.0; 20];
+        let y = simulate(&gd, Input::Samples(&u), 0.1, 20).unwrap();
+        for k in 0..20 {
+            let t = k as f64 * 0.1 - 0.25;
+            let want = if t > 0.0 { 1.0 - (-t).exp() } else { 0.0 };
+            assert!((y[k] - want).abs() < 1e-13, "{k}: {} vs {want}", y[k]);
+        }
+    }
+}
