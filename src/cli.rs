@@ -36,7 +36,11 @@ fn read_line(input: &mut impl BufRead, buf: &mut Vec<u8>) -> io::Result<Option<b
             None => (chunk.len(), false),
         };
         if !too_long {
-            let body = if done { &chunk[..take - 1] } else { &chunk[..take] };
+            let body = if done {
+                &chunk[..take - 1]
+            } else {
+                &chunk[..take]
+            };
             if buf.len() + body.len() > MAX_LINE_BYTES {
                 too_long = true;
                 buf.clear();
@@ -53,7 +57,11 @@ fn read_line(input: &mut impl BufRead, buf: &mut Vec<u8>) -> io::Result<Option<b
 
 /// Runs every line of `input` through `api::execute`, writing one result line per item.
 /// Fails only when the input cannot be read or the output cannot be written.
-pub fn run_batch(mut input: impl BufRead, mut output: impl Write, limits: &Limits) -> io::Result<Summary> {
+pub fn run_batch(
+    mut input: impl BufRead,
+    mut output: impl Write,
+    limits: &Limits,
+) -> io::Result<Summary> {
     let mut summary = Summary::default();
     let mut buf = Vec::new();
     while let Some(ok) = read_line(&mut input, &mut buf)? {

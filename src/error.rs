@@ -84,12 +84,22 @@ pub struct ErrorBody {
 impl ApiError {
     /// A new error.
     pub fn new(kind: ErrorKind, message: impl Into<String>) -> Self {
-        ApiError { kind, message: message.into(), field: None, retry_after: None }
+        ApiError {
+            kind,
+            message: message.into(),
+            field: None,
+            retry_after: None,
+        }
     }
 
     /// An invalid-argument error about `field` (a JSON pointer).
     pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
-        ApiError { kind: ErrorKind::InvalidArgument, message: message.into(), field: Some(field.into()), retry_after: None }
+        ApiError {
+            kind: ErrorKind::InvalidArgument,
+            message: message.into(),
+            field: Some(field.into()),
+            retry_after: None,
+        }
     }
 
     /// Sets the field pointer.
@@ -116,12 +126,20 @@ impl ApiError {
 
     /// The batch-line form.
     pub fn body(&self) -> ErrorBody {
-        ErrorBody { code: self.kind.code().to_string(), message: self.message.clone(), field: self.field.clone() }
+        ErrorBody {
+            code: self.kind.code().to_string(),
+            message: self.message.clone(),
+            field: self.field.clone(),
+        }
     }
 
     /// Converts a core error concerning the input found at `base` (a JSON pointer of the
     /// argument the core routine was given, used when the core names none).
-    pub fn from_core(e: CoreError, pointer_of: impl Fn(&'static str) -> String, base: &str) -> Self {
+    pub fn from_core(
+        e: CoreError,
+        pointer_of: impl Fn(&'static str) -> String,
+        base: &str,
+    ) -> Self {
         let kind = match e.kind {
             CoreErrorKind::InvalidInput => ErrorKind::InvalidArgument,
             CoreErrorKind::NotComputable => ErrorKind::OutOfRange,
@@ -134,7 +152,12 @@ impl ApiError {
             field.push('/');
             field.push_str(m);
         }
-        ApiError { kind, message: e.message, field: Some(field), retry_after: None }
+        ApiError {
+            kind,
+            message: e.message,
+            field: Some(field),
+            retry_after: None,
+        }
     }
 }
 

@@ -10,7 +10,11 @@ use pulso::api::Limits;
 use pulso::cli::run_batch;
 
 #[derive(Parser)]
-#[command(name = "pulso", version, about = "Analysis of sampled-data control systems")]
+#[command(
+    name = "pulso",
+    version,
+    about = "Analysis of sampled-data control systems"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,

@@ -94,7 +94,10 @@ pub fn run(req: &AnalyzeRequest, limits: &Limits) -> Result<AnalyzeResponse, Api
     if n > limits.max_impulse_samples as u64 {
         return Err(ApiError::invalid(
             "/n_samples",
-            format!("n_samples {n} is above the limit of {} (configurable: max_impulse_samples)", limits.max_impulse_samples),
+            format!(
+                "n_samples {n} is above the limit of {} (configurable: max_impulse_samples)",
+                limits.max_impulse_samples
+            ),
         ));
     }
     let a = analyze(&g, n as usize).map_err(|e| core_err(e, "/system"))?;
@@ -124,7 +127,11 @@ pub fn run(req: &AnalyzeRequest, limits: &Limits) -> Result<AnalyzeResponse, Api
                 .partial_fractions
                 .terms
                 .iter()
-                .map(|t| TermOut { pole: t.pole.into(), power: t.power as u32, residue: t.residue.into() })
+                .map(|t| TermOut {
+                    pole: t.pole.into(),
+                    power: t.power as u32,
+                    residue: t.residue.into(),
+                })
                 .collect(),
             direct: a.partial_fractions.direct.clone(),
         },

@@ -26,7 +26,12 @@ pub struct BatchResult {
 impl BatchResult {
     /// A failed item.
     pub fn failed(id: Value, e: &ApiError) -> Self {
-        BatchResult { id, ok: false, result: None, error: Some(e.body()) }
+        BatchResult {
+            id,
+            ok: false,
+            result: None,
+            error: Some(e.body()),
+        }
     }
 }
 
@@ -49,49 +54,82 @@ pub struct BatchResponse {
 /// the item's pointer (`/op`, `/params/...`).
 pub fn parse_item(item: Value) -> (Value, Result<Request, ApiError>) {
     let Value::Object(mut obj) = item else {
-        return (Value::Null, Err(ApiError::new(ErrorKind::InvalidArgument, "a batch item must be a JSON object {\"id\", \"op\", \"params\"}").with_field("")));
+        return (
+            Value::Null,
+            Err(ApiError::new(
+                ErrorKind::InvalidArgument,
+                "a batch item must be a JSON object {\"id\", \"op\", \"params\"}",
+            )
+            .with_field("")),
+        );
     };
     let id = obj.remove("id").unwrap_or(Value::Null);
     for key in obj.keys() {
         if key != "op" && key != "params" {
-            let e = ApiError::invalid(format!("/{key}"), format!("unknown member '{key}'; a batch item has id, op and params"));
+            let e = ApiError::invalid(
+                format!("/{key}"),
+                format!("unknown member '{key}'; a batch item has id, op and params"),
+            );
             return (id, Err(e));
         }
     }
     let op = match obj.remove("op") {
         Some(Value::String(s)) => s,
-        Some(_) => return (id, Err(ApiError::invalid("/op", "op must be a string naming the operation"))),
-        None => return (id, Err(ApiError::invalid("/op", "op is missing (e.g. \"c2d\")"))),
+        Some(_) => {
+            return (
+                id,
+                Err(ApiError::invalid(
+                    "/op",
+                    "op must be a string naming the operation",
+                )),
+            );
+        }
+        None => {
+            return (
+                id,
+                Err(ApiError::invalid("/op", "op is missing (e.g. \"c2d\")")),
+            );
+        }
     };
     let Some(op) = Op::from_name(&op) else {
         let names: Vec<&str> = Op::ALL.iter().map(|o| o.name()).collect();
-        let e = ApiError::new(ErrorKind::Unimplemented, format!("unknown op '{op}'; accepted: {}", names.join(", "))).with_field("/op");
+        let e = ApiError::new(
+            ErrorKind::Unimplemented,
+            format!("unknown op '{op}'; accepted: {}", names.join(", ")),
+        )
+        .with_field("/op");
         return (id, Err(e));
     };
-    let params = obj.remove("params").unwrap_or(Value::Object(Default::default()));
-    (id, Request::from_value(op, params).map_err(|e| e.under("/params")))
+    let params = obj
+        .remove("params")
+        .unwrap_or(Value::Object(Default::default()));
+    (
+        id,
+        Request::from_value(op, params).map_err(|e| e.under("/params")),
+    )
 }
 
 /// Runs one item.
 pub fn run_item(item: Value, limits: &Limits) -> BatchResult {
     let (id, req) = parse_item(item);
     match req.and_then(|r| execute(&r, limits).map_err(|e| e.under("/params"))) {
-        Ok(result) => BatchResult { id, ok: true, result: Some(result), error: None },
+        Ok(result) => BatchResult {
+            id,
+            ok: true,
+            result: Some(result),
+            error: None,
+        },
         Err(e) => BatchResult::failed(id, &e),
     }
 }
 
-/// Parses one NDJSON line (not valid JSON: an error result with id and field null).
-pub fn parse_line(line: &[u8]) -> Result<Value, BatchResult> {
-    serde_json::from_slice::<Value>(line).map_err(|e| BatchResult {
-        id: Value::Null,
-        ok: false,
-        result: None,
-        error: Some(ErrorBody {
-            code: ErrorKind::InvalidArgument.code().into(),
-            message: format!("the line is not valid JSON: {e}"),
-            field: None,
-        }),
+/// Parses one NDJSON line; a line that is not valid JSON gives the error of its result
+/// line (whose id and field are null).
+pub fn parse_line(line: &[u8]) -> Result<Value, ErrorBody> {
+    serde_json::from_slice::<Value>(line).map_err(|e| ErrorBody {
+        code: ErrorKind::InvalidArgument.code().into(),
+        message: format!("the line is not valid JSON: {e}"),
+        field: None,
     })
 }
 
@@ -99,7 +137,12 @@ pub fn parse_line(line: &[u8]) -> Result<Value, BatchResult> {
 pub fn run_line(line: &[u8], limits: &Limits) -> BatchResult {
     match parse_line(line) {
         Ok(v) => run_item(v, limits),
-        Err(r) => r,
+        Err(error) => BatchResult {
+            id: Value::Null,
+            ok: false,
+            result: None,
+            error: Some(error),
+        },
     }
 }
 

@@ -54,7 +54,10 @@ pub fn parse_method(name: &str, prewarp: Option<f64>, ptr: &str) -> Result<Metho
         "backward_euler" | "backward" | "right_rectangle" => Method::BackwardEuler,
         "simpson" => Method::Simpson,
         _ => {
-            return Err(ApiError::invalid(ptr, format!("unknown method '{name}'; accepted: {METHOD_NAMES}")));
+            return Err(ApiError::invalid(
+                ptr,
+                format!("unknown method '{name}'; accepted: {METHOD_NAMES}"),
+            ));
         }
     };
     Ok(m)
@@ -73,13 +76,23 @@ pub fn run(req: &C2dRequest, limits: &Limits) -> Result<C2dResponse, ApiError> {
     if let Some(w) = req.prewarp_frequency
         && !w.is_finite()
     {
-        return Err(ApiError::invalid("/prewarp_frequency", "the prewarp frequency must be a finite number in rad/s"));
+        return Err(ApiError::invalid(
+            "/prewarp_frequency",
+            "the prewarp frequency must be a finite number in rad/s",
+        ));
     }
-    let method = parse_method(req.method.as_deref().unwrap_or("zoh"), req.prewarp_frequency, "/method")?;
+    let method = parse_method(
+        req.method.as_deref().unwrap_or("zoh"),
+        req.prewarp_frequency,
+        "/method",
+    )?;
     if req.prewarp_frequency.is_some() && !matches!(method, Method::Tustin { .. }) {
         return Err(ApiError::invalid(
             "/prewarp_frequency",
-            format!("prewarp_frequency applies to tustin only, not to {}", method.name()),
+            format!(
+                "prewarp_frequency applies to tustin only, not to {}",
+                method.name()
+            ),
         ));
     }
     let split = split_delay(g.delay(), ts.get());

@@ -9,7 +9,10 @@ use crate::core::discretize::Method;
 pub type Conventions = BTreeMap<String, String>;
 
 fn map(pairs: &[(&str, &str)]) -> Conventions {
-    pairs.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect()
+    pairs
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect()
 }
 
 const COEFFS: (&str, &str) = ("coefficient_order", "highest_power_first");
@@ -17,7 +20,11 @@ const COEFFS: (&str, &str) = ("coefficient_order", "highest_power_first");
 /// c2d conventions for one method.
 pub fn c2d(method: Method) -> Conventions {
     let mut c = map(&[COEFFS, ("normalisation", "monic_den_common_power_removed")]);
-    let delay = if method.exact_delay() { "exact_modified_z" } else { "rounded_to_whole_samples" };
+    let delay = if method.exact_delay() {
+        "exact_modified_z"
+    } else {
+        "rounded_to_whole_samples"
+    };
     c.insert("fractional_delay".into(), delay.into());
     match method {
         Method::Impulse => {
@@ -32,21 +39,34 @@ pub fn c2d(method: Method) -> Conventions {
             c.insert("foh".into(), "triangle_hold".into());
         }
         Method::Matched => {
-            c.insert("matched".into(), "matlab: zeros at z=-1 up to relative degree 1, low-frequency gain matched".into());
+            c.insert(
+                "matched".into(),
+                "matlab: zeros at z=-1 up to relative degree 1, low-frequency gain matched".into(),
+            );
         }
         Method::Tustin { prewarp } => {
             c.insert(
                 "tustin".into(),
-                if prewarp.is_some() { "s=(w/tan(wT/2))(z-1)/(z+1)".into() } else { "s=(2/T)(z-1)/(z+1)".into() },
+                if prewarp.is_some() {
+                    "s=(w/tan(wT/2))(z-1)/(z+1)".into()
+                } else {
+                    "s=(2/T)(z-1)/(z+1)".into()
+                },
             );
         }
         Method::Simpson => {
-            c.insert("simpson".into(), "s=(3/T)(z^2-1)/(z^2+4z+1), order doubles".into());
+            c.insert(
+                "simpson".into(),
+                "s=(3/T)(z^2-1)/(z^2+4z+1), order doubles".into(),
+            );
         }
         _ => {}
     }
     if method.exact_delay() && matches!(method, Method::Zoh | Method::Foh) {
-        c.insert("fractional_delay_pole".into(), "extra pole at z=0 kept in den".into());
+        c.insert(
+            "fractional_delay_pole".into(),
+            "extra pole at z=0 kept in den".into(),
+        );
     }
     c
 }
@@ -55,14 +75,26 @@ pub fn c2d(method: Method) -> Conventions {
 pub fn feedback(hybrid: bool, hold: &str) -> Conventions {
     let mut c = map(&[
         COEFFS,
-        ("sign", "-1 = negative feedback: Y/R = C P / (1 - sign C P H)"),
-        ("cancellation", "none beyond common z^k / s^k (minreal is opt-in)"),
+        (
+            "sign",
+            "-1 = negative feedback: Y/R = C P / (1 - sign C P H)",
+        ),
+        (
+            "cancellation",
+            "none beyond common z^k / s^k (minreal is opt-in)",
+        ),
         ("discrete_delays", "folded into den"),
-        ("stable", "every closed-loop pole strictly inside (before any minreal)"),
+        (
+            "stable",
+            "every closed-loop pole strictly inside (before any minreal)",
+        ),
     ]);
     if hybrid {
         c.insert("hybrid_hold".into(), hold.into());
-        c.insert("hybrid_sampling".into(), "plant replaced by its exact hold equivalent; output sampled at kT".into());
+        c.insert(
+            "hybrid_sampling".into(),
+            "plant replaced by its exact hold equivalent; output sampled at kT".into(),
+        );
     }
     c
 }
@@ -76,10 +108,16 @@ pub fn analyze(discrete: bool) -> Conventions {
         ("type", "poles minus zeros at s=0 (z=1)"),
     ]);
     if discrete {
-        c.insert("partial_fractions".into(), "G(z)/z expanded (G = sum r z/(z-p)^k)".into());
+        c.insert(
+            "partial_fractions".into(),
+            "G(z)/z expanded (G = sum r z/(z-p)^k)".into(),
+        );
         c.insert("modes".into(), "s = ln(z)/T, principal branch".into());
     } else {
-        c.insert("partial_fractions".into(), "G(s) = sum r/(s-p)^k + direct".into());
+        c.insert(
+            "partial_fractions".into(),
+            "G(s) = sum r/(s-p)^k + direct".into(),
+        );
     }
     c
 }
@@ -91,23 +129,41 @@ pub fn margins() -> Conventions {
         ("phase_margin_range", "[-180, 180)"),
         ("delay_margin", "minimum over all gain crossovers"),
         ("phase_crossover_at_zero_and_nyquist", "counted"),
-        ("crossings", "exact (polynomial roots or Brent), not read off a grid"),
-        ("stable", "closed-loop poles / Nyquist criterion, never from margin signs"),
+        (
+            "crossings",
+            "exact (polynomial roots or Brent), not read off a grid",
+        ),
+        (
+            "stable",
+            "closed-loop poles / Nyquist criterion, never from margin signs",
+        ),
     ])
 }
 
 /// step conventions.
 pub fn step(discrete: bool) -> Conventions {
     let mut c = map(&[
-        ("rise_time", "first reach of the high level minus the last rise through the low level before it"),
-        ("settling_time", "last exit from the band |y - y_final| <= tol*|y_final|"),
+        (
+            "rise_time",
+            "first reach of the high level minus the last rise through the low level before it",
+        ),
+        (
+            "settling_time",
+            "last exit from the band |y - y_final| <= tol*|y_final|",
+        ),
         ("overshoot_reference", "y_initial = 0"),
         ("unstable_info", "null"),
     ]);
     if discrete {
-        c.insert("discrete_settling".into(), "first sample from which every later sample stays in the band".into());
+        c.insert(
+            "discrete_settling".into(),
+            "first sample from which every later sample stays in the band".into(),
+        );
     } else {
-        c.insert("event_times".into(), "exact events of the analytic response (root-finding), not grid points".into());
+        c.insert(
+            "event_times".into(),
+            "exact events of the analytic response (root-finding), not grid points".into(),
+        );
     }
     c
 }
@@ -115,8 +171,14 @@ pub fn step(discrete: bool) -> Conventions {
 /// frequency conventions.
 pub fn frequency() -> Conventions {
     map(&[
-        ("phase", "degrees, unwrapped from the lowest frequency; integrators start at -90*type"),
-        ("bandwidth", "first frequency where |G| = |G(0)| - 3 dB, exact"),
+        (
+            "phase",
+            "degrees, unwrapped from the lowest frequency; integrators start at -90*type",
+        ),
+        (
+            "bandwidth",
+            "first frequency where |G| = |G(0)| - 3 dB, exact",
+        ),
         ("units", "rad/s"),
     ])
 }

@@ -65,25 +65,44 @@ pub fn run(req: &FeedbackRequest, limits: &Limits) -> Result<FeedbackResponse, A
     let sensor = build_optional(req.sensor.as_ref(), "/sensor", limits)?;
     let sign = req.sign.unwrap_or(-1.0);
     if sign != -1.0 && sign != 1.0 {
-        return Err(ApiError::invalid("/sign", format!("sign must be -1 (negative feedback) or 1 (positive), got {sign}")));
+        return Err(ApiError::invalid(
+            "/sign",
+            format!("sign must be -1 (negative feedback) or 1 (positive), got {sign}"),
+        ));
     }
-    let hold_name = req.hold.as_deref().unwrap_or("zoh").trim().to_ascii_lowercase();
+    let hold_name = req
+        .hold
+        .as_deref()
+        .unwrap_or("zoh")
+        .trim()
+        .to_ascii_lowercase();
     let hold = match hold_name.as_str() {
         "zoh" => HoldKind::Zoh,
         "foh" => HoldKind::Foh,
-        other => return Err(ApiError::invalid("/hold", format!("unknown hold '{other}'; accepted: zoh, foh"))),
+        other => {
+            return Err(ApiError::invalid(
+                "/hold",
+                format!("unknown hold '{other}'; accepted: zoh, foh"),
+            ));
+        }
     };
     if let Some(n) = req.pade_order
         && n as usize > limits.max_pade_order
     {
         return Err(ApiError::invalid(
             "/pade_order",
-            format!("pade_order {n} is above the limit of {} (configurable: max_pade_order)", limits.max_pade_order),
+            format!(
+                "pade_order {n} is above the limit of {} (configurable: max_pade_order)",
+                limits.max_pade_order
+            ),
         ));
     }
     let tol = req.minreal_tolerance.unwrap_or(MINREAL_TOL);
     if !(tol.is_finite() && tol > 0.0 && tol < 1.0) {
-        return Err(ApiError::invalid("/minreal_tolerance", "minreal_tolerance must be a number in (0, 1)"));
+        return Err(ApiError::invalid(
+            "/minreal_tolerance",
+            "minreal_tolerance must be a number in (0, 1)",
+        ));
     }
     // delays must fit the limit once folded
     let total_order = [Some(&plant), controller.as_ref(), sensor.as_ref()]
@@ -92,7 +111,10 @@ pub fn run(req: &FeedbackRequest, limits: &Limits) -> Result<FeedbackResponse, A
         .map(|x| x.order() + x.delay_samples())
         .sum::<usize>();
     if total_order > limits.max_order + limits.max_delay_samples {
-        return Err(ApiError::invalid("/plant", "the loop is too large (orders plus folded delays)"));
+        return Err(ApiError::invalid(
+            "/plant",
+            "the loop is too large (orders plus folded delays)",
+        ));
     }
     let spec = LoopSpec {
         plant,
@@ -111,7 +133,9 @@ pub fn run(req: &FeedbackRequest, limits: &Limits) -> Result<FeedbackResponse, A
         if removed > 0 {
             warnings.push(WarningOut {
                 code: "minreal_cancelled".into(),
-                message: format!("minreal cancelled {removed} pole/zero pair(s) within relative tolerance {tol}"),
+                message: format!(
+                    "minreal cancelled {removed} pole/zero pair(s) within relative tolerance {tol}"
+                ),
             });
         }
         m

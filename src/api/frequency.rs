@@ -53,22 +53,39 @@ pub struct FrequencyResponse {
 }
 
 /// The frequency grid of a request.
-pub fn grid(req: &FrequencyRequest, g: &crate::core::system::Tf, limits: &Limits) -> Result<Vec<f64>, ApiError> {
+pub fn grid(
+    req: &FrequencyRequest,
+    g: &crate::core::system::Tf,
+    limits: &Limits,
+) -> Result<Vec<f64>, ApiError> {
     if let Some(w) = &req.frequencies {
         if req.w_min.is_some() || req.w_max.is_some() || req.n_points.is_some() {
-            return Err(ApiError::invalid("/frequencies", "give frequencies, or w_min/w_max/n_points, not both"));
+            return Err(ApiError::invalid(
+                "/frequencies",
+                "give frequencies, or w_min/w_max/n_points, not both",
+            ));
         }
         if w.is_empty() {
-            return Err(ApiError::invalid("/frequencies", "frequencies is empty; give at least one frequency in rad/s"));
+            return Err(ApiError::invalid(
+                "/frequencies",
+                "frequencies is empty; give at least one frequency in rad/s",
+            ));
         }
         if w.len() > limits.max_frequencies {
             return Err(ApiError::invalid(
                 "/frequencies",
-                format!("{} frequencies are above the limit of {} (configurable: max_frequencies)", w.len(), limits.max_frequencies),
+                format!(
+                    "{} frequencies are above the limit of {} (configurable: max_frequencies)",
+                    w.len(),
+                    limits.max_frequencies
+                ),
             ));
         }
         if let Some(i) = w.iter().position(|x| !(x.is_finite() && *x > 0.0)) {
-            return Err(ApiError::invalid(format!("/frequencies/{i}"), "frequencies must be finite numbers > 0 (rad/s)"));
+            return Err(ApiError::invalid(
+                format!("/frequencies/{i}"),
+                "frequencies must be finite numbers > 0 (rad/s)",
+            ));
         }
         return Ok(w.clone());
     }
@@ -78,7 +95,10 @@ pub fn grid(req: &FrequencyRequest, g: &crate::core::system::Tf, limits: &Limits
         Some(n) => {
             return Err(ApiError::invalid(
                 "/n_points",
-                format!("n_points must lie in [1, {}] (configurable: max_points), got {n}", limits.max_points),
+                format!(
+                    "n_points must lie in [1, {}] (configurable: max_points), got {n}",
+                    limits.max_points
+                ),
             ));
         }
     };
@@ -86,7 +106,10 @@ pub fn grid(req: &FrequencyRequest, g: &crate::core::system::Tf, limits: &Limits
         if let Some(x) = v
             && !(x.is_finite() && x > 0.0)
         {
-            return Err(ApiError::invalid(p, format!("must be a finite frequency > 0 in rad/s (got {x})")));
+            return Err(ApiError::invalid(
+                p,
+                format!("must be a finite frequency > 0 in rad/s (got {x})"),
+            ));
         }
     }
     match (req.w_min, req.w_max) {
@@ -96,7 +119,10 @@ pub fn grid(req: &FrequencyRequest, g: &crate::core::system::Tf, limits: &Limits
             let lo = lo.unwrap_or(auto[0]);
             let hi = hi.unwrap_or(auto[1]);
             if lo >= hi {
-                return Err(ApiError::invalid("/w_max", format!("w_max ({hi}) must be greater than w_min ({lo})")));
+                return Err(ApiError::invalid(
+                    "/w_max",
+                    format!("w_max ({hi}) must be greater than w_min ({lo})"),
+                ));
             }
             Ok(log_grid(lo, hi, n))
         }

@@ -89,9 +89,31 @@ pub fn run(req: &MarginsRequest, limits: &Limits) -> Result<MarginsResponse, Api
         delay_margin_samples: m.delay_margin_samples,
         stable: m.stable,
         all: AllMargins {
-            gain_margins: m.gain_margins.iter().map(|g| GainMarginOut { value: g.value, db: g.db, frequency: g.frequency }).collect(),
-            phase_margins: m.phase_margins.iter().map(|p| MarginOut { value: p.value, frequency: p.frequency }).collect(),
-            delay_margins: m.delay_margins.iter().map(|d| MarginOut { value: d.value, frequency: d.frequency }).collect(),
+            gain_margins: m
+                .gain_margins
+                .iter()
+                .map(|g| GainMarginOut {
+                    value: g.value,
+                    db: g.db,
+                    frequency: g.frequency,
+                })
+                .collect(),
+            phase_margins: m
+                .phase_margins
+                .iter()
+                .map(|p| MarginOut {
+                    value: p.value,
+                    frequency: p.frequency,
+                })
+                .collect(),
+            delay_margins: m
+                .delay_margins
+                .iter()
+                .map(|d| MarginOut {
+                    value: d.value,
+                    frequency: d.frequency,
+                })
+                .collect(),
         },
         conventions: conventions::margins(),
     })

@@ -33,14 +33,27 @@ pub struct WarningOut {
 
 impl From<Warning> for WarningOut {
     fn from(w: Warning) -> Self {
-        WarningOut { code: w.code.to_string(), message: w.message }
+        WarningOut {
+            code: w.code.to_string(),
+            message: w.message,
+        }
     }
 }
 
 /// A core error about the argument at JSON pointer `base`.
 pub(crate) fn core_err(e: CoreError, base: &str) -> ApiError {
     let b = base.to_string();
-    ApiError::from_core(e, move |a| if a == "system" { b.clone() } else { format!("/{a}") }, base)
+    ApiError::from_core(
+        e,
+        move |a| {
+            if a == "system" {
+                b.clone()
+            } else {
+                format!("/{a}")
+            }
+        },
+        base,
+    )
 }
 
 /// The operations.
@@ -62,7 +75,14 @@ pub enum Op {
 
 impl Op {
     /// Every operation, in documentation order.
-    pub const ALL: [Op; 6] = [Op::C2d, Op::Feedback, Op::Margins, Op::Step, Op::Analyze, Op::Frequency];
+    pub const ALL: [Op; 6] = [
+        Op::C2d,
+        Op::Feedback,
+        Op::Margins,
+        Op::Step,
+        Op::Analyze,
+        Op::Frequency,
+    ];
 
     /// The operation's name (batch `op`, URL segment).
     pub fn name(self) -> &'static str {
@@ -82,8 +102,10 @@ impl Op {
     }
 }
 
-/// A request of any operation.
+/// A request of any operation. (Built once per call and consumed; boxing the variants
+/// would buy nothing.)
 #[derive(Clone, Debug, PartialEq)]
+#[allow(clippy::large_enum_variant)]
 pub enum Request {
     /// c2d
     C2d(c2d::C2dRequest),
@@ -167,7 +189,10 @@ impl Request {
                 .or(s.a.as_ref().map(|a| a.len()))
         };
         match self {
-            Request::C2d(r) => (Some(r.method.clone().unwrap_or_else(|| "zoh".into())), order(&r.system)),
+            Request::C2d(r) => (
+                Some(r.method.clone().unwrap_or_else(|| "zoh".into())),
+                order(&r.system),
+            ),
             Request::Feedback(r) => (None, order(&r.plant)),
             Request::Analyze(r) => (None, order(&r.system)),
             Request::Margins(r) => (None, order(&r.system)),
@@ -234,18 +259,23 @@ fn path_error(e: serde_path_to_error::Error<serde_json::Error>) -> ApiError {
         Some(i) => msg[..i].to_string(),
         None => msg,
     };
-    if msg.starts_with("missing field") || msg.starts_with("unknown field") {
-        if let Some(name) = backticked(&msg) {
-            pointer.push('/');
-            pointer.push_str(&pointer_token(name));
-        }
+    if msg.starts_with("missing field")
+        && let Some(name) = backticked(&msg)
+    {
+        pointer.push('/');
+        pointer.push_str(&pointer_token(name));
     }
     let message = if msg.starts_with("invalid type") && msg.contains("expected f64") {
         format!("{msg} (numbers must be JSON numbers; NaN and infinity are not accepted)")
     } else {
         msg
     };
-    ApiError { kind: ErrorKind::InvalidArgument, message, field: Some(pointer), retry_after: None }
+    ApiError {
+        kind: ErrorKind::InvalidArgument,
+        message,
+        field: Some(pointer),
+        retry_after: None,
+    }
 }
 
 /// Decodes a value of `T` with JSON-pointer errors.
@@ -253,7 +283,9 @@ pub fn decode_value<T: DeserializeOwned>(v: serde_json::Value) -> Result<T, ApiE
     serde_path_to_error::deserialize(v).map_err(path_error)
 }
 
-fn decode_from<'de, T: DeserializeOwned>(de: &mut serde_json::Deserializer<serde_json::de::SliceRead<'de>>) -> Result<T, ApiError> {
+fn decode_from<'de, T: DeserializeOwned>(
+    de: &mut serde_json::Deserializer<serde_json::de::SliceRead<'de>>,
+) -> Result<T, ApiError> {
     serde_path_to_error::deserialize(de).map_err(path_error)
 }
 

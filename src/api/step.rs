@@ -74,39 +74,64 @@ pub struct StepResponse {
 
 fn positive(v: Option<f64>, ptr: &str, what: &str) -> Result<Option<f64>, ApiError> {
     match v {
-        Some(x) if !(x.is_finite() && x > 0.0) => Err(ApiError::invalid(ptr, format!("{what} must be a finite number > 0 (got {x})"))),
+        Some(x) if !(x.is_finite() && x > 0.0) => Err(ApiError::invalid(
+            ptr,
+            format!("{what} must be a finite number > 0 (got {x})"),
+        )),
         _ => Ok(v),
     }
 }
 
 /// Validates the step options of a request against the system's timebase.
-pub fn options(req: &StepRequest, discrete: bool, ts: Option<f64>, limits: &Limits) -> Result<StepOptions, ApiError> {
+pub fn options(
+    req: &StepRequest,
+    discrete: bool,
+    ts: Option<f64>,
+    limits: &Limits,
+) -> Result<StepOptions, ApiError> {
     let t_final = positive(req.t_final, "/t_final", "t_final")?;
     let dt = positive(req.dt, "/dt", "dt")?;
     if let Some(tf) = t_final
         && tf > 1e12
     {
-        return Err(ApiError::invalid("/t_final", "t_final is absurdly large (limit 1e12 s)"));
+        return Err(ApiError::invalid(
+            "/t_final",
+            "t_final is absurdly large (limit 1e12 s)",
+        ));
     }
     if discrete
         && let (Some(d), Some(t)) = (dt, ts)
         && (d - t).abs() > 1e-12 * t
     {
-        return Err(ApiError::invalid("/dt", format!("a discrete system is sampled at its ts = {t} s; omit dt")));
+        return Err(ApiError::invalid(
+            "/dt",
+            format!("a discrete system is sampled at its ts = {t} s; omit dt"),
+        ));
     }
     let n_points = match req.n_points {
-        Some(n) if n < 2 => return Err(ApiError::invalid("/n_points", "n_points must be at least 2")),
+        Some(n) if n < 2 => {
+            return Err(ApiError::invalid(
+                "/n_points",
+                "n_points must be at least 2",
+            ));
+        }
         Some(n) if n > limits.max_points as u64 => {
             return Err(ApiError::invalid(
                 "/n_points",
-                format!("n_points {n} is above the limit of {} (configurable: max_points)", limits.max_points),
+                format!(
+                    "n_points {n} is above the limit of {} (configurable: max_points)",
+                    limits.max_points
+                ),
             ));
         }
         Some(n) => Some(n as usize),
         None => None,
     };
     if dt.is_some() && n_points.is_some() && t_final.is_some() && !discrete {
-        return Err(ApiError::invalid("/n_points", "give dt or n_points, not both (with t_final)"));
+        return Err(ApiError::invalid(
+            "/n_points",
+            "give dt or n_points, not both (with t_final)",
+        ));
     }
     if let (Some(tf), Some(d)) = (t_final, dt)
         && !discrete
@@ -114,16 +139,32 @@ pub fn options(req: &StepRequest, discrete: bool, ts: Option<f64>, limits: &Limi
     {
         return Err(ApiError::invalid(
             "/dt",
-            format!("t_final/dt gives {} points, above the limit of {} (configurable: max_points)", (tf / d).round() + 1.0, limits.max_points),
+            format!(
+                "t_final/dt gives {} points, above the limit of {} (configurable: max_points)",
+                (tf / d).round() + 1.0,
+                limits.max_points
+            ),
         ));
     }
     let tol = req.settling_tolerance.unwrap_or(0.02);
     if !(tol.is_finite() && tol > 0.0 && tol < 1.0) {
-        return Err(ApiError::invalid("/settling_tolerance", format!("settling_tolerance must lie in (0, 1), got {tol}")));
+        return Err(ApiError::invalid(
+            "/settling_tolerance",
+            format!("settling_tolerance must lie in (0, 1), got {tol}"),
+        ));
     }
     let limits_r = match &req.rise_time_limits {
         None => (0.1, 0.9),
-        Some(v) if v.len() == 2 && v[0].is_finite() && v[1].is_finite() && 0.0 < v[0] && v[0] < v[1] && v[1] < 1.0 => (v[0], v[1]),
+        Some(v)
+            if v.len() == 2
+                && v[0].is_finite()
+                && v[1].is_finite()
+                && 0.0 < v[0]
+                && v[0] < v[1]
+                && v[1] < 1.0 =>
+        {
+            (v[0], v[1])
+        }
         Some(v) => {
             return Err(ApiError::invalid(
                 "/rise_time_limits",
@@ -133,7 +174,10 @@ pub fn options(req: &StepRequest, discrete: bool, ts: Option<f64>, limits: &Limi
     };
     let amplitude = req.amplitude.unwrap_or(1.0);
     if !amplitude.is_finite() || amplitude.abs() > 1e100 {
-        return Err(ApiError::invalid("/amplitude", "amplitude must be a finite number"));
+        return Err(ApiError::invalid(
+            "/amplitude",
+            "amplitude must be a finite number",
+        ));
     }
     Ok(StepOptions {
         t_final,

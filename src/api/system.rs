@@ -5,6 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::Limits;
+use crate::core::C64;
 use crate::core::CoreError;
 use crate::core::linalg::{Mat, Vector};
 use crate::core::poly::Poly;
@@ -12,7 +13,6 @@ use crate::core::system::convert::{ss_to_tf, zpk_to_tf};
 use crate::core::system::display::display;
 use crate::core::system::expr::{ParseLimits, parse};
 use crate::core::system::{SampleTime, Ss, Tf, Timebase, Zpk};
-use crate::core::C64;
 use crate::error::ApiError;
 
 /// A complex number `{"re": x, "im": y}` (`im` defaults to 0 on input).
@@ -30,7 +30,10 @@ impl From<C64> for Complex {
     fn from(z: C64) -> Self {
         // -0.0 prints as "-0.0"; a zero is a zero
         let clean = |v: f64| if v == 0.0 { 0.0 } else { v };
-        Complex { re: clean(z.re), im: clean(z.im) }
+        Complex {
+            re: clean(z.re),
+            im: clean(z.im),
+        }
     }
 }
 
@@ -173,7 +176,10 @@ pub fn system_out(tf: &Tf) -> Result<SystemOut, CoreError> {
 
 fn finite_vec(v: &[f64], ptr: &str, what: &str) -> Result<(), ApiError> {
     if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-        return Err(ApiError::invalid(format!("{ptr}/{i}"), format!("{what} coefficients must be finite numbers")));
+        return Err(ApiError::invalid(
+            format!("{ptr}/{i}"),
+            format!("{what} coefficients must be finite numbers"),
+        ));
     }
     Ok(())
 }
@@ -182,7 +188,10 @@ fn check_order(n: usize, ptr: &str, what: &str, limits: &Limits) -> Result<(), A
     if n > limits.max_order {
         return Err(ApiError::invalid(
             ptr,
-            format!("{what} has order {n}, above the limit of {} (configurable: max_order)", limits.max_order),
+            format!(
+                "{what} has order {n}, above the limit of {} (configurable: max_order)",
+                limits.max_order
+            ),
         ));
     }
     Ok(())
@@ -195,7 +204,10 @@ fn vec_of(v: &VecOrRows, ptr: &str, want_rows: bool, n: usize) -> Result<Vec<f64
             if want_rows {
                 // n×1: every row has one element
                 if let Some(i) = rows.iter().position(|r| r.len() != 1) {
-                    return Err(ApiError::invalid(format!("{ptr}/{i}"), "b is n×1: every row holds one number"));
+                    return Err(ApiError::invalid(
+                        format!("{ptr}/{i}"),
+                        "b is n×1: every row holds one number",
+                    ));
                 }
                 rows.iter().map(|r| r[0]).collect()
             } else {
@@ -207,7 +219,13 @@ fn vec_of(v: &VecOrRows, ptr: &str, want_rows: bool, n: usize) -> Result<Vec<f64
         }
     };
     if flat.len() != n {
-        return Err(ApiError::invalid(ptr, format!("expected {n} entries to match a ({n}×{n}), got {}", flat.len())));
+        return Err(ApiError::invalid(
+            ptr,
+            format!(
+                "expected {n} entries to match a ({n}×{n}), got {}",
+                flat.len()
+            ),
+        ));
     }
     finite_vec(&flat, ptr, "state-space")?;
     Ok(flat)
@@ -216,7 +234,10 @@ fn vec_of(v: &VecOrRows, ptr: &str, want_rows: bool, n: usize) -> Result<Vec<f64
 fn complex_list(v: &[Complex], ptr: &str) -> Result<Vec<C64>, ApiError> {
     for (i, z) in v.iter().enumerate() {
         if !z.re.is_finite() || !z.im.is_finite() {
-            return Err(ApiError::invalid(format!("{ptr}/{i}"), "re and im must be finite numbers"));
+            return Err(ApiError::invalid(
+                format!("{ptr}/{i}"),
+                "re and im must be finite numbers",
+            ));
         }
     }
     Ok(v.iter().map(|&z| z.into()).collect())
@@ -234,7 +255,12 @@ pub fn timebase_of(ts: Option<f64>, ptr: &str) -> Result<Timebase, ApiError> {
 
 /// A sample time that must be present and > 0.
 pub fn sample_time(ts: f64, ptr: &str) -> Result<SampleTime, ApiError> {
-    SampleTime::new(ts).ok_or_else(|| ApiError::invalid(ptr, format!("the sample time must be a number > 0 in seconds (got {ts})")))
+    SampleTime::new(ts).ok_or_else(|| {
+        ApiError::invalid(
+            ptr,
+            format!("the sample time must be a number > 0 in seconds (got {ts})"),
+        )
+    })
 }
 
 /// Validates a `system` object found at JSON pointer `ptr` and builds the core model.
@@ -244,8 +270,17 @@ pub fn build_system(spec: &SystemSpec, ptr: &str, limits: &Limits) -> Result<Tf,
     let has_ss = spec.a.is_some() || spec.b.is_some() || spec.c.is_some() || spec.d.is_some();
     let has_expr = spec.expr.is_some();
     // a returned system object: num/den plus the zpk view
-    let returned_object = spec.num.is_some() && spec.den.is_some() && has_zpk && !has_ss && !has_expr;
-    let forms = [has_tf, has_zpk && !returned_object, has_ss, has_expr].iter().filter(|&&x| x).count();
+    let returned_object = spec.num.is_some()
+        && spec.den.is_some()
+        && spec.zeros.is_some()
+        && spec.poles.is_some()
+        && spec.gain.is_some()
+        && !has_ss
+        && !has_expr;
+    let forms = [has_tf, has_zpk && !returned_object, has_ss, has_expr]
+        .iter()
+        .filter(|&&x| x)
+        .count();
     if forms == 0 {
         return Err(ApiError::invalid(
             ptr,
@@ -263,35 +298,59 @@ pub fn build_system(spec: &SystemSpec, ptr: &str, limits: &Limits) -> Result<Tf,
     let mut tb = timebase_of(spec.ts, &ts_ptr)?;
     let mut delay = spec.delay.unwrap_or(0.0);
     if !delay.is_finite() || delay < 0.0 {
-        return Err(ApiError::invalid(&delay_ptr, format!("the delay must be a number >= 0 (got {delay})")));
+        return Err(ApiError::invalid(
+            &delay_ptr,
+            format!("the delay must be a number >= 0 (got {delay})"),
+        ));
     }
-    let map_core = |e: CoreError| {
-        ApiError::from_core(e, |_| ptr.to_string(), ptr)
-    };
+    let map_core = |e: CoreError| ApiError::from_core(e, |_| ptr.to_string(), ptr);
     let tf = if has_tf {
         let num_ptr = format!("{ptr}/num");
         let den_ptr = format!("{ptr}/den");
-        let num = spec.num.as_ref().ok_or_else(|| ApiError::invalid(&num_ptr, "num is missing (den is given)"))?;
-        let den = spec.den.as_ref().ok_or_else(|| ApiError::invalid(&den_ptr, "den is missing (num is given)"))?;
+        let num = spec
+            .num
+            .as_ref()
+            .ok_or_else(|| ApiError::invalid(&num_ptr, "num is missing (den is given)"))?;
+        let den = spec
+            .den
+            .as_ref()
+            .ok_or_else(|| ApiError::invalid(&den_ptr, "den is missing (num is given)"))?;
         if num.is_empty() {
-            return Err(ApiError::invalid(&num_ptr, "num is empty; give at least one coefficient, highest power first"));
+            return Err(ApiError::invalid(
+                &num_ptr,
+                "num is empty; give at least one coefficient, highest power first",
+            ));
         }
         if den.is_empty() {
-            return Err(ApiError::invalid(&den_ptr, "den is empty; give at least one coefficient, highest power first"));
+            return Err(ApiError::invalid(
+                &den_ptr,
+                "den is empty; give at least one coefficient, highest power first",
+            ));
         }
         finite_vec(num, &num_ptr, "numerator")?;
         finite_vec(den, &den_ptr, "denominator")?;
         let nump = Poly::new(num.clone());
         let denp = Poly::new(den.clone());
         if denp.is_zero() {
-            return Err(ApiError::invalid(&den_ptr, "the denominator is all zeros; give at least one non-zero coefficient"));
+            return Err(ApiError::invalid(
+                &den_ptr,
+                "the denominator is all zeros; give at least one non-zero coefficient",
+            ));
         }
         check_order(denp.degree(), &den_ptr, "the denominator", limits)?;
         check_order(nump.degree(), &num_ptr, "the numerator", limits)?;
         check_delay(tb, delay, &delay_ptr, limits)?;
         let (poles, zeros) = if returned_object {
-            let p = spec.poles.as_deref().map(|v| complex_list(v, &format!("{ptr}/poles"))).transpose()?;
-            let z = spec.zeros.as_deref().map(|v| complex_list(v, &format!("{ptr}/zeros"))).transpose()?;
+            let p = spec
+                .poles
+                .as_deref()
+                .map(|v| complex_list(v, &format!("{ptr}/poles")))
+                .transpose()?;
+            let z = spec
+                .zeros
+                .as_deref()
+                .map(|v| complex_list(v, &format!("{ptr}/zeros")))
+                .transpose()?;
             (p, z)
         } else {
             (None, None)
@@ -300,29 +359,59 @@ pub fn build_system(spec: &SystemSpec, ptr: &str, limits: &Limits) -> Result<Tf,
     } else if has_zpk {
         let zeros = spec.zeros.as_deref().unwrap_or(&[]);
         let poles = spec.poles.as_deref().unwrap_or(&[]);
-        let gain = spec.gain.ok_or_else(|| ApiError::invalid(format!("{ptr}/gain"), "gain is missing (zeros/poles given)"))?;
+        let gain = spec.gain.ok_or_else(|| {
+            ApiError::invalid(format!("{ptr}/gain"), "gain is missing (zeros/poles given)")
+        })?;
         if !gain.is_finite() {
-            return Err(ApiError::invalid(format!("{ptr}/gain"), "the gain must be a finite number"));
+            return Err(ApiError::invalid(
+                format!("{ptr}/gain"),
+                "the gain must be a finite number",
+            ));
         }
-        check_order(poles.len(), &format!("{ptr}/poles"), "the pole list", limits)?;
-        check_order(zeros.len(), &format!("{ptr}/zeros"), "the zero list", limits)?;
+        check_order(
+            poles.len(),
+            &format!("{ptr}/poles"),
+            "the pole list",
+            limits,
+        )?;
+        check_order(
+            zeros.len(),
+            &format!("{ptr}/zeros"),
+            "the zero list",
+            limits,
+        )?;
         let z = complex_list(zeros, &format!("{ptr}/zeros"))?;
         let p = complex_list(poles, &format!("{ptr}/poles"))?;
         check_delay(tb, delay, &delay_ptr, limits)?;
         let zpk = Zpk::new(z, p, gain).map_err(map_core)?;
         zpk_to_tf(&zpk, tb, delay).map_err(map_core)?
     } else if has_ss {
-        let a = spec.a.as_ref().ok_or_else(|| ApiError::invalid(format!("{ptr}/a"), "a is missing"))?;
+        let a = spec
+            .a
+            .as_ref()
+            .ok_or_else(|| ApiError::invalid(format!("{ptr}/a"), "a is missing"))?;
         let n = a.len();
         check_order(n, &format!("{ptr}/a"), "the state matrix", limits)?;
         if let Some(i) = a.iter().position(|r| r.len() != n) {
-            return Err(ApiError::invalid(format!("{ptr}/a/{i}"), format!("a must be square: row {i} has {} entries, expected {n}", a[i].len())));
+            return Err(ApiError::invalid(
+                format!("{ptr}/a/{i}"),
+                format!(
+                    "a must be square: row {i} has {} entries, expected {n}",
+                    a[i].len()
+                ),
+            ));
         }
         for (i, row) in a.iter().enumerate() {
             finite_vec(row, &format!("{ptr}/a/{i}"), "state-space")?;
         }
-        let b = spec.b.as_ref().ok_or_else(|| ApiError::invalid(format!("{ptr}/b"), "b is missing"))?;
-        let c = spec.c.as_ref().ok_or_else(|| ApiError::invalid(format!("{ptr}/c"), "c is missing"))?;
+        let b = spec
+            .b
+            .as_ref()
+            .ok_or_else(|| ApiError::invalid(format!("{ptr}/b"), "b is missing"))?;
+        let c = spec
+            .c
+            .as_ref()
+            .ok_or_else(|| ApiError::invalid(format!("{ptr}/c"), "c is missing"))?;
         let b = vec_of(b, &format!("{ptr}/b"), true, n)?;
         let c = vec_of(c, &format!("{ptr}/c"), false, n)?;
         let d = match &spec.d {
@@ -334,7 +423,10 @@ pub fn build_system(spec: &SystemSpec, ptr: &str, limits: &Limits) -> Result<Tf,
             }
         };
         if !d.is_finite() {
-            return Err(ApiError::invalid(format!("{ptr}/d"), "d must be a finite number"));
+            return Err(ApiError::invalid(
+                format!("{ptr}/d"),
+                "d must be a finite number",
+            ));
         }
         check_delay(tb, delay, &delay_ptr, limits)?;
         let mut am = Mat::zeros(n, n);
@@ -343,7 +435,12 @@ pub fn build_system(spec: &SystemSpec, ptr: &str, limits: &Limits) -> Result<Tf,
                 am[(i, j)] = a[i][j];
             }
         }
-        let ss = Ss { a: am, b: Vector::from_vec(b), c: Vector::from_vec(c), d };
+        let ss = Ss {
+            a: am,
+            b: Vector::from_vec(b),
+            c: Vector::from_vec(c),
+            d,
+        };
         ss_to_tf(&ss, tb, delay).map_err(map_core)?
     } else {
         let expr_ptr = format!("{ptr}/expr");
@@ -354,7 +451,8 @@ pub fn build_system(spec: &SystemSpec, ptr: &str, limits: &Limits) -> Result<Tf,
             max_degree: limits.max_order,
             max_delay_samples: limits.max_delay_samples,
         };
-        let parsed = parse(src, &pl).map_err(|e| ApiError::invalid(&expr_ptr, format!("{} in the expression", e)))?;
+        let parsed = parse(src, &pl)
+            .map_err(|e| ApiError::invalid(&expr_ptr, format!("{} in the expression", e)))?;
         match (parsed.var, tb) {
             (Some('z'), Timebase::Continuous) => {
                 return Err(ApiError::invalid(
@@ -375,7 +473,8 @@ pub fn build_system(spec: &SystemSpec, ptr: &str, limits: &Limits) -> Result<Tf,
         }
         delay += parsed.delay;
         check_delay(tb, delay, &delay_ptr, limits)?;
-        Tf::new(parsed.num, parsed.den, tb, delay).map_err(|e| ApiError::from_core(e, |_| expr_ptr.clone(), &expr_ptr))?
+        Tf::new(parsed.num, parsed.den, tb, delay)
+            .map_err(|e| ApiError::from_core(e, |_| expr_ptr.clone(), &expr_ptr))?
     };
     Ok(tf)
 }
@@ -383,21 +482,34 @@ pub fn build_system(spec: &SystemSpec, ptr: &str, limits: &Limits) -> Result<Tf,
 fn check_delay(tb: Timebase, delay: f64, ptr: &str, limits: &Limits) -> Result<(), ApiError> {
     if tb.is_discrete() {
         if delay.fract() != 0.0 {
-            return Err(ApiError::invalid(ptr, format!("a discrete delay is a whole number of samples N (z^-N), got {delay}")));
+            return Err(ApiError::invalid(
+                ptr,
+                format!("a discrete delay is a whole number of samples N (z^-N), got {delay}"),
+            ));
         }
         if delay > limits.max_delay_samples as f64 {
             return Err(ApiError::invalid(
                 ptr,
-                format!("the delay {delay} samples is above the limit of {} (configurable: max_delay_samples)", limits.max_delay_samples),
+                format!(
+                    "the delay {delay} samples is above the limit of {} (configurable: max_delay_samples)",
+                    limits.max_delay_samples
+                ),
             ));
         }
     } else if delay > 1e9 {
-        return Err(ApiError::invalid(ptr, format!("the delay {delay} s is absurdly large")));
+        return Err(ApiError::invalid(
+            ptr,
+            format!("the delay {delay} s is absurdly large"),
+        ));
     }
     Ok(())
 }
 
 /// A request's optional system found at `ptr` (None when absent).
-pub fn build_optional(spec: Option<&SystemSpec>, ptr: &str, limits: &Limits) -> Result<Option<Tf>, ApiError> {
+pub fn build_optional(
+    spec: Option<&SystemSpec>,
+    ptr: &str,
+    limits: &Limits,
+) -> Result<Option<Tf>, ApiError> {
     spec.map(|s| build_system(s, ptr, limits)).transpose()
 }

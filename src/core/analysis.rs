@@ -88,11 +88,19 @@ pub struct Analysis {
 
 fn on_boundary(p: C64, discrete: bool) -> bool {
     let tol = BOUNDARY_TOL * p.norm().max(1.0);
-    if discrete { (p.norm() - 1.0).abs() <= tol } else { p.re.abs() <= tol }
+    if discrete {
+        (p.norm() - 1.0).abs() <= tol
+    } else {
+        p.re.abs() <= tol
+    }
 }
 
 pub(crate) fn at_dc_point(p: C64, discrete: bool) -> bool {
-    let x = if discrete { C64::new(1.0, 0.0) } else { C64::new(0.0, 0.0) };
+    let x = if discrete {
+        C64::new(1.0, 0.0)
+    } else {
+        C64::new(0.0, 0.0)
+    };
     (p - x).norm() <= BOUNDARY_TOL * p.norm().max(1.0)
 }
 
@@ -104,9 +112,17 @@ pub fn analyze(g: &Tf, n_samples: usize) -> Result<Analysis, CoreError> {
     sort_roots(&mut poles);
     sort_roots(&mut zeros);
     let stable = poles.iter().all(|&p| pole_is_stable(p, discrete));
-    let outside = poles.iter().any(|&p| !pole_is_stable(p, discrete) && !on_boundary(p, discrete));
-    let boundary: Vec<C64> = poles.iter().copied().filter(|&p| on_boundary(p, discrete)).collect();
-    let boundary_simple = cluster_roots(&boundary, BOUNDARY_TOL).iter().all(|(_, m)| *m == 1);
+    let outside = poles
+        .iter()
+        .any(|&p| !pole_is_stable(p, discrete) && !on_boundary(p, discrete));
+    let boundary: Vec<C64> = poles
+        .iter()
+        .copied()
+        .filter(|&p| on_boundary(p, discrete))
+        .collect();
+    let boundary_simple = cluster_roots(&boundary, BOUNDARY_TOL)
+        .iter()
+        .all(|(_, m)| *m == 1);
     let marginal = !stable && !outside && boundary_simple;
     let pc = poles.iter().filter(|&&p| at_dc_point(p, discrete)).count();
     let zc = zeros.iter().filter(|&&z| at_dc_point(z, discrete)).count();
@@ -135,7 +151,12 @@ pub fn mode(p: C64, tb: Timebase) -> Mode {
         Timebase::Continuous => p,
         Timebase::Discrete(t) => {
             if p.norm() == 0.0 {
-                return Mode { pole: p, natural_frequency: None, damping: Some(1.0), time_constant: Some(0.0) };
+                return Mode {
+                    pole: p,
+                    natural_frequency: None,
+                    damping: Some(1.0),
+                    time_constant: Some(0.0),
+                };
             }
             // +0.0 imaginary part: z = -1 must give the principal branch i*pi, not -i*pi
             let z = C64::new(p.re, if p.im == 0.0 { 0.0 } else { p.im });
@@ -145,7 +166,19 @@ pub fn mode(p: C64, tb: Timebase) -> Mode {
     let wn = s.norm();
     let damping = (wn != 0.0).then(|| -s.re / wn);
     let time_constant = (s.re != 0.0).then(|| -1.0 / s.re);
-    Mode { pole: p, natural_frequency: Some(wn), damping, time_constant }
+    Mode {
+        pole: p,
+        natural_frequency: Some(wn),
+        damping,
+        time_constant,
+    }
+}
+
+/// The partial-fraction expansion of `g` (continuous: of G(s); discrete: of G(z)/z).
+pub fn partial_fractions_of(g: &Tf) -> Result<PartialFractions, CoreError> {
+    let mut poles = g.poles()?;
+    sort_roots(&mut poles);
+    partial_fractions(g, &poles)
 }
 
 fn partial_fractions(g: &Tf, poles_sorted: &[C64]) -> Result<PartialFractions, CoreError> {
@@ -164,8 +197,16 @@ fn partial_fractions(g: &Tf, poles_sorted: &[C64]) -> Result<PartialFractions, C
     } else {
         (g.num().clone(), g.den().clone(), poles_sorted.to_vec())
     };
-    let (q, r) = if num.degree() >= den.degree() && !num.is_zero() { num.div_rem(&den) } else { (Poly::zero(), num) };
-    let direct = if q.is_zero() { Vec::new() } else { q.into_coeffs() };
+    let (q, r) = if num.degree() >= den.degree() && !num.is_zero() {
+        num.div_rem(&den)
+    } else {
+        (Poly::zero(), num)
+    };
+    let direct = if q.is_zero() {
+        Vec::new()
+    } else {
+        q.into_coeffs()
+    };
     let clusters = cluster_roots(&poles, BOUNDARY_TOL);
     let mut terms = Vec::new();
     for (i, &(p, m)) in clusters.iter().enumerate() {
@@ -180,7 +221,11 @@ fn partial_fractions(g: &Tf, poles_sorted: &[C64]) -> Result<PartialFractions, C
             for _ in 0..mj {
                 // multiply by (a + h), truncated to m terms
                 for k in (0..m).rev() {
-                    let lower = if k > 0 { drest[k - 1] } else { C64::new(0.0, 0.0) };
+                    let lower = if k > 0 {
+                        drest[k - 1]
+                    } else {
+                        C64::new(0.0, 0.0)
+                    };
                     drest[k] = drest[k] * a + lower;
                 }
             }
@@ -195,14 +240,27 @@ fn partial_fractions(g: &Tf, poles_sorted: &[C64]) -> Result<PartialFractions, C
             t[k] = acc / drest[0];
         }
         for k in 1..=m {
-            terms.push(PfTerm { pole: p, power: k, residue: t[m - k] });
+            terms.push(PfTerm {
+                pole: p,
+                power: k,
+                residue: t[m - k],
+            });
         }
     }
     terms.sort_by(|a, b| {
-        a.pole.re.total_cmp(&b.pole.re).then(a.pole.im.total_cmp(&b.pole.im)).then(a.power.cmp(&b.power))
+        a.pole
+            .re
+            .total_cmp(&b.pole.re)
+            .then(a.pole.im.total_cmp(&b.pole.im))
+            .then(a.power.cmp(&b.power))
     });
-    if terms.iter().any(|t| !t.residue.re.is_finite() || !t.residue.im.is_finite()) {
-        return Err(CoreError::not_computable("the partial-fraction residues overflow"));
+    if terms
+        .iter()
+        .any(|t| !t.residue.re.is_finite() || !t.residue.im.is_finite())
+    {
+        return Err(CoreError::not_computable(
+            "the partial-fraction residues overflow",
+        ));
     }
     Ok(PartialFractions { terms, direct })
 }
@@ -215,7 +273,11 @@ pub fn impulse_samples(g: &Tf, n: usize) -> Vec<f64> {
     let mut y = vec![0.0; n];
     // num/den in powers of z^-1: sum_i num_i z^-(lag + i) / sum_i den_i z^-i
     for k in 0..n {
-        let mut acc = if k >= lag && k - lag < num.len() { num[k - lag] } else { 0.0 };
+        let mut acc = if k >= lag && k - lag < num.len() {
+            num[k - lag]
+        } else {
+            0.0
+        };
         for i in 1..den.len().min(k + 1) {
             acc -= den[i] * y[k - i];
         }
@@ -232,7 +294,13 @@ mod tests {
     #[test]
     fn seed_example_discrete() {
         let tb = Timebase::Discrete(SampleTime::new(1.0).unwrap());
-        let g = Tf::new(Poly::new(vec![1.0, 0.0]), Poly::new(vec![1.0, 3.0, 2.0]), tb, 0.0).unwrap();
+        let g = Tf::new(
+            Poly::new(vec![1.0, 0.0]),
+            Poly::new(vec![1.0, 3.0, 2.0]),
+            tb,
+            0.0,
+        )
+        .unwrap();
         let a = analyze(&g, 5).unwrap();
         assert_eq!(a.impulse_samples.unwrap(), vec![0.0, 1.0, -3.0, 7.0, -15.0]);
         assert!(!a.stable && !a.marginal);
@@ -262,10 +330,19 @@ mod tests {
 
     #[test]
     fn modes_of_discrete_poles() {
-        let m = mode(C64::new(-1.0, 0.0), Timebase::Discrete(SampleTime::new(1.0).unwrap()));
+        let m = mode(
+            C64::new(-1.0, 0.0),
+            Timebase::Discrete(SampleTime::new(1.0).unwrap()),
+        );
         assert!((m.natural_frequency.unwrap() - std::f64::consts::PI).abs() < 1e-15);
         assert_eq!(m.time_constant, None);
-        let z0 = mode(C64::new(0.0, 0.0), Timebase::Discrete(SampleTime::new(1.0).unwrap()));
-        assert_eq!((z0.natural_frequency, z0.damping, z0.time_constant), (None, Some(1.0), Some(0.0)));
+        let z0 = mode(
+            C64::new(0.0, 0.0),
+            Timebase::Discrete(SampleTime::new(1.0).unwrap()),
+        );
+        assert_eq!(
+            (z0.natural_frequency, z0.damping, z0.time_constant),
+            (None, Some(1.0), Some(0.0))
+        );
     }
 }

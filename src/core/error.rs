@@ -31,12 +31,22 @@ pub struct CoreError {
 impl CoreError {
     /// An invalid-input error.
     pub fn invalid(message: impl Into<String>) -> Self {
-        CoreError { kind: CoreErrorKind::InvalidInput, message: message.into(), arg: None, member: None }
+        CoreError {
+            kind: CoreErrorKind::InvalidInput,
+            message: message.into(),
+            arg: None,
+            member: None,
+        }
     }
 
     /// A not-computable error.
     pub fn not_computable(message: impl Into<String>) -> Self {
-        CoreError { kind: CoreErrorKind::NotComputable, message: message.into(), arg: None, member: None }
+        CoreError {
+            kind: CoreErrorKind::NotComputable,
+            message: message.into(),
+            arg: None,
+            member: None,
+        }
     }
 
     /// Names the argument the error concerns, unless one is already named.

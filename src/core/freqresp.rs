@@ -64,13 +64,21 @@ pub fn bilinear_pair(num: &Poly, den: &Poly) -> (Poly, Poly) {
     let n = num.degree().max(den.degree());
     let plus = Poly::new(vec![1.0, 1.0]);
     let minus = Poly::new(vec![-1.0, 1.0]);
-    (num.compose_rational(&plus, &minus, n), den.compose_rational(&plus, &minus, n))
+    (
+        num.compose_rational(&plus, &minus, n),
+        den.compose_rational(&plus, &minus, n),
+    )
 }
 
 /// `P(sigma u)` as a polynomial in u.
 pub fn scale_arg(p: &Poly, sigma: f64) -> Poly {
     let n = p.degree();
-    let c: Vec<f64> = p.coeffs().iter().enumerate().map(|(i, &a)| a * sigma.powi((n - i) as i32)).collect();
+    let c: Vec<f64> = p
+        .coeffs()
+        .iter()
+        .enumerate()
+        .map(|(i, &a)| a * sigma.powi((n - i) as i32))
+        .collect();
     Poly::new(c)
 }
 
@@ -80,7 +88,7 @@ pub fn even_to_x(p: &Poly) -> Poly {
     let n = p.degree();
     let mut out = Vec::new();
     for (i, &a) in c.iter().enumerate() {
-        if (n - i) % 2 == 0 {
+        if (n - i).is_multiple_of(2) {
             out.push(a);
         }
     }
@@ -91,7 +99,12 @@ pub fn even_to_x(p: &Poly) -> Poly {
 /// (1 when there are none): the frequency scale that keeps the crossing polynomials
 /// well conditioned.
 pub fn characteristic_scale(roots: &[C64]) -> f64 {
-    let logs: Vec<f64> = roots.iter().map(|z| z.norm()).filter(|&m| m > 1e-300 && m.is_finite()).map(f64::ln).collect();
+    let logs: Vec<f64> = roots
+        .iter()
+        .map(|z| z.norm())
+        .filter(|&m| m > 1e-300 && m.is_finite())
+        .map(f64::ln)
+        .collect();
     if logs.is_empty() {
         return 1.0;
     }
@@ -106,7 +119,11 @@ pub(crate) fn axis_pair(g: &Tf, fold_delay: bool) -> (Poly, Poly) {
     match g.timebase() {
         Timebase::Continuous => (g.num().clone(), g.den().clone()),
         Timebase::Discrete(_) => {
-            let den = if fold_delay { g.den().shift(g.delay_samples()) } else { g.den().clone() };
+            let den = if fold_delay {
+                g.den().shift(g.delay_samples())
+            } else {
+                g.den().clone()
+            };
             bilinear_pair(g.num(), &den)
         }
     }
@@ -207,7 +224,10 @@ pub fn auto_grid(g: &Tf, n: usize) -> Result<Vec<f64>, CoreError> {
     } else {
         let mn = mags.iter().cloned().fold(f64::INFINITY, f64::min);
         let mx = mags.iter().cloned().fold(0.0, f64::max);
-        (10f64.powf(mn.log10().floor() - 1.0), 10f64.powf(mx.log10().ceil() + 1.0))
+        (
+            10f64.powf(mn.log10().floor() - 1.0),
+            10f64.powf(mx.log10().ceil() + 1.0),
+        )
     };
     let (lo, hi) = match tb {
         Timebase::Continuous => (lo, hi),
@@ -228,7 +248,9 @@ pub fn log_grid(lo: f64, hi: f64, n: usize) -> Vec<f64> {
         return vec![lo];
     }
     let (a, b) = (lo.log10(), hi.log10());
-    let mut v: Vec<f64> = (0..n).map(|i| 10f64.powf(a + (b - a) * i as f64 / (n - 1) as f64)).collect();
+    let mut v: Vec<f64> = (0..n)
+        .map(|i| 10f64.powf(a + (b - a) * i as f64 / (n - 1) as f64))
+        .collect();
     v[0] = lo;
     v[n - 1] = hi;
     v
@@ -236,7 +258,11 @@ pub fn log_grid(lo: f64, hi: f64, n: usize) -> Vec<f64> {
 
 /// Frequencies in `(0, w_limit)` where `|G_rational|` equals `level`, exact: positive roots
 /// of `|N(ju)|^2 - level^2 |D(ju)|^2` in the axis variable, polished by Brent on `log|G|`.
-pub(crate) fn magnitude_crossings(g: &Tf, level: f64, fold_delay: bool) -> Result<Vec<f64>, CoreError> {
+pub(crate) fn magnitude_crossings(
+    g: &Tf,
+    level: f64,
+    fold_delay: bool,
+) -> Result<Vec<f64>, CoreError> {
     let tb = g.timebase();
     let (n, d) = axis_pair(g, fold_delay);
     let mut all_roots = g.poles()?;
@@ -251,7 +277,10 @@ pub(crate) fn magnitude_crossings(g: &Tf, level: f64, fold_delay: bool) -> Resul
     };
     let (nr, ni) = split_jw(&scale_arg(&n, sigma));
     let (dr, di) = split_jw(&scale_arg(&d, sigma));
-    let poly = nr.mul(&nr).add(&ni.mul(&ni)).sub(&dr.mul(&dr).add(&di.mul(&di)).scale(level * level));
+    let poly = nr
+        .mul(&nr)
+        .add(&ni.mul(&ni))
+        .sub(&dr.mul(&dr).add(&di.mul(&di)).scale(level * level));
     if poly.is_zero() {
         return Ok(Vec::new());
     }
@@ -268,7 +297,7 @@ pub(crate) fn magnitude_crossings(g: &Tf, level: f64, fold_delay: bool) -> Resul
     for xr in cands {
         let u = xr.sqrt() * sigma;
         let w = axis_to_w(tb, u);
-        if !(w > 0.0) || !w.is_finite() {
+        if w.is_nan() || w <= 0.0 || !w.is_finite() {
             continue;
         }
         if let Timebase::Discrete(t) = tb
@@ -314,7 +343,9 @@ pub(crate) fn polish(mut f: impl FnMut(f64) -> f64, w0: f64) -> f64 {
 /// `None` when the DC gain is 0 or infinite or `|G|` never falls that far (discrete: within
 /// (0, pi/T)). A delay does not change it.
 pub fn bandwidth(g: &Tf) -> Result<Option<f64>, CoreError> {
-    let Some(dc) = g.dc_gain() else { return Ok(None) };
+    let Some(dc) = g.dc_gain() else {
+        return Ok(None);
+    };
     if dc == 0.0 {
         return Ok(None);
     }
@@ -345,7 +376,13 @@ mod tests {
     use crate::core::system::SampleTime;
 
     fn ctf(num: &[f64], den: &[f64]) -> Tf {
-        Tf::new(Poly::new(num.to_vec()), Poly::new(den.to_vec()), Timebase::Continuous, 0.0).unwrap()
+        Tf::new(
+            Poly::new(num.to_vec()),
+            Poly::new(den.to_vec()),
+            Timebase::Continuous,
+            0.0,
+        )
+        .unwrap()
     }
 
     #[test]

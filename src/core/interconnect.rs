@@ -27,7 +27,11 @@ pub const BOUNDARY_TOL: f64 = 1e-6;
 /// more than the boundary tolerance.
 pub fn pole_is_stable(p: C64, discrete: bool) -> bool {
     let tol = BOUNDARY_TOL * p.norm().max(1.0);
-    if discrete { p.norm() < 1.0 - tol } else { p.re < -tol }
+    if discrete {
+        p.norm() < 1.0 - tol
+    } else {
+        p.re < -tol
+    }
 }
 
 fn check_same_timebase(a: &Tf, b: &Tf, what: &str) -> Result<(), CoreError> {
@@ -60,8 +64,19 @@ pub fn series(a: &Tf, b: &Tf) -> Result<Tf, CoreError> {
     check_same_timebase(a, b, "series")?;
     let num = a.num().mul(b.num());
     let den = a.den().mul(b.den());
-    let zeros = if num.is_zero() { Some(Vec::new()) } else { union_roots(a.zeros(), b.zeros()) };
-    Tf::with_roots(num, den, a.timebase(), a.delay() + b.delay(), union_roots(a.poles(), b.poles()), zeros)
+    let zeros = if num.is_zero() {
+        Some(Vec::new())
+    } else {
+        union_roots(a.zeros(), b.zeros())
+    };
+    Tf::with_roots(
+        num,
+        den,
+        a.timebase(),
+        a.delay() + b.delay(),
+        union_roots(a.poles(), b.poles()),
+        zeros,
+    )
 }
 
 /// `D~ = den z^N` and the numerator: the discrete delay folded into the denominator.
@@ -84,7 +99,12 @@ pub fn parallel(a: &Tf, b: &Tf) -> Result<Tf, CoreError> {
     }
     let (na, da) = folded(a);
     let (nb, db) = folded(b);
-    Tf::new(na.mul(&db).add(&nb.mul(&da)), da.mul(&db), a.timebase(), 0.0)
+    Tf::new(
+        na.mul(&db).add(&nb.mul(&da)),
+        da.mul(&db),
+        a.timebase(),
+        0.0,
+    )
 }
 
 /// The `[n/n]` Padé approximant of `e^{-tau s}`: `sum_k c_k (-tau s)^k / sum_k c_k (tau s)^k`,
@@ -141,7 +161,14 @@ pub fn minreal(x: &Tf, tol: f64) -> Result<Tf, CoreError> {
     let kept_zeros = crate::core::system::zpk::conjugate_closed(&kept_zeros).unwrap_or(kept_zeros);
     let num = Poly::from_roots(&kept_zeros).scale(x.gain());
     let den = Poly::from_roots(&poles);
-    Tf::with_roots(num, den, x.timebase(), x.delay(), Some(poles), Some(kept_zeros))
+    Tf::with_roots(
+        num,
+        den,
+        x.timebase(),
+        x.delay(),
+        Some(poles),
+        Some(kept_zeros),
+    )
 }
 
 /// The parts of a loop: `Y/R = C P / (1 - sign C P H)`.
@@ -239,11 +266,13 @@ pub fn feedback(spec: &LoopSpec) -> Result<LoopResult, CoreError> {
         .at("controller"));
     }
     let t = ts.get();
-    let hg = hold_equivalent(p, ts, spec.hold, split_delay(p.delay(), t)).map_err(|e| e.at("plant"))?;
+    let hg =
+        hold_equivalent(p, ts, spec.hold, split_delay(p.delay(), t)).map_err(|e| e.at("plant"))?;
     match h {
         Some(hx) if !hx.timebase().is_discrete() => {
             let ph = series(p, hx)?;
-            let hgh = hold_equivalent(&ph, ts, spec.hold, split_delay(ph.delay(), t)).map_err(|e| e.at("sensor"))?;
+            let hgh = hold_equivalent(&ph, ts, spec.hold, split_delay(ph.delay(), t))
+                .map_err(|e| e.at("sensor"))?;
             hybrid_sensor_loop(&d, &hg, &hgh, sign)
         }
         _ => {
@@ -253,16 +282,30 @@ pub fn feedback(spec: &LoopSpec) -> Result<LoopResult, CoreError> {
     }
 }
 
-fn finish(num: Poly, den: Poly, tb: Timebase, open_loop: Tf, hybrid: bool) -> Result<LoopResult, CoreError> {
+fn finish(
+    num: Poly,
+    den: Poly,
+    tb: Timebase,
+    open_loop: Tf,
+    hybrid: bool,
+) -> Result<LoopResult, CoreError> {
     let closed = Tf::new(num, den, tb, 0.0)?;
     if !closed.is_finite() {
-        return Err(CoreError::not_computable("the closed-loop coefficients overflow"));
+        return Err(CoreError::not_computable(
+            "the closed-loop coefficients overflow",
+        ));
     }
     let mut poles = closed.poles()?;
     crate::core::roots::sort_roots(&mut poles);
     let discrete = tb.is_discrete();
     let stable = poles.iter().all(|&p| pole_is_stable(p, discrete));
-    Ok(LoopResult { closed, open_loop, poles, stable, hybrid })
+    Ok(LoopResult {
+        closed,
+        open_loop,
+        poles,
+        stable,
+        hybrid,
+    })
 }
 
 fn discrete_loop(c: &Tf, p: &Tf, h: &Tf, sign: f64, hybrid: bool) -> Result<LoopResult, CoreError> {
@@ -312,7 +355,11 @@ fn split_common(d1: &Poly, d2: &Poly) -> (Poly, Poly) {
 }
 
 fn continuous_loop(spec: &LoopSpec) -> Result<LoopResult, CoreError> {
-    let parts = [("plant", Some(&spec.plant)), ("controller", spec.controller.as_ref()), ("sensor", spec.sensor.as_ref())];
+    let parts = [
+        ("plant", Some(&spec.plant)),
+        ("controller", spec.controller.as_ref()),
+        ("sensor", spec.sensor.as_ref()),
+    ];
     for (name, part) in parts {
         if let Some(x) = part
             && x.delay() > 0.0
@@ -339,7 +386,11 @@ fn continuous_loop(spec: &LoopSpec) -> Result<LoopResult, CoreError> {
     };
     let ncp = c.num().mul(p.num());
     let num = ncp.mul(h.den());
-    let den = c.den().mul(p.den()).mul(h.den()).sub(&ncp.mul(h.num()).scale(spec.sign));
+    let den = c
+        .den()
+        .mul(p.den())
+        .mul(h.den())
+        .sub(&ncp.mul(h.num()).scale(spec.sign));
     let open_loop = series(&series(&c, &p)?, &h)?;
     finish(num, den, Timebase::Continuous, open_loop, false)
 }
@@ -350,13 +401,26 @@ mod tests {
     use crate::core::system::SampleTime;
 
     fn ctf(num: &[f64], den: &[f64]) -> Tf {
-        Tf::new(Poly::new(num.to_vec()), Poly::new(den.to_vec()), Timebase::Continuous, 0.0).unwrap()
+        Tf::new(
+            Poly::new(num.to_vec()),
+            Poly::new(den.to_vec()),
+            Timebase::Continuous,
+            0.0,
+        )
+        .unwrap()
     }
 
     #[test]
     fn unity_feedback_poles_are_roots_of_den_plus_num() {
         let g = ctf(&[2.0, 1.0], &[1.0, 3.0, 2.0, 0.0]);
-        let spec = LoopSpec { plant: g, controller: None, sensor: None, sign: -1.0, hold: HoldKind::Zoh, pade_order: None };
+        let spec = LoopSpec {
+            plant: g,
+            controller: None,
+            sensor: None,
+            sign: -1.0,
+            hold: HoldKind::Zoh,
+            pade_order: None,
+        };
         let r = feedback(&spec).unwrap();
         assert_eq!(r.closed.den().coeffs(), &[1.0, 3.0, 4.0, 1.0]);
         assert_eq!(r.closed.num().coeffs(), &[2.0, 1.0]);
@@ -370,13 +434,22 @@ mod tests {
         assert_eq!(d.coeffs(), &[1.0, 1.0]);
         let (n2, d2) = pade(1.0, 2);
         // (1 - s/2 + s^2/12)/(1 + s/2 + s^2/12)
-        assert!((n2.coeffs()[0] - 1.0 / 12.0).abs() < 1e-16 && (d2.coeffs()[1] - 0.5).abs() < 1e-16);
+        assert!(
+            (n2.coeffs()[0] - 1.0 / 12.0).abs() < 1e-16 && (d2.coeffs()[1] - 0.5).abs() < 1e-16
+        );
     }
 
     #[test]
     fn continuous_delay_in_loop_is_rejected_without_pade() {
         let g = ctf(&[1.0], &[1.0, 1.0]).with_delay(0.5).unwrap();
-        let mut spec = LoopSpec { plant: g, controller: None, sensor: None, sign: -1.0, hold: HoldKind::Zoh, pade_order: None };
+        let mut spec = LoopSpec {
+            plant: g,
+            controller: None,
+            sensor: None,
+            sign: -1.0,
+            hold: HoldKind::Zoh,
+            pade_order: None,
+        };
         let e = feedback(&spec).unwrap_err();
         assert!(e.message.contains("pade_order"));
         spec.pade_order = Some(2);
@@ -390,9 +463,20 @@ mod tests {
         let d2 = Timebase::Discrete(SampleTime::new(0.2).unwrap());
         let p = Tf::new(Poly::constant(1.0), Poly::new(vec![1.0, -0.5]), d1, 0.0).unwrap();
         let c = Tf::new(Poly::constant(1.0), Poly::new(vec![1.0, -0.5]), d2, 0.0).unwrap();
-        let spec = LoopSpec { plant: p, controller: Some(c), sensor: None, sign: -1.0, hold: HoldKind::Zoh, pade_order: None };
+        let spec = LoopSpec {
+            plant: p,
+            controller: Some(c),
+            sensor: None,
+            sign: -1.0,
+            hold: HoldKind::Zoh,
+            pade_order: None,
+        };
         let e = feedback(&spec).unwrap_err();
-        assert!(e.message.contains("0.1") && e.message.contains("0.2"), "{}", e.message);
+        assert!(
+            e.message.contains("0.1") && e.message.contains("0.2"),
+            "{}",
+            e.message
+        );
     }
 
     #[test]

@@ -39,7 +39,8 @@ pub fn eigenvalues(a: &Mat) -> Result<Vec<C64>, LinalgError> {
     }
     let mut m = a.clone();
     nalgebra::linalg::balancing::balance_parlett_reinsch(&mut m);
-    let schur = Schur::try_new(m, f64::EPSILON, 200 * n.max(10)).ok_or(LinalgError::NoConvergence)?;
+    let schur =
+        Schur::try_new(m, f64::EPSILON, 200 * n.max(10)).ok_or(LinalgError::NoConvergence)?;
     let ev: Vec<C64> = schur.complex_eigenvalues().iter().copied().collect();
     if ev.iter().any(|z| !z.re.is_finite() || !z.im.is_finite()) {
         return Err(LinalgError::NonFinite);

@@ -21,7 +21,10 @@
 //!   `Z = P - (winding of 1 + L(jw))`, the contour indented to the right around poles on the
 //!   imaginary axis. Never from the signs of the margins.
 
-use crate::core::freqresp::{axis_pair, axis_to_w, characteristic_scale, even_to_x, magnitude_crossings, polish, scale_arg, split_jw};
+use crate::core::freqresp::{
+    axis_pair, axis_to_w, characteristic_scale, even_to_x, magnitude_crossings, polish, scale_arg,
+    split_jw,
+};
 use crate::core::interconnect::{BOUNDARY_TOL, pole_is_stable};
 use crate::core::roots::{positive_real_roots, roots};
 use crate::core::solve::brent;
@@ -99,7 +102,9 @@ pub fn margins(l: &Tf) -> Result<Margins, CoreError> {
         )));
     }
     if l.num().is_zero() {
-        return Err(CoreError::invalid("the open loop is zero; margins are undefined"));
+        return Err(CoreError::invalid(
+            "the open loop is zero; margins are undefined",
+        ));
     }
     let tb = l.timebase();
     let cont_delay = !tb.is_discrete() && l.delay() > 0.0;
@@ -116,7 +121,11 @@ pub fn margins(l: &Tf) -> Result<Margins, CoreError> {
     }
     let eval = |w: f64| l.freq_response(w);
     let wgc = magnitude_crossings(l, 1.0, false)?;
-    let mut wpc = if cont_delay { delayed_phase_crossings(l, &wgc)? } else { rational_phase_crossings(l)? };
+    let mut wpc = if cont_delay {
+        delayed_phase_crossings(l, &wgc)?
+    } else {
+        rational_phase_crossings(l)?
+    };
     // w = 0 and (discrete) w = pi/T
     let mut gms: Vec<GainMargin> = Vec::new();
     if let Some(l0) = l.dc_gain()
@@ -128,7 +137,11 @@ pub fn margins(l: &Tf) -> Result<Margins, CoreError> {
         let m1 = C64::new(-1.0, 0.0);
         let d = l.den().eval_c(m1);
         if d.norm() != 0.0 {
-            let sign = if l.delay_samples() % 2 == 0 { 1.0 } else { -1.0 };
+            let sign = if l.delay_samples().is_multiple_of(2) {
+                1.0
+            } else {
+                -1.0
+            };
             let v = l.num().eval(-1.0) / l.den().eval(-1.0) * sign;
             if v < 0.0 && v.is_finite() {
                 let nyq = std::f64::consts::PI / t.get();
@@ -151,20 +164,48 @@ pub fn margins(l: &Tf) -> Result<Margins, CoreError> {
         if pm >= 180.0 {
             pm -= 360.0;
         }
-        pms.push(PhaseMargin { value: pm, frequency: w });
+        pms.push(PhaseMargin {
+            value: pm,
+            frequency: w,
+        });
         let pmp = if pm >= 0.0 { pm } else { pm + 360.0 };
-        dms.push(DelayMargin { value: pmp.to_radians() / w, frequency: w });
+        dms.push(DelayMargin {
+            value: pmp.to_radians() / w,
+            frequency: w,
+        });
     }
     let head_gm = gms
         .iter()
-        .min_by(|a, b| a.value.ln().abs().total_cmp(&b.value.ln().abs()).then(a.frequency.total_cmp(&b.frequency)))
+        .min_by(|a, b| {
+            a.value
+                .ln()
+                .abs()
+                .total_cmp(&b.value.ln().abs())
+                .then(a.frequency.total_cmp(&b.frequency))
+        })
         .copied();
     let head_pm = pms
         .iter()
-        .min_by(|a, b| a.value.abs().total_cmp(&b.value.abs()).then(a.frequency.total_cmp(&b.frequency)))
+        .min_by(|a, b| {
+            a.value
+                .abs()
+                .total_cmp(&b.value.abs())
+                .then(a.frequency.total_cmp(&b.frequency))
+        })
         .copied();
-    let head_dm = dms.iter().min_by(|a, b| a.value.total_cmp(&b.value).then(a.frequency.total_cmp(&b.frequency))).copied();
-    let stable = if cont_delay { nyquist_stable(l)? } else { rational_closed_loop_stable(l)? };
+    let head_dm = dms
+        .iter()
+        .min_by(|a, b| {
+            a.value
+                .total_cmp(&b.value)
+                .then(a.frequency.total_cmp(&b.frequency))
+        })
+        .copied();
+    let stable = if cont_delay {
+        nyquist_stable(l)?
+    } else {
+        rational_closed_loop_stable(l)?
+    };
     Ok(Margins {
         gain_margin: head_gm.map(|g| g.value),
         gain_margin_db: head_gm.map(|g| g.db),
@@ -186,7 +227,11 @@ pub fn margins(l: &Tf) -> Result<Margins, CoreError> {
 
 fn gm_at(w: f64, mag: f64) -> GainMargin {
     let value = 1.0 / mag;
-    GainMargin { value, db: 20.0 * value.log10(), frequency: w }
+    GainMargin {
+        value,
+        db: 20.0 * value.log10(),
+        frequency: w,
+    }
 }
 
 /// Phase crossovers of a rational loop (discrete delay folded), w > 0 (and < pi/T).
@@ -207,7 +252,11 @@ fn rational_phase_crossings(l: &Tf) -> Result<Vec<f64>, CoreError> {
     let tz = im.trailing_zeros();
     im.drop_trailing(tz);
     // after removing u^k the polynomial is even in u when k is odd
-    let x = if tz % 2 == 1 { even_to_x(&im) } else { even_to_x(&im.shift(1)) };
+    let x = if tz % 2 == 1 {
+        even_to_x(&im)
+    } else {
+        even_to_x(&im.shift(1))
+    };
     let cands = positive_real_roots(&x)?;
     let mut out = Vec::new();
     for xr in cands {
@@ -220,7 +269,13 @@ fn rational_phase_crossings(l: &Tf) -> Result<Vec<f64>, CoreError> {
         {
             continue;
         }
-        let w = polish(|w| { let v = l.freq_response(w); v.im / v.norm() }, w);
+        let w = polish(
+            |w| {
+                let v = l.freq_response(w);
+                v.im / v.norm()
+            },
+            w,
+        );
         let v = l.freq_response(w);
         if v.re < 0.0 && v.norm().is_finite() && v.im.abs() <= 1e-6 * v.norm() {
             out.push(w);
@@ -249,7 +304,9 @@ fn search_limit(l: &Tf, wgc: &[f64]) -> Result<f64, CoreError> {
         hi *= 2.0;
     }
     // keep the grid bounded: at most ~200k steps of the delay's rotation
-    Ok(hi.min(2e5 * std::f64::consts::PI / (8.0 * l.delay())).max(10.0 * m.min(1e12)))
+    Ok(hi
+        .min(2e5 * std::f64::consts::PI / (8.0 * l.delay()))
+        .max(10.0 * m.min(1e12)))
 }
 
 /// Samples `f` (complex) on `[lo, hi]` with steps refined until the argument moves less
@@ -326,7 +383,15 @@ fn delayed_phase_crossings(l: &Tf, wgc: &[f64]) -> Result<Vec<f64>, CoreError> {
         let w = if a == b {
             a
         } else {
-            match brent(|w| { let v = l.freq_response(w); v.im / v.norm() }, a, b, 0.0) {
+            match brent(
+                |w| {
+                    let v = l.freq_response(w);
+                    v.im / v.norm()
+                },
+                a,
+                b,
+                0.0,
+            ) {
                 Some(w) => w,
                 None => continue,
             }
@@ -349,14 +414,26 @@ fn rational_closed_loop_stable(l: &Tf) -> Result<bool, CoreError> {
         return Ok(false);
     }
     let discrete = l.timebase().is_discrete();
-    Ok(roots(&char_poly)?.into_iter().all(|p| pole_is_stable(p, discrete)))
+    Ok(roots(&char_poly)?
+        .into_iter()
+        .all(|p| pole_is_stable(p, discrete)))
 }
+
+/// Follows `1 + L` along a path `t -> s(t)` on `[t0, t1]` from `n0` initial steps.
+type Tracker<'a> = dyn FnMut(&dyn Fn(f64) -> C64, f64, f64, usize) + 'a;
 
 /// Nyquist criterion for a continuous strictly proper loop with delay.
 fn nyquist_stable(l: &Tf) -> Result<bool, CoreError> {
     let poles = l.poles()?;
-    let on_axis: Vec<C64> = poles.iter().copied().filter(|p| p.re.abs() <= BOUNDARY_TOL * p.norm().max(1.0)).collect();
-    let p_rhp = poles.iter().filter(|p| p.re > BOUNDARY_TOL * p.norm().max(1.0)).count() as i64;
+    let on_axis: Vec<C64> = poles
+        .iter()
+        .copied()
+        .filter(|p| p.re.abs() <= BOUNDARY_TOL * p.norm().max(1.0))
+        .collect();
+    let p_rhp = poles
+        .iter()
+        .filter(|p| p.re > BOUNDARY_TOL * p.norm().max(1.0))
+        .count() as i64;
     let lf = |s: C64| l.eval_rational(s) * (-s * l.delay()).exp();
     let f = |s: C64| C64::new(1.0, 0.0) + lf(s);
     // upper end: |L| < 0.5 beyond every pole and zero
@@ -372,7 +449,11 @@ fn nyquist_stable(l: &Tf) -> Result<bool, CoreError> {
         hi *= 2.0;
     }
     // axis poles with w >= 0 (the half contour), sorted
-    let mut axis_w: Vec<f64> = on_axis.iter().filter(|p| p.im >= 0.0).map(|p| p.im).collect();
+    let mut axis_w: Vec<f64> = on_axis
+        .iter()
+        .filter(|p| p.im >= 0.0)
+        .map(|p| p.im)
+        .collect();
     axis_w.sort_by(|a, b| a.total_cmp(b));
     axis_w.dedup_by(|a, b| (*a - *b).abs() <= BOUNDARY_TOL * a.abs().max(1.0));
     let eps_of = |w0: f64| 1e-7 * w0.abs().max(1.0).min(hi);
@@ -380,7 +461,9 @@ fn nyquist_stable(l: &Tf) -> Result<bool, CoreError> {
     let mut min_f = f64::INFINITY;
     let mut track = |path: &dyn Fn(f64) -> C64, t0: f64, t1: f64, n0: usize| {
         let g = |t: f64| f(path(t));
-        let grid: Vec<f64> = (0..=n0).map(|i| t0 + (t1 - t0) * i as f64 / n0 as f64).collect();
+        let grid: Vec<f64> = (0..=n0)
+            .map(|i| t0 + (t1 - t0) * i as f64 / n0 as f64)
+            .collect();
         adaptive_walk(&g, &grid, 20.0, |_, fa, _, fb| {
             total += (fb / fa).arg();
             min_f = min_f.min(fa.norm()).min(fb.norm());
@@ -388,16 +471,24 @@ fn nyquist_stable(l: &Tf) -> Result<bool, CoreError> {
     };
     // segments along the axis between indentations
     let mut start = 0.0;
-    if axis_w.first().is_some_and(|&w| w == 0.0 || w.abs() <= BOUNDARY_TOL) {
+    if axis_w
+        .first()
+        .is_some_and(|&w| w == 0.0 || w.abs() <= BOUNDARY_TOL)
+    {
         // quarter circle s = eps e^{j phi}, phi from 0 to pi/2
         let e = eps_of(0.0);
-        track(&|phi| C64::from_polar(e, phi), 0.0, std::f64::consts::FRAC_PI_2, 64);
+        track(
+            &|phi| C64::from_polar(e, phi),
+            0.0,
+            std::f64::consts::FRAC_PI_2,
+            64,
+        );
         start = e;
         axis_w.remove(0);
     }
     let tau = l.delay();
     let step = std::f64::consts::PI / (8.0 * tau);
-    let seg = |a: f64, b: f64, track: &mut dyn FnMut(&dyn Fn(f64) -> C64, f64, f64, usize)| {
+    let seg = |a: f64, b: f64, track: &mut Tracker| {
         if b > a {
             let n = (((b - a) / step).ceil() as usize).clamp(16, 400_000);
             track(&|w| C64::new(0.0, w), a, b, n);
@@ -407,7 +498,12 @@ fn nyquist_stable(l: &Tf) -> Result<bool, CoreError> {
         let e = eps_of(w0);
         seg(start, w0 - e, &mut track);
         // half circle s = j w0 + e e^{j phi}, phi from -pi/2 to pi/2 (to the right)
-        track(&|phi| C64::new(0.0, w0) + C64::from_polar(e, phi), -std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2, 64);
+        track(
+            &|phi| C64::new(0.0, w0) + C64::from_polar(e, phi),
+            -std::f64::consts::FRAC_PI_2,
+            std::f64::consts::FRAC_PI_2,
+            64,
+        );
         start = w0 + e;
     }
     seg(start, hi, &mut track);
@@ -427,7 +523,13 @@ mod tests {
     use crate::core::poly::Poly;
 
     fn ctf(num: &[f64], den: &[f64], delay: f64) -> Tf {
-        Tf::new(Poly::new(num.to_vec()), Poly::new(den.to_vec()), Timebase::Continuous, delay).unwrap()
+        Tf::new(
+            Poly::new(num.to_vec()),
+            Poly::new(den.to_vec()),
+            Timebase::Continuous,
+            delay,
+        )
+        .unwrap()
     }
 
     #[test]

@@ -6,6 +6,10 @@
 //! The definitions follow `CONVENTIONS.md` of the shared design (MATLAB where the tools
 //! differ, except where stated).
 
+// Numerical kernels index several arrays in lockstep (coefficients, states, Taylor terms);
+// iterator chains would hide the formulas.
+#![allow(clippy::needless_range_loop)]
+
 pub mod analysis;
 pub mod discretize;
 pub mod error;

@@ -187,7 +187,9 @@ impl Poly {
 
     /// Horner evaluation at a complex point.
     pub fn eval_c(&self, x: C64) -> C64 {
-        self.c.iter().fold(C64::new(0.0, 0.0), |acc, &v| acc * x + v)
+        self.c
+            .iter()
+            .fold(C64::new(0.0, 0.0), |acc, &v| acc * x + v)
     }
 
     /// The derivative `p'(x)`.
@@ -260,7 +262,9 @@ impl Poly {
         let mut p = Poly::constant(1.0);
         for r in roots {
             if r.im == 0.0 {
-                p = p.mul(&Poly { c: vec![1.0, -r.re] });
+                p = p.mul(&Poly {
+                    c: vec![1.0, -r.re],
+                });
             } else if r.im > 0.0 {
                 p = p.mul(&Poly {
                     c: vec![1.0, -2.0 * r.re, r.re * r.re + r.im * r.im],

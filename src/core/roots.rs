@@ -149,7 +149,9 @@ fn clusters_of(z: &[C64], rel: f64) -> Vec<(Vec<C64>, C64)> {
         .map(|(_, members)| {
             let mut c = members.iter().sum::<C64>() / members.len() as f64;
             // a cluster that contains conjugate pairs only is centred on the real axis
-            let conj_closed = members.iter().all(|a| a.im == 0.0 || members.iter().any(|b| *b == a.conj()));
+            let conj_closed = members
+                .iter()
+                .all(|a| a.im == 0.0 || members.iter().any(|b| *b == a.conj()));
             if conj_closed {
                 c.im = 0.0;
             }
@@ -167,7 +169,11 @@ fn multiple_root(p: &Poly, c: C64, m: usize) -> Option<C64> {
     }
     let q = &derivs[m - 1];
     let dq = q.derivative();
-    let x = if c.im == 0.0 { C64::new(polish_real(q, &dq, c.re), 0.0) } else { polish_complex(q, &dq, c) };
+    let x = if c.im == 0.0 {
+        C64::new(polish_real(q, &dq, c.re), 0.0)
+    } else {
+        polish_complex(q, &dq, c)
+    };
     for d in &derivs {
         let abs_coeffs = Poly::new(d.coeffs().iter().map(|v| v.abs()).collect::<Vec<_>>());
         let bound = abs_coeffs.eval(x.norm()) * f64::EPSILON * 1e3 * (p.degree() as f64);
@@ -180,11 +186,19 @@ fn multiple_root(p: &Poly, c: C64, m: usize) -> Option<C64> {
 
 const NEWTON_STEPS: usize = 8;
 
+/// The typical rounding error of Horner's rule for `p` at a point of modulus `r`:
+/// `eps sum |c_i| r^(n-i)` (the worst case is `2n` times that; Higham, *Accuracy and
+/// Stability*, §5.1). Below it the value of `p` is noise, and a Newton step would move an
+/// ill-conditioned root at random instead of improving it.
+fn horner_noise(p: &Poly, r: f64) -> f64 {
+    f64::EPSILON * p.coeffs().iter().fold(0.0, |acc, &c| acc * r + c.abs())
+}
+
 fn polish_real(p: &Poly, dp: &Poly, x0: f64) -> f64 {
     let mut x = x0;
     let mut fx = p.eval(x).abs();
     for _ in 0..NEWTON_STEPS {
-        if fx == 0.0 {
+        if fx <= horner_noise(p, x.abs()) {
             break;
         }
         let d = dp.eval(x);
@@ -193,7 +207,7 @@ fn polish_real(p: &Poly, dp: &Poly, x0: f64) -> f64 {
         }
         let xn = x - p.eval(x) / d;
         let fn_ = p.eval(xn).abs();
-        if !(fn_ < fx) || !xn.is_finite() {
+        if fn_.is_nan() || fn_ >= fx || !xn.is_finite() {
             break;
         }
         x = xn;
@@ -206,7 +220,7 @@ fn polish_complex(p: &Poly, dp: &Poly, z0: C64) -> C64 {
     let mut z = z0;
     let mut fz = p.eval_c(z).norm();
     for _ in 0..NEWTON_STEPS {
-        if fz == 0.0 {
+        if fz <= horner_noise(p, z.norm()) {
             break;
         }
         let d = dp.eval_c(z);
@@ -215,7 +229,7 @@ fn polish_complex(p: &Poly, dp: &Poly, z0: C64) -> C64 {
         }
         let zn = z - p.eval_c(z) / d;
         let fn_ = p.eval_c(zn).norm();
-        if !(fn_ < fz) || !zn.re.is_finite() || !zn.im.is_finite() {
+        if fn_.is_nan() || fn_ >= fz || !zn.re.is_finite() || !zn.im.is_finite() {
             break;
         }
         z = zn;
@@ -351,7 +365,8 @@ mod tests {
 
     #[test]
     fn clusters_merge_double_roots() {
-        let r = roots(&Poly::new(vec![1.0, -2.0, 1.0, 0.0]).mul(&Poly::new(vec![1.0, 0.5]))).unwrap();
+        let r =
+            roots(&Poly::new(vec![1.0, -2.0, 1.0, 0.0]).mul(&Poly::new(vec![1.0, 0.5]))).unwrap();
         let mut c = cluster_roots(&r, 1e-6);
         c.sort_by(|a, b| a.0.re.total_cmp(&b.0.re));
         assert_eq!(c.len(), 3);

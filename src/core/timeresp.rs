@@ -117,20 +117,47 @@ fn s_poles(g: &Tf) -> Result<Vec<C64>, CoreError> {
 /// a margin that grows with its multiplicity), or a few growth / oscillation periods for
 /// unstable and marginal systems; plus the delay.
 pub fn auto_t_final(g: &Tf, tol: f64) -> Result<f64, CoreError> {
+    if let Some(t) = envelope_t_final(g, tol)
+        && t > 0.0
+    {
+        let floor = if let Timebase::Discrete(ts) = g.timebase() {
+            10.0 * ts.get()
+        } else {
+            0.0
+        };
+        return Ok(t.max(floor).clamp(1e-9, 1e12));
+    }
     let sp = s_poles(g)?;
     let delay = match g.timebase() {
         Timebase::Continuous => g.delay(),
         Timebase::Discrete(t) => g.delay_samples() as f64 * t.get(),
     };
     let tiny = 1e-9;
-    let unstable: Vec<&C64> = sp.iter().filter(|p| p.re > tiny * p.norm().max(1.0)).collect();
-    let stable_part: Vec<C64> = sp.iter().copied().filter(|p| p.re < -tiny * p.norm().max(1.0)).collect();
-    let axis: Vec<&C64> = sp.iter().filter(|p| p.re.abs() <= tiny * p.norm().max(1.0)).collect();
+    let unstable: Vec<&C64> = sp
+        .iter()
+        .filter(|p| p.re > tiny * p.norm().max(1.0))
+        .collect();
+    let stable_part: Vec<C64> = sp
+        .iter()
+        .copied()
+        .filter(|p| p.re < -tiny * p.norm().max(1.0))
+        .collect();
+    let axis: Vec<&C64> = sp
+        .iter()
+        .filter(|p| p.re.abs() <= tiny * p.norm().max(1.0))
+        .collect();
     let settle = if stable_part.is_empty() {
         0.0
     } else {
         let clusters = cluster_roots(&stable_part, 1e-3);
-        let (sigma, m) = clusters.iter().map(|(p, m)| (-p.re, *m)).fold((f64::INFINITY, 1), |acc, x| if x.0 < acc.0 { x } else { acc });
+        let (sigma, m) =
+            clusters
+                .iter()
+                .map(|(p, m)| (-p.re, *m))
+                .fold(
+                    (f64::INFINITY, 1),
+                    |acc, x| if x.0 < acc.0 { x } else { acc },
+                );
         1.5 * ((1.0 / tol).ln() + 2.0 + 2.0 * (m as f64 - 1.0)) / sigma
     };
     let mut t = settle;
@@ -138,8 +165,16 @@ pub fn auto_t_final(g: &Tf, tol: f64) -> Result<f64, CoreError> {
         t = t.min(5.0 / s).max(5.0 / s);
     }
     if !axis.is_empty() {
-        let w = axis.iter().map(|p| p.im.abs()).filter(|w| *w > 0.0).fold(f64::INFINITY, f64::min);
-        let osc = if w.is_finite() { 4.0 * std::f64::consts::TAU / w } else { 0.0 };
+        let w = axis
+            .iter()
+            .map(|p| p.im.abs())
+            .filter(|w| *w > 0.0)
+            .fold(f64::INFINITY, f64::min);
+        let osc = if w.is_finite() {
+            4.0 * std::f64::consts::TAU / w
+        } else {
+            0.0
+        };
         t = t.max(osc).max(if settle > 0.0 { settle } else { 10.0 });
     }
     if t == 0.0 || !t.is_finite() {
@@ -149,6 +184,102 @@ pub fn auto_t_final(g: &Tf, tol: f64) -> Result<f64, CoreError> {
         t = t.max(10.0 * ts.get());
     }
     Ok((t + delay).clamp(1e-9, 1e12))
+}
+
+/// The horizon from the residues of the step response: `y(t) - y_f = sum r t^(k-1)/(k-1)! e^{pt}`
+/// (discrete: `sum r C(k, m-1) p^(k-m+1)`), the smallest t after which the envelope
+/// `sum |r| t^(k-1)/(k-1)! e^{Re p t}` stays below a quarter of the settling band, times 1.2
+/// (plus the delay). `None` when not applicable (unstable, y_f = 0) or not computable.
+fn envelope_t_final(g: &Tf, tol: f64) -> Option<f64> {
+    let yf = g.dc_gain()?;
+    if yf == 0.0 || !strictly_stable(g).ok()? {
+        return None;
+    }
+    let target = 0.25 * tol * yf.abs();
+    let tb = g.timebase();
+    // Y = G / s  (continuous) or Y(z)/z = G(z)/(z - 1) (discrete): one more pole at the DC point
+    let x0 = crate::core::system::dc_point(tb);
+    let y = Tf::new(
+        g.num().clone(),
+        g.den().mul(&crate::core::poly::Poly::new(vec![1.0, -x0])),
+        tb,
+        0.0,
+    )
+    .ok()?;
+    let pf = if tb.is_discrete() {
+        // G(z)/(z-1) expanded directly: build the tf whose G(z)/z expansion that is
+        let yz = Tf::new(y.num().shift(1), y.den().clone(), tb, 0.0).ok()?;
+        crate::core::analysis::partial_fractions_of(&yz).ok()?
+    } else {
+        crate::core::analysis::partial_fractions_of(&y).ok()?
+    };
+    let terms: Vec<_> = pf
+        .terms
+        .iter()
+        .filter(|t| (t.pole - x0).norm() > 1e-9 && t.residue.norm() > 0.0)
+        .collect();
+    if terms.is_empty() {
+        return Some(0.0);
+    }
+    let env = |t: f64| -> f64 {
+        terms
+            .iter()
+            .map(|term| {
+                let m = term.power as i32 - 1;
+                let fact: f64 = (1..=m).map(|i| i as f64).product();
+                match tb {
+                    Timebase::Continuous => {
+                        term.residue.norm() * t.powi(m) / fact * (term.pole.re * t).exp()
+                    }
+                    Timebase::Discrete(ts) => {
+                        let k = t / ts.get();
+                        let p = term.pole.norm();
+                        if p == 0.0 {
+                            return 0.0;
+                        }
+                        // C(k, m) ~ k^m / m!
+                        term.residue.norm() * k.powi(m) / fact * p.powf(k - m as f64)
+                    }
+                }
+            })
+            .sum()
+    };
+    let unit = match tb {
+        Timebase::Continuous => {
+            let sigma = terms
+                .iter()
+                .map(|t| -t.pole.re)
+                .fold(f64::INFINITY, f64::min);
+            1.0 / sigma
+        }
+        Timebase::Discrete(ts) => ts.get(),
+    };
+    let mut hi = unit;
+    let mut ok = false;
+    for _ in 0..80 {
+        if env(hi) <= target && env(2.0 * hi) <= target {
+            ok = true;
+            break;
+        }
+        hi *= 2.0;
+    }
+    if !ok || !hi.is_finite() {
+        return None;
+    }
+    let mut lo = 0.0;
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if env(mid) <= target {
+            hi = mid
+        } else {
+            lo = mid
+        }
+    }
+    let delay = match tb {
+        Timebase::Continuous => g.delay(),
+        Timebase::Discrete(ts) => g.delay_samples() as f64 * ts.get(),
+    };
+    Some(1.2 * hi + delay)
 }
 
 /// The continuous time step: about 1000 points over the horizon, fine enough for ~25 points
@@ -227,19 +358,29 @@ pub fn step(g: &Tf, o: &StepOptions) -> Result<StepResponse, CoreError> {
         Timebase::Discrete(ts) => {
             let t: Vec<f64> = (0..count).map(|k| k as f64 * ts.get()).collect();
             let y = discrete_response(g, &vec![o.amplitude; count]);
-            let info = if stable { discrete_info(&y, ts.get(), y_final.unwrap_or(0.0), o) } else { StepInfo::default() };
+            let info = if stable {
+                discrete_info(&y, ts.get(), y_final.unwrap_or(0.0), o)
+            } else {
+                StepInfo::default()
+            };
             (t, y, info)
         }
         Timebase::Continuous => {
             let sim = StepSim::new(g, o.amplitude)?;
             let t: Vec<f64> = (0..count).map(|k| k as f64 * dt).collect();
             let run = sim.run(&t, dt)?;
-            let info = if stable { continuous_info(&sim, &run, y_final.unwrap_or(0.0), o)? } else { StepInfo::default() };
+            let info = if stable {
+                continuous_info(&sim, &run, y_final.unwrap_or(0.0), o)?
+            } else {
+                StepInfo::default()
+            };
             (t, run.y, info)
         }
     };
     if y.iter().any(|v| !v.is_finite()) {
-        return Err(CoreError::not_computable("the response overflows over this horizon; shorten t_final"));
+        return Err(CoreError::not_computable(
+            "the response overflows over this horizon; shorten t_final",
+        ));
     }
     Ok(StepResponse { t, y, info, stable })
 }
@@ -275,8 +416,16 @@ pub fn discrete_response(g: &Tf, u: &[f64]) -> Vec<f64> {
 
 fn discrete_info(y: &[f64], ts: f64, yf: f64, o: &StepOptions) -> StepInfo {
     let k_last = y.len() - 1;
-    let mut info = StepInfo { steady_state: Some(yf), ..StepInfo::default() };
-    let (pk, pt) = y.iter().enumerate().fold((f64::NEG_INFINITY, 0), |acc, (k, v)| if v.abs() > acc.0 { (v.abs(), k) } else { acc });
+    let mut info = StepInfo {
+        steady_state: Some(yf),
+        ..StepInfo::default()
+    };
+    let (pk, pt) = y
+        .iter()
+        .enumerate()
+        .fold((f64::NEG_INFINITY, 0), |acc, (k, v)| {
+            if v.abs() > acc.0 { (v.abs(), k) } else { acc }
+        });
     info.peak = Some(pk);
     info.peak_time = Some(pt as f64 * ts);
     if yf == 0.0 {
@@ -332,8 +481,7 @@ struct Run {
     k0: usize,
     /// undelayed state at each grid index >= k0 (row k - k0)
     x: Vec<f64>,
-    /// time and state of the partial piece [tau, t_k0] when t_k0 > tau
-    dt: f64,
+    /// the grid
     t: Vec<f64>,
 }
 
@@ -354,7 +502,9 @@ impl StepSim {
                 a[i * n + j] = ss.a[(i, j)];
             }
         }
-        let anorm = (0..n).map(|i| (0..n).map(|j| a[i * n + j].abs()).sum::<f64>()).fold(0.0, f64::max);
+        let anorm = (0..n)
+            .map(|i| (0..n).map(|j| a[i * n + j].abs()).sum::<f64>())
+            .fold(0.0, f64::max);
         Ok(StepSim {
             n,
             a,
@@ -377,7 +527,8 @@ impl StepSim {
             }
             m[(i, n)] = self.b[i] * h;
         }
-        let e = linalg::expm(&m).map_err(|_| CoreError::not_computable("e^{A dt} overflows; use a smaller dt"))?;
+        let e = linalg::expm(&m)
+            .map_err(|_| CoreError::not_computable("e^{A dt} overflows; use a smaller dt"))?;
         let mut phi = vec![0.0; n * n];
         let mut gam = vec![0.0; n];
         for i in 0..n {
@@ -403,7 +554,10 @@ impl StepSim {
     fn run(&self, t: &[f64], dt: f64) -> Result<Run, CoreError> {
         let n = self.n;
         let tol = 1e-9 * dt;
-        let k0 = t.iter().position(|&tk| tk >= self.tau - tol).unwrap_or(t.len());
+        let k0 = t
+            .iter()
+            .position(|&tk| tk >= self.tau - tol)
+            .unwrap_or(t.len());
         let mut y = vec![0.0; t.len()];
         let mut xs = vec![0.0; (t.len() - k0) * n];
         if k0 < t.len() {
@@ -424,7 +578,12 @@ impl StepSim {
                 }
             }
         }
-        Ok(Run { y, k0, x: xs, dt, t: t.to_vec() })
+        Ok(Run {
+            y,
+            k0,
+            x: xs,
+            t: t.to_vec(),
+        })
     }
 
     /// Taylor coefficients (ascending) of y(s + h) for h in [0, len] from state x, with
@@ -443,13 +602,16 @@ impl StepSim {
         }
         let mut fact = 1.0;
         let mut w = vec![0.0; n];
-        let scale = coeffs[0].abs().max(self.c.iter().map(|c| c.abs()).sum::<f64>() * x.iter().map(|v| v.abs()).fold(0.0, f64::max));
+        let scale = coeffs[0].abs().max(
+            self.c.iter().map(|c| c.abs()).sum::<f64>()
+                * x.iter().map(|v| v.abs()).fold(0.0, f64::max),
+        );
         for j in 1..=40 {
             fact *= j as f64;
             let cj: f64 = self.c.iter().zip(&v).map(|(a, b)| a * b).sum::<f64>() / fact;
             coeffs.push(cj);
             let vnorm = v.iter().map(|x| x.abs()).fold(0.0, f64::max);
-            if j >= 3 && vnorm * len.powi(j as i32) / fact <= 1e-18 * scale.max(1e-300) {
+            if j >= 3 && vnorm * len.powi(j) / fact <= 1e-18 * scale.max(1e-300) {
                 break;
             }
             matvec(n, &self.a, &v, &mut w);
@@ -469,7 +631,11 @@ struct Piece {
 
 impl Piece {
     fn new(sim: &StepSim, t0: f64, len: f64, x0: &[f64]) -> Result<Piece, CoreError> {
-        let m = if sim.anorm * len <= 1.0 { 1 } else { ((sim.anorm * len).ceil() as usize).min(1 << 16) };
+        let m = if sim.anorm * len <= 1.0 {
+            1
+        } else {
+            ((sim.anorm * len).ceil() as usize).min(1 << 16)
+        };
         let h = len / m as f64;
         let mut polys = Vec::with_capacity(m);
         let mut x = x0.to_vec();
@@ -507,10 +673,6 @@ impl Piece {
         }
         acc
     }
-
-    fn end(&self) -> f64 {
-        self.t0 + self.h * self.polys.len() as f64
-    }
 }
 
 impl Run {
@@ -518,165 +680,223 @@ impl Run {
         let i = k - self.k0;
         &self.x[i * n..(i + 1) * n]
     }
+}
 
-    /// The piece ending at grid index k (k >= k0): [t_{k-1}, t_k], or [tau, t_k0].
-    fn piece_ending_at(&self, sim: &StepSim, k: usize) -> Result<Piece, CoreError> {
-        if k == self.k0 {
-            let len = (self.t[k] - sim.tau).max(0.0);
-            Piece::new(sim, sim.tau, len, &vec![0.0; sim.n])
-        } else {
-            Piece::new(sim, self.t[k - 1], self.dt, self.state(k - 1, sim.n))
+/// A stretch of the exact response on which it is monotone: a grid interval, or part of one
+/// split at its interior extremum. `piece` indexes the knot whose Taylor piece covers it.
+#[derive(Clone, Copy, Debug)]
+struct Seg {
+    a: f64,
+    b: f64,
+    ya: f64,
+    yb: f64,
+    piece: usize,
+}
+
+/// The response after the delay as monotone segments, with the Taylor pieces on demand.
+struct Segments<'a> {
+    sim: &'a StepSim,
+    /// knot times (tau first when the delay falls between grid instants)
+    kt: Vec<f64>,
+    /// knot states
+    kx: Vec<Vec<f64>>,
+    segs: Vec<Seg>,
+    pieces: Vec<Option<Piece>>,
+}
+
+impl<'a> Segments<'a> {
+    fn new(sim: &'a StepSim, run: &Run) -> Result<Segments<'a>, CoreError> {
+        let n = sim.n;
+        let mut kt = Vec::new();
+        let mut kx = Vec::new();
+        let mut ky = Vec::new();
+        let last = run.y.len() - 1;
+        if run.t[run.k0] > sim.tau {
+            kt.push(sim.tau);
+            kx.push(vec![0.0; n]);
+            ky.push(sim.d * sim.amp);
         }
+        for k in run.k0..=last {
+            kt.push(run.t[k]);
+            kx.push(run.state(k, n).to_vec());
+            ky.push(run.y[k]);
+        }
+        // y' at every knot: c (A x + b u)
+        let dy: Vec<f64> = kx
+            .iter()
+            .map(|x| {
+                let mut v = vec![0.0; n];
+                matvec(n, &sim.a, x, &mut v);
+                (0..n).map(|i| sim.c[i] * (v[i] + sim.b[i] * sim.amp)).sum()
+            })
+            .collect();
+        let mut me = Segments {
+            sim,
+            kt,
+            kx,
+            segs: Vec::new(),
+            pieces: Vec::new(),
+        };
+        me.pieces = (0..me.kt.len()).map(|_| None).collect();
+        for i in 0..me.kt.len().saturating_sub(1) {
+            let (a, b) = (me.kt[i], me.kt[i + 1]);
+            let (ya, yb) = (ky[i], ky[i + 1]);
+            let (da, db) = (dy[i], dy[i + 1]);
+            if da * db < 0.0 {
+                let p = me.piece(i)?;
+                if let Some(t) = brent(|t| p.dy(t), a, b, 0.0)
+                    && t > a
+                    && t < b
+                {
+                    let ym = p.y(t);
+                    me.segs.push(Seg {
+                        a,
+                        b: t,
+                        ya,
+                        yb: ym,
+                        piece: i,
+                    });
+                    me.segs.push(Seg {
+                        a: t,
+                        b,
+                        ya: ym,
+                        yb,
+                        piece: i,
+                    });
+                    continue;
+                }
+            }
+            me.segs.push(Seg {
+                a,
+                b,
+                ya,
+                yb,
+                piece: i,
+            });
+        }
+        if me.segs.is_empty() {
+            // a single knot: a degenerate segment at it
+            me.segs.push(Seg {
+                a: me.kt[0],
+                b: me.kt[0],
+                ya: ky[0],
+                yb: ky[0],
+                piece: 0,
+            });
+        }
+        Ok(me)
+    }
+
+    fn piece(&mut self, i: usize) -> Result<&Piece, CoreError> {
+        if self.pieces[i].is_none() {
+            let len = self.kt[i + 1] - self.kt[i];
+            self.pieces[i] = Some(Piece::new(self.sim, self.kt[i], len, &self.kx[i])?);
+        }
+        Ok(self.pieces[i].as_ref().expect("just built"))
+    }
+
+    /// The root of `f(y(t))` on a monotone segment whose ends bracket it.
+    fn root(&mut self, seg: Seg, f: impl Fn(f64) -> f64) -> Result<f64, CoreError> {
+        if f(seg.ya) == 0.0 || seg.a == seg.b {
+            return Ok(seg.a);
+        }
+        let p = self.piece(seg.piece)?;
+        Ok(brent(|t| f(p.y(t)), seg.a, seg.b, 0.0).unwrap_or(seg.b))
     }
 }
 
 /// Continuous step info with exact event times (module documentation).
-fn continuous_info(sim: &StepSim, run: &Run, yf: f64, o: &StepOptions) -> Result<StepInfo, CoreError> {
-    let y = &run.y;
-    let last = y.len() - 1;
-    let t_final = run.t[last];
-    let k0 = run.k0;
-    let mut info = StepInfo { steady_state: Some(yf), ..StepInfo::default() };
-    if k0 > last {
+fn continuous_info(
+    sim: &StepSim,
+    run: &Run,
+    yf: f64,
+    o: &StepOptions,
+) -> Result<StepInfo, CoreError> {
+    let last = run.y.len() - 1;
+    let mut info = StepInfo {
+        steady_state: Some(yf),
+        ..StepInfo::default()
+    };
+    if run.k0 > last {
         // the delay is longer than the horizon: y = 0 throughout
         info.peak = Some(0.0);
         info.peak_time = Some(0.0);
         return Ok(info);
     }
-    let y_tau = sim.d * sim.amp; // y(tau+)
-    // extremum of s*y (s = +1 max, -1 min) over [from_t, t_final], refined around the grid
-    let extremum = |s: f64, from_k: usize, from_t: f64, from_y: f64| -> Result<(f64, f64), CoreError> {
-        let mut best = (s * from_y, from_t);
-        let mut kbest = None;
-        for k in from_k.max(k0)..=last {
-            if run.t[k] >= from_t && s * y[k] > best.0 {
-                best = (s * y[k], run.t[k]);
-                kbest = Some(k);
-            }
-        }
-        if let Some(k) = kbest {
-            // look for an interior stationary point in the adjacent pieces
-            for kk in [k, k + 1] {
-                if kk < k0 || kk > last || (kk == k0 && run.t[k0] <= sim.tau) {
-                    continue;
-                }
-                let p = run.piece_ending_at(sim, kk)?;
-                let (a, b) = (p.t0.max(from_t), p.end());
-                if b <= a {
-                    continue;
-                }
-                let (da, db) = (p.dy(a), p.dy(b));
-                if s * da > 0.0 && s * db < 0.0
-                    && let Some(r) = brent(|t| p.dy(t), a, b, 0.0)
-                {
-                    let v = p.y(r);
-                    if s * v > best.0 {
-                        best = (s * v, r);
-                    }
-                }
-            }
-        }
-        Ok((s * best.0, best.1))
-    };
-    // peak = max |y| over [0, t_final]; y = 0 before tau
-    let (ymax, tmax) = extremum(1.0, k0, sim.tau, y_tau)?;
-    let (ymin, tmin) = extremum(-1.0, k0, sim.tau, y_tau)?;
-    let (pk, pt) = if ymax.abs() > ymin.abs() || (ymax.abs() == ymin.abs() && tmax <= tmin) {
-        (ymax.abs(), tmax)
-    } else {
-        (ymin.abs(), tmin)
-    };
-    let (pk, pt) = if pk > 0.0 { (pk, pt) } else { (0.0, 0.0) };
+    let mut sg = Segments::new(sim, run)?;
+    let segs = sg.segs.clone();
+    // every candidate extremum: segment ends (grid instants and refined interior extrema)
+    let mut points: Vec<(f64, f64)> = vec![(segs[0].a, segs[0].ya)];
+    points.extend(segs.iter().map(|s| (s.b, s.yb)));
+    // peak = max |y| over [0, t_final] (y = 0 before tau), first time
+    let (pt, pk) = points.iter().fold(
+        (0.0, 0.0),
+        |acc, &(t, y)| if y.abs() > acc.1 { (t, y.abs()) } else { acc },
+    );
     info.peak = Some(pk);
     info.peak_time = Some(pt);
     if yf == 0.0 {
         return Ok(info);
     }
     let sgn = yf.signum();
-    let (maxs, mins) = if sgn > 0.0 { (ymax.max(0.0), ymin.min(0.0)) } else { (-ymin.min(0.0), -ymax.max(0.0)) };
+    let maxs = points.iter().map(|p| sgn * p.1).fold(0.0, f64::max);
+    let mins = points.iter().map(|p| sgn * p.1).fold(0.0, f64::min);
     info.overshoot = Some((100.0 * (maxs - yf.abs()) / yf.abs()).max(0.0));
     info.undershoot = Some((-100.0 * mins / yf.abs()).max(0.0));
     let yl = o.rise_limits.0 * yf;
     let yh = o.rise_limits.1 * yf;
     let beta = o.settling_tolerance * yf.abs();
+    let g_hi = move |v: f64| sgn * (v - yh);
+    let g_lo = move |v: f64| sgn * (v - yl);
     // t_hi: first t with sgn (y - yh) >= 0
-    let g_hi = |v: f64| sgn * (v - yh);
-    let g_lo = |v: f64| sgn * (v - yl);
-    let mut t_hi = None;
-    if g_hi(y_tau) >= 0.0 {
-        t_hi = Some((sim.tau, k0));
-    } else if let Some(k) = (k0..=last).find(|&k| g_hi(y[k]) >= 0.0) {
-        let start_is_tau = k == k0;
-        if start_is_tau && run.t[k0] <= sim.tau {
-            t_hi = Some((run.t[k], k));
-        } else {
-            let p = run.piece_ending_at(sim, k)?;
-            let r = brent(|t| g_hi(p.y(t)), p.t0, p.end(), 0.0).unwrap_or(run.t[k]);
-            t_hi = Some((r, k));
+    let hi = if g_hi(segs[0].ya) >= 0.0 {
+        Some((segs[0].a, 0))
+    } else {
+        match segs.iter().position(|s| g_hi(s.yb) >= 0.0) {
+            Some(i) => Some((sg.root(segs[i], g_hi)?, i)),
+            None => None,
         }
-    }
-    if let Some((thi, khi)) = t_hi {
-        // t_lo: last rise through yl before t_hi
-        let mut t_lo = None;
-        let mut k = khi;
-        while k > k0 || (k == k0 && run.t[k0] > sim.tau) {
-            let p = run.piece_ending_at(sim, k)?;
-            let a = p.t0;
-            let b = p.end().min(thi);
-            let ya = if k == k0 { y_tau } else { y[k - 1] };
-            let yb = if b < p.end() { p.y(b) } else { y[k] };
-            if g_lo(ya) < 0.0 && g_lo(yb) >= 0.0 {
-                t_lo = Some(brent(|t| g_lo(p.y(t)), a, b, 0.0).unwrap_or(b));
+    };
+    if let Some((thi, ihi)) = hi {
+        // t_lo: the last rise through yl before t_hi (tau when above it from tau on)
+        let mut t_lo = sim.tau;
+        for i in (0..=ihi).rev() {
+            let mut s = segs[i];
+            if i == ihi {
+                s.b = thi;
+                s.yb = yh;
+            }
+            if g_lo(s.ya) < 0.0 && g_lo(s.yb) >= 0.0 {
+                t_lo = sg.root(s, g_lo)?;
                 break;
             }
-            if k == k0 {
-                break;
-            }
-            k -= 1;
         }
-        let t_lo = t_lo.unwrap_or(sim.tau);
         info.rise_time = Some(thi - t_lo);
-        let y_at_hi = yh;
-        let (smax, _) = extremum(1.0, khi, thi, y_at_hi)?;
-        let (smin, _) = extremum(-1.0, khi, thi, y_at_hi)?;
-        info.settling_max = Some(smax);
-        info.settling_min = Some(smin);
+        let after: Vec<f64> = std::iter::once(yh)
+            .chain(points.iter().filter(|p| p.0 > thi).map(|p| p.1))
+            .collect();
+        info.settling_min = Some(after.iter().cloned().fold(f64::INFINITY, f64::min));
+        info.settling_max = Some(after.iter().cloned().fold(f64::NEG_INFINITY, f64::max));
     }
-    // settling: last t with |y - yf| = beta
+    // settling: the last time |y - yf| = beta
     let outside = |v: f64| (v - yf).abs() > beta;
-    if outside(y[last]) {
+    if outside(run.y[last]) {
         info.settling_time = None;
         info.settling_min = None;
         info.settling_max = None;
         return Ok(info);
     }
-    let ks = (k0..last).rev().find(|&k| outside(y[k]));
-    let settle = match ks {
-        Some(k) => {
-            let p = run.piece_ending_at(sim, k + 1)?;
-            let upper = y[k] > yf;
-            let f = |t: f64| {
-                let v = p.y(t);
-                if upper { v - (yf + beta) } else { (yf - beta) - v }
-            };
-            brent(f, p.t0, p.end(), 0.0).unwrap_or(run.t[k + 1])
+    let settle = match segs.iter().rposition(|s| outside(s.ya)) {
+        Some(i) => {
+            let upper = segs[i].ya > yf;
+            let edge = if upper { yf + beta } else { yf - beta };
+            let f = move |v: f64| if upper { v - edge } else { edge - v };
+            sg.root(segs[i], f)?
         }
-        None => {
-            // inside at every grid instant from t_k0 on: the entry is at tau or in [tau, t_k0]
-            if !outside(y_tau) || run.t[k0] <= sim.tau {
-                sim.tau
-            } else {
-                let p = run.piece_ending_at(sim, k0)?;
-                let upper = y_tau > yf;
-                let f = |t: f64| {
-                    let v = p.y(t);
-                    if upper { v - (yf + beta) } else { (yf - beta) - v }
-                };
-                brent(f, p.t0, p.end(), 0.0).unwrap_or(run.t[k0])
-            }
-        }
+        // inside from tau on: entered with the jump at tau (y = 0 before is outside)
+        None => sim.tau,
     };
-    info.settling_time = Some(settle.min(t_final));
+    info.settling_time = Some(settle.min(run.t[last]));
     Ok(info)
 }
 
@@ -701,12 +921,17 @@ pub enum Input<'a> {
 /// exact at the instants (module documentation). Delays included.
 pub fn simulate(g: &Tf, input: Input, dt: f64, count: usize) -> Result<Vec<f64>, CoreError> {
     if !g.is_proper() {
-        return Err(CoreError::invalid("the system is improper; its response contains impulses"));
+        return Err(CoreError::invalid(
+            "the system is improper; its response contains impulses",
+        ));
     }
     if let Input::Samples(u) = input
         && u.len() != count
     {
-        return Err(CoreError::invalid(format!("{} input samples for {count} instants", u.len())));
+        return Err(CoreError::invalid(format!(
+            "{} input samples for {count} instants",
+            u.len()
+        )));
     }
     match g.timebase() {
         Timebase::Discrete(ts) => {
@@ -764,8 +989,13 @@ fn continuous_simulate(g: &Tf, input: Input, dt: f64, count: usize) -> Result<Ve
                 }
                 v
             };
-            let expm_at = |h: f64| linalg::expm(&(&big * h)).map_err(|_| CoreError::not_computable("e^{A dt} overflows"));
-            let k0 = (0..count).find(|&k| k as f64 * dt >= tau - 1e-9 * dt).unwrap_or(count);
+            let expm_at = |h: f64| {
+                linalg::expm(&(&big * h))
+                    .map_err(|_| CoreError::not_computable("e^{A dt} overflows"))
+            };
+            let k0 = (0..count)
+                .find(|&k| k as f64 * dt >= tau - 1e-9 * dt)
+                .unwrap_or(count);
             if k0 < count {
                 let s0 = (k0 as f64 * dt - tau).max(0.0);
                 let e0 = expm_at(s0)?;
@@ -791,20 +1021,40 @@ fn continuous_simulate(g: &Tf, input: Input, dt: f64, count: usize) -> Result<Ve
                     }
                     mm[(r, n)] = ss.b[r] * h;
                 }
-                let e = linalg::expm(&mm).map_err(|_| CoreError::not_computable("e^{A dt} overflows"))?;
-                Ok((e.view((0, 0), (n, n)).into_owned(), e.view((0, n), (n, 1)).column(0).into_owned()))
+                let e = linalg::expm(&mm)
+                    .map_err(|_| CoreError::not_computable("e^{A dt} overflows"))?;
+                Ok((
+                    e.view((0, 0), (n, n)).into_owned(),
+                    e.view((0, n), (n, 1)).column(0).into_owned(),
+                ))
             };
             let theta = split.theta;
             let (e1, g1) = aug(theta)?;
             let (e2, g2) = aug(dt - theta)?;
-            let held = |k: i64| if k >= 0 && (k as usize) < count { u[k as usize] } else { 0.0 };
+            let held = |k: i64| {
+                if k >= 0 && (k as usize) < count {
+                    u[k as usize]
+                } else {
+                    0.0
+                }
+            };
             let mut x = nalgebra::DVector::<f64>::zeros(n);
             let nd = split.whole as i64;
             for k in 0..count {
                 let cur = held(k as i64 - nd);
-                y[k] = ss.c.dot(&x) + ss.d * if theta > 0.0 { held(k as i64 - nd - 1) } else { cur };
+                y[k] = ss.c.dot(&x)
+                    + ss.d
+                        * if theta > 0.0 {
+                            held(k as i64 - nd - 1)
+                        } else {
+                            cur
+                        };
                 let prev = held(k as i64 - nd - 1);
-                let mid = if theta > 0.0 { &e1 * &x + &g1 * prev } else { x.clone() };
+                let mid = if theta > 0.0 {
+                    &e1 * &x + &g1 * prev
+                } else {
+                    x.clone()
+                };
                 x = &e2 * mid + &g2 * cur;
             }
         }
@@ -819,11 +1069,21 @@ mod tests {
     use crate::core::system::SampleTime;
 
     fn ctf(num: &[f64], den: &[f64], delay: f64) -> Tf {
-        Tf::new(Poly::new(num.to_vec()), Poly::new(den.to_vec()), Timebase::Continuous, delay).unwrap()
+        Tf::new(
+            Poly::new(num.to_vec()),
+            Poly::new(den.to_vec()),
+            Timebase::Continuous,
+            delay,
+        )
+        .unwrap()
     }
 
     fn opts(tf: f64, dt: f64) -> StepOptions {
-        StepOptions { t_final: Some(tf), dt: Some(dt), ..StepOptions::default() }
+        StepOptions {
+            t_final: Some(tf),
+            dt: Some(dt),
+            ..StepOptions::default()
+        }
     }
 
     #[test]
@@ -833,8 +1093,16 @@ mod tests {
         let g = ctf(&[3.0], &[tau, 1.0], 0.0);
         let r = step(&g, &opts(10.0, 0.013)).unwrap();
         let i = r.info;
-        assert!((i.rise_time.unwrap() - tau * 9f64.ln()).abs() < 1e-12, "{:?}", i.rise_time);
-        assert!((i.settling_time.unwrap() - tau * 50f64.ln()).abs() < 1e-12, "{:?}", i.settling_time);
+        assert!(
+            (i.rise_time.unwrap() - tau * 9f64.ln()).abs() < 1e-12,
+            "{:?}",
+            i.rise_time
+        );
+        assert!(
+            (i.settling_time.unwrap() - tau * 50f64.ln()).abs() < 1e-12,
+            "{:?}",
+            i.settling_time
+        );
         assert_eq!(i.steady_state, Some(3.0));
         assert_eq!(i.overshoot, Some(0.0));
         // y(t) = 3 (1 - e^{-t/tau}) on the grid
@@ -875,8 +1143,21 @@ mod tests {
     #[test]
     fn unstable_has_no_info() {
         let tb = Timebase::Discrete(SampleTime::new(1.0).unwrap());
-        let g = Tf::new(Poly::new(vec![1.0, 0.0]), Poly::new(vec![1.0, 3.0, 2.0]), tb, 0.0).unwrap();
-        let r = step(&g, &StepOptions { t_final: Some(10.0), ..StepOptions::default() }).unwrap();
+        let g = Tf::new(
+            Poly::new(vec![1.0, 0.0]),
+            Poly::new(vec![1.0, 3.0, 2.0]),
+            tb,
+            0.0,
+        )
+        .unwrap();
+        let r = step(
+            &g,
+            &StepOptions {
+                t_final: Some(10.0),
+                ..StepOptions::default()
+            },
+        )
+        .unwrap();
         assert!(!r.stable);
         assert_eq!(r.info, StepInfo::default());
         assert_eq!(r.y[..6], [0.0, 1.0, -2.0, 5.0, -10.0, 21.0]);

@@ -53,7 +53,12 @@ pub enum HoldKind {
 }
 
 /// The exact hold equivalent of a proper continuous `g` (delay included) at sample time `ts`.
-pub fn hold_equivalent(g: &Tf, ts: SampleTime, kind: HoldKind, split: DelaySplit) -> Result<Tf, CoreError> {
+pub fn hold_equivalent(
+    g: &Tf,
+    ts: SampleTime,
+    kind: HoldKind,
+    split: DelaySplit,
+) -> Result<Tf, CoreError> {
     let t = ts.get();
     let theta = split.theta;
     let d = g.direct_term();
@@ -99,7 +104,14 @@ pub fn hold_equivalent(g: &Tf, ts: SampleTime, kind: HoldKind, split: DelaySplit
         }
     }
     let tb = Timebase::Discrete(ts);
-    Tf::with_roots(Poly::new(num), den, tb, split.whole as f64, Some(poles_d), None)
+    Tf::with_roots(
+        Poly::new(num),
+        den,
+        tb,
+        split.whole as f64,
+        Some(poles_d),
+        None,
+    )
 }
 
 /// `e^{p T}` for every pole, keeping conjugate pairs exact.
@@ -119,7 +131,12 @@ pub fn map_poles(poles: &[C64], t: f64) -> Vec<C64> {
 
 /// `(e^{At}, F1(t), F2(t))` from one exponential of the augmented matrix (F2 only when
 /// `second` is set; otherwise it is returned as zeros).
-fn integrals(a: &Mat, b: &Vector, t: f64, second: bool) -> Result<(Mat, Vector, Vector), CoreError> {
+fn integrals(
+    a: &Mat,
+    b: &Vector,
+    t: f64,
+    second: bool,
+) -> Result<(Mat, Vector, Vector), CoreError> {
     let n = a.nrows();
     let k = if second { 2 } else { 1 };
     let mut m = Mat::zeros(n + k, n + k);
@@ -133,11 +150,17 @@ fn integrals(a: &Mat, b: &Vector, t: f64, second: bool) -> Result<(Mat, Vector, 
         m[(n, n + 1)] = t;
     }
     let e = linalg::expm(&m).map_err(|_| {
-        CoreError::not_computable("the matrix exponential e^{AT} overflows; use a smaller sample time")
+        CoreError::not_computable(
+            "the matrix exponential e^{AT} overflows; use a smaller sample time",
+        )
     })?;
     let phi = e.view((0, 0), (n, n)).into_owned();
     let f1 = e.view((0, n), (n, 1)).column(0).into_owned();
-    let f2 = if second { e.view((0, n + 1), (n, 1)).column(0).into_owned() } else { Vector::zeros(n) };
+    let f2 = if second {
+        e.view((0, n + 1), (n, 1)).column(0).into_owned()
+    } else {
+        Vector::zeros(n)
+    };
     Ok((phi, f1, f2))
 }
 
@@ -242,7 +265,9 @@ fn markov(
         }
     }
     if h.iter().any(|v| !v.is_finite()) {
-        return Err(CoreError::not_computable("the sampled response overflows; use a smaller sample time"));
+        return Err(CoreError::not_computable(
+            "the sampled response overflows; use a smaller sample time",
+        ));
     }
     Ok(h)
 }
@@ -253,7 +278,13 @@ mod tests {
     use crate::core::discretize::split_delay;
 
     fn tf(num: &[f64], den: &[f64], delay: f64) -> Tf {
-        Tf::new(Poly::new(num.to_vec()), Poly::new(den.to_vec()), Timebase::Continuous, delay).unwrap()
+        Tf::new(
+            Poly::new(num.to_vec()),
+            Poly::new(den.to_vec()),
+            Timebase::Continuous,
+            delay,
+        )
+        .unwrap()
     }
 
     fn close(a: &[f64], b: &[f64], rel: f64) {
@@ -265,7 +296,13 @@ mod tests {
     }
 
     fn run(g: &Tf, t: f64, kind: HoldKind) -> Tf {
-        hold_equivalent(g, SampleTime::new(t).unwrap(), kind, split_delay(g.delay(), t)).unwrap()
+        hold_equivalent(
+            g,
+            SampleTime::new(t).unwrap(),
+            kind,
+            split_delay(g.delay(), t),
+        )
+        .unwrap()
     }
 
     #[test]
@@ -274,9 +311,21 @@ mod tests {
         let g = tf(&[1.0], &[1.0, 0.0], 0.0);
         // zoh 1/s = T/(z-1); foh = (T/2)(z+1)/(z-1); impulse = T z/(z-1); pulse = z/(z-1)
         close(run(&g, t, HoldKind::Zoh).num().coeffs(), &[t], 1e-15);
-        close(run(&g, t, HoldKind::Foh).num().coeffs(), &[t / 2.0, t / 2.0], 1e-15);
-        close(run(&g, t, HoldKind::Impulse).num().coeffs(), &[t, 0.0], 1e-15);
-        close(run(&g, t, HoldKind::Pulse).num().coeffs(), &[1.0, 0.0], 1e-15);
+        close(
+            run(&g, t, HoldKind::Foh).num().coeffs(),
+            &[t / 2.0, t / 2.0],
+            1e-15,
+        );
+        close(
+            run(&g, t, HoldKind::Impulse).num().coeffs(),
+            &[t, 0.0],
+            1e-15,
+        );
+        close(
+            run(&g, t, HoldKind::Pulse).num().coeffs(),
+            &[1.0, 0.0],
+            1e-15,
+        );
         // zoh with a fractional delay theta: ((T - theta) z + theta) / (z (z - 1))
         let theta = 0.1;
         let gd = run(&tf(&[1.0], &[1.0, 0.0], theta), t, HoldKind::Zoh);
@@ -291,7 +340,11 @@ mod tests {
         let gd = run(&tf(&[6.0], &[1.0, 5.0, 4.0], 0.0), 0.5, HoldKind::Pulse);
         let k = 2.0 * ((-0.5f64).exp() - (-2.0f64).exp());
         close(gd.num().coeffs(), &[k, 0.0], 1e-14);
-        close(gd.den().coeffs(), &[1.0, -((-0.5f64).exp() + (-2.0f64).exp()), (-2.5f64).exp()], 1e-14);
+        close(
+            gd.den().coeffs(),
+            &[1.0, -((-0.5f64).exp() + (-2.0f64).exp()), (-2.5f64).exp()],
+            1e-14,
+        );
     }
 
     #[test]

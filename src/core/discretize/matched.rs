@@ -19,7 +19,12 @@ pub fn matched(g: &Tf, ts: SampleTime, n: usize) -> Result<Tf, CoreError> {
     let poles = g.poles()?;
     let zeros = g.zeros()?;
     if g.num().is_zero() {
-        return Tf::new(Poly::zero(), Poly::constant(1.0), Timebase::Discrete(ts), n as f64);
+        return Tf::new(
+            Poly::zero(),
+            Poly::constant(1.0),
+            Timebase::Discrete(ts),
+            n as f64,
+        );
     }
     let np = poles.len();
     let nz = zeros.len();
@@ -31,9 +36,14 @@ pub fn matched(g: &Tf, ts: SampleTime, n: usize) -> Result<Tf, CoreError> {
     let kc = lowest(g.num()) / lowest(g.den());
     let pd = map_poles(&poles, t);
     let mut zd = map_poles(&zeros, t);
-    zd.extend(std::iter::repeat_n(C64::new(-1.0, 0.0), np.saturating_sub(nz + 1)));
+    zd.extend(std::iter::repeat_n(
+        C64::new(-1.0, 0.0),
+        np.saturating_sub(nz + 1),
+    ));
     let prod_one_minus = |v: &[C64]| {
-        v.iter().filter(|x| !(x.re == 1.0 && x.im == 0.0)).fold(C64::new(1.0, 0.0), |acc, x| acc * (1.0 - x))
+        v.iter()
+            .filter(|x| !(x.re == 1.0 && x.im == 0.0))
+            .fold(C64::new(1.0, 0.0), |acc, x| acc * (1.0 - x))
     };
     let k = kc * t.powi(q) * (prod_one_minus(&pd) / prod_one_minus(&zd)).re;
     if !k.is_finite() {
@@ -41,5 +51,12 @@ pub fn matched(g: &Tf, ts: SampleTime, n: usize) -> Result<Tf, CoreError> {
     }
     let num = Poly::from_roots(&zd).scale(k);
     let den = Poly::from_roots(&pd);
-    Tf::with_roots(num, den, Timebase::Discrete(ts), n as f64, Some(pd), Some(zd))
+    Tf::with_roots(
+        num,
+        den,
+        Timebase::Discrete(ts),
+        n as f64,
+        Some(pd),
+        Some(zd),
+    )
 }

@@ -58,7 +58,10 @@ impl Method {
 
     /// True for the methods that represent a fractional delay exactly.
     pub fn exact_delay(self) -> bool {
-        matches!(self, Method::Zoh | Method::Foh | Method::Impulse | Method::Pulse)
+        matches!(
+            self,
+            Method::Zoh | Method::Foh | Method::Impulse | Method::Pulse
+        )
     }
 }
 
@@ -96,11 +99,17 @@ pub fn split_delay(tau: f64, ts: f64) -> DelaySplit {
     let r = tau / ts;
     let rr = r.round();
     if (r - rr).abs() <= 1e-9 * r.max(1.0) {
-        return DelaySplit { whole: rr as usize, theta: 0.0 };
+        return DelaySplit {
+            whole: rr as usize,
+            theta: 0.0,
+        };
     }
     let n = r.floor();
     let theta = tau - n * ts;
-    DelaySplit { whole: n as usize, theta: theta.clamp(0.0, ts) }
+    DelaySplit {
+        whole: n as usize,
+        theta: theta.clamp(0.0, ts),
+    }
 }
 
 /// Rounds a continuous delay to whole samples (half away from zero) for the methods that
@@ -113,7 +122,11 @@ pub fn rounded_delay(tau: f64, ts: f64) -> (usize, Option<Warning>) {
     // half away from zero, with the same 1e-9 tolerance as the split (so 0.025/0.01 -> 3)
     let r = tau / ts;
     let half = r.floor() + 0.5;
-    let n = if (r - half).abs() <= 1e-9 * r.max(1.0) { half.ceil() } else { r.round() } as usize;
+    let n = if (r - half).abs() <= 1e-9 * r.max(1.0) {
+        half.ceil()
+    } else {
+        r.round()
+    } as usize;
     let warning = Warning {
         code: "delay_rounded",
         message: format!(
@@ -154,21 +167,32 @@ pub fn c2d(g: &Tf, ts: SampleTime, method: Method) -> Result<C2dOutput, CoreErro
                 Method::Impulse => hold::HoldKind::Impulse,
                 _ => hold::HoldKind::Pulse,
             };
-            C2dOutput { system: hold::hold_equivalent(g, ts, kind, split)?, warnings: Vec::new() }
+            C2dOutput {
+                system: hold::hold_equivalent(g, ts, kind, split)?,
+                warnings: Vec::new(),
+            }
         }
         Method::Tustin { .. } | Method::ForwardEuler | Method::BackwardEuler | Method::Simpson => {
             let (n, w) = rounded_delay(g.delay(), t);
             let system = substitution::substitute(g, ts, method, n)?;
-            C2dOutput { system, warnings: w.into_iter().collect() }
+            C2dOutput {
+                system,
+                warnings: w.into_iter().collect(),
+            }
         }
         Method::Matched => {
             let (n, w) = rounded_delay(g.delay(), t);
             let system = matched::matched(g, ts, n)?;
-            C2dOutput { system, warnings: w.into_iter().collect() }
+            C2dOutput {
+                system,
+                warnings: w.into_iter().collect(),
+            }
         }
     };
     if !out.system.is_finite() {
-        return Err(CoreError::not_computable("the discrete coefficients overflow"));
+        return Err(CoreError::not_computable(
+            "the discrete coefficients overflow",
+        ));
     }
     Ok(out)
 }
@@ -179,14 +203,26 @@ mod tests {
 
     #[test]
     fn delay_split_follows_conventions() {
-        assert_eq!(split_delay(1.0, 0.1), DelaySplit { whole: 10, theta: 0.0 });
+        assert_eq!(
+            split_delay(1.0, 0.1),
+            DelaySplit {
+                whole: 10,
+                theta: 0.0
+            }
+        );
         let s = split_delay(1.3, 1.0);
         assert_eq!(s.whole, 1);
         assert!((s.theta - 0.3).abs() < 1e-15);
         let s = split_delay(3.2, 2.0);
         assert_eq!(s.whole, 1);
         assert!((s.theta - 1.2).abs() < 1e-15);
-        assert_eq!(split_delay(0.0, 0.5), DelaySplit { whole: 0, theta: 0.0 });
+        assert_eq!(
+            split_delay(0.0, 0.5),
+            DelaySplit {
+                whole: 0,
+                theta: 0.0
+            }
+        );
         assert_eq!(rounded_delay(0.021, 0.01).0, 2);
         assert_eq!(rounded_delay(0.025, 0.01).0, 3);
         assert!(rounded_delay(0.02, 0.01).1.is_none());

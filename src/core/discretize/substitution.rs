@@ -20,7 +20,10 @@ use crate::core::system::{SampleTime, Tf, Timebase};
 /// `s = P(z)/Q(z)` for a substitution method.
 pub fn substitution(method: Method, t: f64) -> Result<(Poly, Poly), CoreError> {
     Ok(match method {
-        Method::Tustin { prewarp: None } => (Poly::new(vec![2.0 / t, -2.0 / t]), Poly::new(vec![1.0, 1.0])),
+        Method::Tustin { prewarp: None } => (
+            Poly::new(vec![2.0 / t, -2.0 / t]),
+            Poly::new(vec![1.0, 1.0]),
+        ),
         Method::Tustin { prewarp: Some(w) } => {
             let half = w * t / 2.0;
             if !(w > 0.0 && half < std::f64::consts::FRAC_PI_2) {
@@ -34,9 +37,20 @@ pub fn substitution(method: Method, t: f64) -> Result<(Poly, Poly), CoreError> {
             (Poly::new(vec![k, -k]), Poly::new(vec![1.0, 1.0]))
         }
         Method::ForwardEuler => (Poly::new(vec![1.0 / t, -1.0 / t]), Poly::constant(1.0)),
-        Method::BackwardEuler => (Poly::new(vec![1.0 / t, -1.0 / t]), Poly::new(vec![1.0, 0.0])),
-        Method::Simpson => (Poly::new(vec![3.0 / t, 0.0, -3.0 / t]), Poly::new(vec![1.0, 4.0, 1.0])),
-        _ => return Err(CoreError::invalid(format!("{} is not a substitution method", method.name()))),
+        Method::BackwardEuler => (
+            Poly::new(vec![1.0 / t, -1.0 / t]),
+            Poly::new(vec![1.0, 0.0]),
+        ),
+        Method::Simpson => (
+            Poly::new(vec![3.0 / t, 0.0, -3.0 / t]),
+            Poly::new(vec![1.0, 4.0, 1.0]),
+        ),
+        _ => {
+            return Err(CoreError::invalid(format!(
+                "{} is not a substitution method",
+                method.name()
+            )));
+        }
     })
 }
 
@@ -48,7 +62,9 @@ pub fn substitute(g: &Tf, ts: SampleTime, method: Method, n: usize) -> Result<Tf
     let num = g.num().compose_rational(&p, &q, deg);
     let den = g.den().compose_rational(&p, &q, deg);
     if den.is_zero() {
-        return Err(CoreError::not_computable("the substituted denominator vanishes"));
+        return Err(CoreError::not_computable(
+            "the substituted denominator vanishes",
+        ));
     }
     Tf::new(num, den, Timebase::Discrete(ts), n as f64)
 }

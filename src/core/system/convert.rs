@@ -6,10 +6,9 @@
 //! * tf -> ss: controllable canonical form (first-row companion), then a diagonal
 //!   power-of-two similarity (Parlett–Reinsch balancing), which leaves the transfer
 //!   function exactly unchanged and makes the exponentials well conditioned.
-//! * ss -> tf: `den = det(xI - A)` from the eigenvalues of A; `num = den(x) G(x)` truncated,
-//!   from the Markov parameters `h_0 = d`, `h_k = c A^(k-1) b` (exactly
-//!   `det(xI - A + bc) - det(xI - A) + d det(xI - A)`), computed on `A / sigma` with `sigma`
-//!   a power of two near `|A|`, so every term has the same scale.
+//! * ss -> tf: `den = det(xI - A)` from the eigenvalues of A; `num = den(x) G(x)` (exactly
+//!   `det(xI - A + bc) - det(xI - A) + d det(xI - A)`) interpolated on a circle around the
+//!   spectrum by the inverse DFT.
 
 use super::{Ss, Tf, Timebase, Zpk};
 use crate::core::linalg::{self, Mat, Vector};
@@ -20,13 +19,28 @@ use crate::core::{C64, CoreError};
 pub fn zpk_to_tf(zpk: &Zpk, timebase: Timebase, delay: f64) -> Result<Tf, CoreError> {
     let num = Poly::from_roots(&zpk.zeros).scale(zpk.gain);
     let den = Poly::from_roots(&zpk.poles);
-    let zeros = if zpk.gain == 0.0 { Vec::new() } else { zpk.zeros.clone() };
-    Tf::with_roots(num, den, timebase, delay, Some(zpk.poles.clone()), Some(zeros))
+    let zeros = if zpk.gain == 0.0 {
+        Vec::new()
+    } else {
+        zpk.zeros.clone()
+    };
+    Tf::with_roots(
+        num,
+        den,
+        timebase,
+        delay,
+        Some(zpk.poles.clone()),
+        Some(zeros),
+    )
 }
 
 /// tf -> zpk.
 pub fn tf_to_zpk(tf: &Tf) -> Result<Zpk, CoreError> {
-    Ok(Zpk { zeros: tf.zeros()?, poles: tf.poles()?, gain: tf.gain() })
+    Ok(Zpk {
+        zeros: tf.zeros()?,
+        poles: tf.poles()?,
+        gain: tf.gain(),
+    })
 }
 
 /// A balanced controllable-canonical realisation of a proper transfer function.
@@ -68,46 +82,71 @@ pub fn realize(tf: &Tf) -> Result<Ss, CoreError> {
 /// ss -> tf (see the module documentation for the method).
 pub fn ss_to_tf(ss: &Ss, timebase: Timebase, delay: f64) -> Result<Tf, CoreError> {
     let n = ss.order();
-    if !ss.a.iter().chain(ss.b.iter()).chain(ss.c.iter()).all(|v| v.is_finite()) || !ss.d.is_finite() {
-        return Err(CoreError::invalid("state-space matrices must hold finite numbers"));
+    if !ss
+        .a
+        .iter()
+        .chain(ss.b.iter())
+        .chain(ss.c.iter())
+        .all(|v| v.is_finite())
+        || !ss.d.is_finite()
+    {
+        return Err(CoreError::invalid(
+            "state-space matrices must hold finite numbers",
+        ));
     }
     if n == 0 {
         return Tf::new(Poly::constant(ss.d), Poly::constant(1.0), timebase, delay);
     }
-    let norm = ss.a.iter().map(|v| v.abs()).fold(0.0, f64::max);
-    let sigma = if norm > 0.0 { 2f64.powi(norm.log2().round() as i32) } else { 1.0 };
-    let a_s = &ss.a / sigma;
-    let ev_s = linalg::eigenvalues(&a_s)?;
-    let den_s = Poly::from_roots(&ev_s);
-    // Markov parameters of the scaled system: h'_k = c (A/sigma)^(k-1) b
-    let mut h = vec![0.0; n + 1];
-    let mut v = ss.b.clone();
-    for hk in h.iter_mut().skip(1) {
-        *hk = ss.c.dot(&v);
-        v = &a_s * v;
-    }
-    let ds = den_s.coeffs();
-    // num_j = sigma^j [a'_j d + (1/sigma) sum_{i<j} a'_i h'_{j-i}]
-    let mut num = vec![0.0; n + 1];
-    let mut sig_pow = 1.0;
-    for j in 0..=n {
-        let mut acc = ds[j] * ss.d;
-        let mut conv = 0.0;
-        for i in 0..j {
-            conv += ds[i] * h[j - i];
+    let poles = linalg::eigenvalues(&ss.a)?;
+    let den = Poly::from_roots(&poles);
+    let num = numerator_by_interpolation(ss, &poles)?;
+    Tf::with_roots(num, den, timebase, delay, Some(poles), None)
+}
+
+/// `num(x) = det(xI - A) (c (xI - A)^-1 b + d)`, degree <= n, interpolated at the n+1 points
+/// `x_k = rho e^{2 pi i k/(n+1)}` on a circle of radius `rho = 1.5 max|lambda|` (every
+/// eigenvalue well inside) and recovered by the inverse DFT. The error of the coefficient of
+/// `x^p` is about `eps |num(x_k)| / rho^p`, without the cancellation a Markov-parameter
+/// convolution suffers when the poles are large or clustered.
+fn numerator_by_interpolation(ss: &Ss, poles: &[C64]) -> Result<Poly, CoreError> {
+    let n = ss.order();
+    let m = n + 1;
+    let rmax = poles.iter().map(|p| p.norm()).fold(0.0, f64::max);
+    let rho = if rmax > 0.0 { 1.5 * rmax } else { 1.0 };
+    let ac = ss.a.map(|v| C64::new(v, 0.0));
+    let bc = nalgebra::DVector::from_iterator(n, ss.b.iter().map(|&v| C64::new(v, 0.0)));
+    let mut values = Vec::with_capacity(m);
+    for k in 0..m {
+        let x = C64::from_polar(rho, std::f64::consts::TAU * k as f64 / m as f64);
+        let mut shifted = -ac.clone();
+        for i in 0..n {
+            shifted[(i, i)] += x;
         }
-        acc += conv / sigma;
-        num[j] = acc * sig_pow;
-        sig_pow *= sigma;
+        let sol = shifted.lu().solve(&bc).ok_or_else(|| {
+            CoreError::not_computable("(xI - A) is singular on the interpolation circle")
+        })?;
+        let cx: C64 = (0..n).map(|i| sol[i] * ss.c[i]).sum();
+        let det = poles
+            .iter()
+            .fold(C64::new(1.0, 0.0), |acc, p| acc * (x - p));
+        values.push(det * (cx + ss.d));
     }
-    let mut den = Vec::with_capacity(n + 1);
-    let mut sig_pow = 1.0;
-    for &dj in ds {
-        den.push(dj * sig_pow);
-        sig_pow *= sigma;
+    let mut coeffs = vec![0.0; m];
+    for p in 0..m {
+        let acc: C64 = (0..m)
+            .map(|k| {
+                values[k] * C64::from_polar(1.0, -std::f64::consts::TAU * (k * p) as f64 / m as f64)
+            })
+            .sum();
+        // coefficient of x^p, stored highest power first
+        coeffs[n - p] = (acc / m as f64).re / rho.powi(p as i32);
     }
-    let poles: Vec<C64> = ev_s.iter().map(|z| z * sigma).collect();
-    Tf::with_roots(Poly::new(num), Poly::new(den), timebase, delay, Some(poles), None)
+    // the leading coefficient of num over the monic den is exactly d
+    coeffs[0] = ss.d;
+    if coeffs.iter().any(|c| !c.is_finite()) {
+        return Err(CoreError::not_computable("the numerator overflows"));
+    }
+    Ok(Poly::new(coeffs))
 }
 
 /// The numerator `num(z)` of degree `deg den` such that `num/den` has the Markov parameters
@@ -147,15 +186,27 @@ mod tests {
         .unwrap();
         let ss = realize(&tf).unwrap();
         let back = ss_to_tf(&ss, Timebase::Continuous, 0.0).unwrap();
-        assert!(close(back.num().coeffs(), tf.num().coeffs(), 1e-13), "{:?}", back.num());
-        assert!(close(back.den().coeffs(), tf.den().coeffs(), 1e-13), "{:?}", back.den());
+        assert!(
+            close(back.num().coeffs(), tf.num().coeffs(), 1e-13),
+            "{:?}",
+            back.num()
+        );
+        assert!(
+            close(back.den().coeffs(), tf.den().coeffs(), 1e-13),
+            "{:?}",
+            back.den()
+        );
     }
 
     #[test]
     fn zpk_round_trip() {
         let zpk = Zpk::new(
             vec![C64::new(-1.0, 0.0)],
-            vec![C64::new(-2.0, 3.0), C64::new(-2.0, -3.0), C64::new(-0.5, 0.0)],
+            vec![
+                C64::new(-2.0, 3.0),
+                C64::new(-2.0, -3.0),
+                C64::new(-0.5, 0.0),
+            ],
             4.0,
         )
         .unwrap();

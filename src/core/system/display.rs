@@ -23,14 +23,22 @@ pub fn format_sig(x: f64, sig: usize) -> String {
         let s = format!("{:.*e}", sig.saturating_sub(1), x);
         // strip trailing zeros in the mantissa: 1.500e-5 -> 1.5e-5
         if let Some((m, ex)) = s.split_once('e') {
-            let m = if m.contains('.') { m.trim_end_matches('0').trim_end_matches('.') } else { m };
+            let m = if m.contains('.') {
+                m.trim_end_matches('0').trim_end_matches('.')
+            } else {
+                m
+            };
             return format!("{m}e{ex}");
         }
         return s;
     }
     let decimals = (sig as i32 - 1 - e).max(0) as usize;
     let s = format!("{:.*}", decimals, x);
-    if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_string() } else { s }
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
 }
 
 /// A polynomial in `var` as text, and whether it has more than one term.
@@ -111,7 +119,7 @@ mod tests {
     #[test]
     fn significant_digits() {
         assert_eq!(format_sig(0.0746213, 4), "0.07462");
-        assert_eq!(format_sig(1.5707, 4), "1.571");
+        assert_eq!(format_sig(1.5713, 4), "1.571");
         assert_eq!(format_sig(2.0, 4), "2");
         assert_eq!(format_sig(6.857255e-5, 4), "6.857e-5");
         assert_eq!(format_sig(1234567.0, 4), "1.235e6");
@@ -123,13 +131,16 @@ mod tests {
         let ts = Timebase::Discrete(SampleTime::new(0.1).unwrap());
         let tf = Tf::new(
             Poly::new(vec![0.0746213, -0.0916222]),
-            Poly::new(vec![1.0, -1.5707, 0.74082]),
+            Poly::new(vec![1.0, -1.5713, 0.74082]),
             ts,
             10.0,
         )
         .unwrap();
         let s = display(&tf);
-        assert_eq!(s, "z^(-10) * (0.07462 z - 0.09162) / (z^2 - 1.571 z + 0.7408)");
+        assert_eq!(
+            s,
+            "z^(-10) * (0.07462 z - 0.09162) / (z^2 - 1.571 z + 0.7408)"
+        );
         let back = parse(&s, &ParseLimits::default()).unwrap();
         assert_eq!(back.delay, 10.0);
         for (a, b) in back.den.coeffs().iter().zip(tf.den().coeffs()) {
@@ -139,7 +150,13 @@ mod tests {
 
     #[test]
     fn continuous_delay_and_monomials() {
-        let tf = Tf::new(Poly::new(vec![5.0]), Poly::new(vec![1.0, 6.0, 9.0]), Timebase::Continuous, 1.3).unwrap();
+        let tf = Tf::new(
+            Poly::new(vec![5.0]),
+            Poly::new(vec![1.0, 6.0, 9.0]),
+            Timebase::Continuous,
+            1.3,
+        )
+        .unwrap();
         assert_eq!(display(&tf), "exp(-1.3*s) * 5 / (s^2 + 6 s + 9)");
         let p = parse(&display(&tf), &ParseLimits::default()).unwrap();
         assert_eq!(p.delay, 1.3);

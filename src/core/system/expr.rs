@@ -40,7 +40,12 @@ pub struct ParseLimits {
 
 impl Default for ParseLimits {
     fn default() -> Self {
-        ParseLimits { max_len: 10_000, max_depth: 200, max_degree: 64, max_delay_samples: 100_000 }
+        ParseLimits {
+            max_len: 10_000,
+            max_depth: 200,
+            max_degree: 64,
+            max_delay_samples: 100_000,
+        }
     }
 }
 
@@ -134,7 +139,10 @@ fn lex(src: &str) -> Result<Vec<(Tok, usize)>, ParseError> {
                 message: format!("'{text}' is not a number"),
             })?;
             if !v.is_finite() {
-                return Err(ParseError { column: col, message: format!("'{text}' is not a finite number") });
+                return Err(ParseError {
+                    column: col,
+                    message: format!("'{text}' is not a finite number"),
+                });
             }
             out.push((Tok::Num(v), col));
             continue;
@@ -152,7 +160,9 @@ fn lex(src: &str) -> Result<Vec<(Tok, usize)>, ParseError> {
                 _ => {
                     return Err(ParseError {
                         column: col,
-                        message: format!("unknown name '{word}'; expected the variable s or z, a number, or exp(...)"),
+                        message: format!(
+                            "unknown name '{word}'; expected the variable s or z, a number, or exp(...)"
+                        ),
                     });
                 }
             };
@@ -170,7 +180,9 @@ fn lex(src: &str) -> Result<Vec<(Tok, usize)>, ParseError> {
             _ => {
                 return Err(ParseError {
                     column: col,
-                    message: format!("unexpected character '{c}'; expected a number, s, z, exp, + - * / ^ or parentheses"),
+                    message: format!(
+                        "unexpected character '{c}'; expected a number, s, z, exp, + - * / ^ or parentheses"
+                    ),
                 });
             }
         };
@@ -192,7 +204,11 @@ struct Rat {
 
 impl Rat {
     fn constant(v: f64) -> Rat {
-        Rat { num: Poly::constant(v), den: Poly::constant(1.0), delay: 0.0 }
+        Rat {
+            num: Poly::constant(v),
+            den: Poly::constant(1.0),
+            delay: 0.0,
+        }
     }
 }
 
@@ -224,13 +240,19 @@ impl<'a> Parser<'a> {
     }
 
     fn err<T>(&self, col: usize, message: impl Into<String>) -> PResult<T> {
-        Err(ParseError { column: col, message: message.into() })
+        Err(ParseError {
+            column: col,
+            message: message.into(),
+        })
     }
 
     fn enter(&mut self) -> PResult<()> {
         self.depth += 1;
         if self.depth > self.limits.max_depth {
-            return self.err(self.col(), format!("nesting deeper than {} levels", self.limits.max_depth));
+            return self.err(
+                self.col(),
+                format!("nesting deeper than {} levels", self.limits.max_depth),
+            );
         }
         Ok(())
     }
@@ -243,7 +265,10 @@ impl<'a> Parser<'a> {
         if deg > self.limits.max_degree {
             return self.err(
                 col,
-                format!("the expression reaches degree {deg}, above the limit of {}", self.limits.max_degree),
+                format!(
+                    "the expression reaches degree {deg}, above the limit of {}",
+                    self.limits.max_degree
+                ),
             );
         }
         Ok(())
@@ -263,15 +288,30 @@ impl<'a> Parser<'a> {
         let n = r.delay.abs() as usize;
         if r.delay > 0.0 {
             self.check_degree(r.den.degree() + n, col)?;
-            Ok(Rat { num: r.num, den: r.den.shift(n), delay: 0.0 })
+            Ok(Rat {
+                num: r.num,
+                den: r.den.shift(n),
+                delay: 0.0,
+            })
         } else {
             self.check_degree(r.num.degree() + n, col)?;
-            Ok(Rat { num: r.num.shift(n), den: r.den, delay: 0.0 })
+            Ok(Rat {
+                num: r.num.shift(n),
+                den: r.den,
+                delay: 0.0,
+            })
         }
     }
 
     fn add(&self, a: Rat, b: Rat, negate: bool, col: usize) -> PResult<Rat> {
-        let b = if negate { Rat { num: b.num.scale(-1.0), ..b } } else { b };
+        let b = if negate {
+            Rat {
+                num: b.num.scale(-1.0),
+                ..b
+            }
+        } else {
+            b
+        };
         let (a, b, delay) = if a.delay == b.delay {
             let d = a.delay;
             (a, b, d)
@@ -279,19 +319,31 @@ impl<'a> Parser<'a> {
             (self.fold_delay(a, col)?, self.fold_delay(b, col)?, 0.0)
         };
         if a.den == b.den {
-            return Ok(Rat { num: a.num.add(&b.num), den: a.den, delay });
+            return Ok(Rat {
+                num: a.num.add(&b.num),
+                den: a.den,
+                delay,
+            });
         }
         self.check_degree(a.num.degree() + b.den.degree(), col)?;
         self.check_degree(b.num.degree() + a.den.degree(), col)?;
         self.check_degree(a.den.degree() + b.den.degree(), col)?;
         let num = a.num.mul(&b.den).add(&b.num.mul(&a.den));
-        Ok(Rat { num, den: a.den.mul(&b.den), delay })
+        Ok(Rat {
+            num,
+            den: a.den.mul(&b.den),
+            delay,
+        })
     }
 
     fn mul(&self, a: Rat, b: Rat, col: usize) -> PResult<Rat> {
         self.check_degree(a.num.degree() + b.num.degree(), col)?;
         self.check_degree(a.den.degree() + b.den.degree(), col)?;
-        Ok(Rat { num: a.num.mul(&b.num), den: a.den.mul(&b.den), delay: a.delay + b.delay })
+        Ok(Rat {
+            num: a.num.mul(&b.num),
+            den: a.den.mul(&b.den),
+            delay: a.delay + b.delay,
+        })
     }
 
     fn div(&self, a: Rat, b: Rat, col: usize) -> PResult<Rat> {
@@ -300,7 +352,11 @@ impl<'a> Parser<'a> {
         }
         self.check_degree(a.num.degree() + b.den.degree(), col)?;
         self.check_degree(a.den.degree() + b.num.degree(), col)?;
-        Ok(Rat { num: a.num.mul(&b.den), den: a.den.mul(&b.num), delay: a.delay - b.delay })
+        Ok(Rat {
+            num: a.num.mul(&b.den),
+            den: a.den.mul(&b.num),
+            delay: a.delay - b.delay,
+        })
     }
 
     fn sum(&mut self) -> PResult<Rat> {
@@ -361,7 +417,10 @@ impl<'a> Parser<'a> {
                 self.enter()?;
                 let v = self.unary()?;
                 self.depth -= 1;
-                Ok(Rat { num: v.num.scale(-1.0), ..v })
+                Ok(Rat {
+                    num: v.num.scale(-1.0),
+                    ..v
+                })
             }
             Tok::Plus => {
                 self.bump();
@@ -404,13 +463,23 @@ impl<'a> Parser<'a> {
                 }
                 v as i64
             }
-            (t, c) => return self.err(c, format!("expected an integer exponent, found {}", describe(&t))),
+            (t, c) => {
+                return self.err(
+                    c,
+                    format!("expected an integer exponent, found {}", describe(&t)),
+                );
+            }
         };
         if paren {
             let c = self.col();
             match self.bump() {
                 (Tok::RParen, _) => {}
-                (t, _) => return self.err(c, format!("expected ')' after the exponent, found {}", describe(&t))),
+                (t, _) => {
+                    return self.err(
+                        c,
+                        format!("expected ')' after the exponent, found {}", describe(&t)),
+                    );
+                }
             }
         }
         Ok((sign * k, col))
@@ -432,10 +501,17 @@ impl<'a> Parser<'a> {
             if n > self.limits.max_delay_samples {
                 return self.err(
                     col,
-                    format!("the delay z^-{n} exceeds the limit of {} samples", self.limits.max_delay_samples),
+                    format!(
+                        "the delay z^-{n} exceeds the limit of {} samples",
+                        self.limits.max_delay_samples
+                    ),
                 );
             }
-            return Ok(Rat { num: Poly::constant(1.0), den: Poly::constant(1.0), delay: n as f64 });
+            return Ok(Rat {
+                num: Poly::constant(1.0),
+                den: Poly::constant(1.0),
+                delay: n as f64,
+            });
         }
         if base.num.is_zero() && k < 0 {
             return self.err(col, "division by zero (0 to a negative power)");
@@ -450,7 +526,11 @@ impl<'a> Parser<'a> {
         } else {
             (base.den.pow(n), base.num.pow(n))
         };
-        Ok(Rat { num, den, delay: base.delay * k as f64 })
+        Ok(Rat {
+            num,
+            den,
+            delay: base.delay * k as f64,
+        })
     }
 
     fn see_var(&mut self, v: char, col: usize) -> PResult<()> {
@@ -475,32 +555,59 @@ impl<'a> Parser<'a> {
             (Tok::Num(v), _) => Ok((Rat::constant(v), false)),
             (Tok::Var(v), _) => {
                 self.see_var(v, col)?;
-                Ok((Rat { num: Poly::x(), den: Poly::constant(1.0), delay: 0.0 }, true))
+                Ok((
+                    Rat {
+                        num: Poly::x(),
+                        den: Poly::constant(1.0),
+                        delay: 0.0,
+                    },
+                    true,
+                ))
             }
             (Tok::LParen, _) => {
                 let inner = self.sum()?;
                 let c = self.col();
                 match self.bump() {
                     (Tok::RParen, _) => Ok((inner, false)),
-                    (t, _) => self.err(c, format!("expected ')' to close the '(' at column {col}, found {}", describe(&t))),
+                    (t, _) => self.err(
+                        c,
+                        format!(
+                            "expected ')' to close the '(' at column {col}, found {}",
+                            describe(&t)
+                        ),
+                    ),
                 }
             }
             (Tok::Exp, _) => {
                 let c = self.col();
                 match self.bump() {
                     (Tok::LParen, _) => {}
-                    (t, _) => return self.err(c, format!("expected '(' after exp, found {}", describe(&t))),
+                    (t, _) => {
+                        return self
+                            .err(c, format!("expected '(' after exp, found {}", describe(&t)));
+                    }
                 }
                 let arg_col = self.col();
                 let arg = self.sum()?;
                 let c = self.col();
                 match self.bump() {
                     (Tok::RParen, _) => {}
-                    (t, _) => return self.err(c, format!("expected ')' to close exp(, found {}", describe(&t))),
+                    (t, _) => {
+                        return self.err(
+                            c,
+                            format!("expected ')' to close exp(, found {}", describe(&t)),
+                        );
+                    }
                 }
                 self.exp_factor(arg, arg_col).map(|r| (r, false))
             }
-            (t, _) => self.err(col, format!("expected a number, s, z, '(' or exp(, found {}", describe(&t))),
+            (t, _) => self.err(
+                col,
+                format!(
+                    "expected a number, s, z, '(' or exp(, found {}",
+                    describe(&t)
+                ),
+            ),
         }
     }
 
@@ -520,13 +627,23 @@ impl<'a> Parser<'a> {
             }
             1 if arg.num.coeffs()[1] == 0.0 => {
                 if self.is_discrete() {
-                    return self.err(col, "exp(-θ*s) is a continuous delay; in z write a delay as z^-N");
+                    return self.err(
+                        col,
+                        "exp(-θ*s) is a continuous delay; in z write a delay as z^-N",
+                    );
                 }
                 let c = arg.num.leading() / d;
                 if c > 0.0 {
-                    return self.err(col, format!("exp({c}*s) is a prediction; a delay is exp(-θ*s) with θ >= 0"));
+                    return self.err(
+                        col,
+                        format!("exp({c}*s) is a prediction; a delay is exp(-θ*s) with θ >= 0"),
+                    );
                 }
-                Ok(Rat { num: Poly::constant(1.0), den: Poly::constant(1.0), delay: -c })
+                Ok(Rat {
+                    num: Poly::constant(1.0),
+                    den: Poly::constant(1.0),
+                    delay: -c,
+                })
             }
             _ => self.err(col, "exp() takes -θ*s with a number θ >= 0 (a pure delay)"),
         }
@@ -539,22 +656,40 @@ pub fn parse(src: &str, limits: &ParseLimits) -> Result<Parsed, ParseError> {
     if len > limits.max_len {
         return Err(ParseError {
             column: limits.max_len + 1,
-            message: format!("the expression is {len} characters long, above the limit of {}", limits.max_len),
+            message: format!(
+                "the expression is {len} characters long, above the limit of {}",
+                limits.max_len
+            ),
         });
     }
     let toks = lex(src)?;
     if toks.len() == 1 {
-        return Err(ParseError { column: 1, message: "the expression is empty; expected e.g. 1/(s+1)".into() });
+        return Err(ParseError {
+            column: 1,
+            message: "the expression is empty; expected e.g. 1/(s+1)".into(),
+        });
     }
-    let mut p = Parser { toks, pos: 0, depth: 0, limits, var: None };
+    let mut p = Parser {
+        toks,
+        pos: 0,
+        depth: 0,
+        limits,
+        var: None,
+    };
     let r = p.sum()?;
     if *p.peek() != Tok::End {
         let c = p.col();
         let t = p.peek().clone();
-        return Err(ParseError { column: c, message: format!("expected an operator or the end, found {}", describe(&t)) });
+        return Err(ParseError {
+            column: c,
+            message: format!("expected an operator or the end, found {}", describe(&t)),
+        });
     }
     if r.den.is_zero() {
-        return Err(ParseError { column: 1, message: "the denominator is zero".into() });
+        return Err(ParseError {
+            column: 1,
+            message: "the denominator is zero".into(),
+        });
     }
     let var = p.var.map(|(v, _)| v);
     let mut r = r;
@@ -575,7 +710,12 @@ pub fn parse(src: &str, limits: &ParseLimits) -> Result<Parsed, ParseError> {
             message: format!("the delays add up to {} s; a delay must be >= 0", r.delay),
         });
     }
-    Ok(Parsed { num: r.num, den: r.den, delay: r.delay, var })
+    Ok(Parsed {
+        num: r.num,
+        den: r.den,
+        delay: r.delay,
+        var,
+    })
 }
 
 #[cfg(test)]
@@ -650,7 +790,14 @@ mod tests {
     #[test]
     fn limits_are_enforced_before_work() {
         let deep = "(".repeat(100_000) + "s" + &")".repeat(100_000);
-        let e = parse(&deep, &ParseLimits { max_len: 1_000_000, ..ParseLimits::default() }).unwrap_err();
+        let e = parse(
+            &deep,
+            &ParseLimits {
+                max_len: 1_000_000,
+                ..ParseLimits::default()
+            },
+        )
+        .unwrap_err();
         assert!(e.message.contains("nesting"), "{}", e.message);
         assert!(perr("1/s^1000000").message.contains("limit"));
         assert!(perr("(s+1)^99999").message.contains("limit"));

@@ -24,6 +24,8 @@ pub struct Tf {
     delay: f64,
     poles: OnceLock<Result<Vec<C64>, CoreError>>,
     zeros: OnceLock<Result<Vec<C64>, CoreError>>,
+    /// poles / zeros were given exactly at construction (not computed from coefficients)
+    exact_roots: (bool, bool),
 }
 
 impl PartialEq for Tf {
@@ -55,10 +57,14 @@ impl Tf {
         zeros: Option<Vec<C64>>,
     ) -> Result<Tf, CoreError> {
         if !num.is_finite() {
-            return Err(CoreError::invalid("numerator coefficients must be finite numbers").member("num"));
+            return Err(
+                CoreError::invalid("numerator coefficients must be finite numbers").member("num"),
+            );
         }
         if !den.is_finite() {
-            return Err(CoreError::invalid("denominator coefficients must be finite numbers").member("den"));
+            return Err(
+                CoreError::invalid("denominator coefficients must be finite numbers").member("den"),
+            );
         }
         if den.is_zero() {
             return Err(CoreError::invalid(
@@ -82,7 +88,11 @@ impl Tf {
         }
         let mut poles = poles;
         let mut zeros = zeros;
-        let k = if num.is_zero() { 0 } else { num.trailing_zeros().min(den.trailing_zeros()) };
+        let k = if num.is_zero() {
+            0
+        } else {
+            num.trailing_zeros().min(den.trailing_zeros())
+        };
         if k > 0 {
             num.drop_trailing(k);
             den.drop_trailing(k);
@@ -93,19 +103,22 @@ impl Tf {
         if num.is_zero() {
             zeros = Some(Vec::new());
         }
-        let tf = Tf {
+        let mut tf = Tf {
             num,
             den,
             timebase,
             delay,
             poles: OnceLock::new(),
             zeros: OnceLock::new(),
+            exact_roots: (false, false),
         };
         if let Some(p) = poles.filter(|p| p.len() == tf.den.degree()) {
             let _ = tf.poles.set(Ok(p));
+            tf.exact_roots.0 = true;
         }
         if let Some(z) = zeros.filter(|z| z.len() == tf.num.degree() || tf.num.is_zero()) {
             let _ = tf.zeros.set(Ok(z));
+            tf.exact_roots.1 = true;
         }
         Ok(tf)
     }
@@ -150,7 +163,11 @@ impl Tf {
 
     /// Discrete delay in samples (0 for continuous systems).
     pub fn delay_samples(&self) -> usize {
-        if self.timebase.is_discrete() { self.delay as usize } else { 0 }
+        if self.timebase.is_discrete() {
+            self.delay as usize
+        } else {
+            0
+        }
     }
 
     /// The same rational part with another delay.
@@ -177,6 +194,7 @@ impl Tf {
             delay: 0.0,
             poles: self.poles.clone(),
             zeros: self.zeros.clone(),
+            exact_roots: self.exact_roots,
         }
     }
 
@@ -254,20 +272,40 @@ impl Tf {
 
     /// The DC gain `G(0)` (continuous) or `G(1)` (discrete); `None` when infinite (a pole at
     /// the point with a non-zero numerator there). A delay does not change it.
+    ///
+    /// Where the poles (zeros) are known exactly, `den(x)` (`num(x)`) is evaluated as the
+    /// product `prod(x - p)`: summing expanded coefficients at z = 1 cancels badly when
+    /// poles cluster near 1 (small sample times).
     pub fn dc_gain(&self) -> Option<f64> {
         let x = super::dc_point(self.timebase);
-        let n = self.num.eval(x);
-        let d = self.den.eval(x);
+        let product =
+            |r: &[C64], k: f64| r.iter().fold(C64::new(k, 0.0), |acc, p| acc * (x - p)).re;
+        let exact = |cell: &OnceLock<Result<Vec<C64>, CoreError>>, flag: bool| {
+            if flag {
+                cell.get().and_then(|r| r.as_ref().ok()).cloned()
+            } else {
+                None
+            }
+        };
+        let n = match exact(&self.zeros, self.exact_roots.1) {
+            Some(z) if !self.num.is_zero() => product(&z, self.num.leading()),
+            _ => self.num.eval(x),
+        };
+        let d = match exact(&self.poles, self.exact_roots.0) {
+            Some(p) => product(&p, 1.0),
+            None => self.den.eval(x),
+        };
         if d == 0.0 {
             if n == 0.0 {
                 // 0/0: cancel the common factor and try again
                 let f = Poly::new(vec![1.0, -x]);
                 let (qn, rn) = self.num.div_rem(&f);
                 let (qd, rd) = self.den.div_rem(&f);
-                if rn.is_zero() && rd.is_zero() {
-                    if let Ok(t) = Tf::new(qn, qd, self.timebase, 0.0) {
-                        return t.dc_gain();
-                    }
+                if rn.is_zero()
+                    && rd.is_zero()
+                    && let Ok(t) = Tf::new(qn, qd, self.timebase, 0.0)
+                {
+                    return t.dc_gain();
                 }
             }
             return None;
@@ -354,7 +392,13 @@ mod tests {
         let i = Tf::new(Poly::new(vec![1.0]), Poly::new(vec![1.0, 1.0, 0.0]), c, 0.0).unwrap();
         assert_eq!(i.dc_gain(), None);
         let d = Timebase::Discrete(SampleTime::new(1.0).unwrap());
-        let h = Tf::new(Poly::new(vec![1.0, -1.0]), Poly::new(vec![1.0, -1.5, 0.5]), d, 0.0).unwrap();
+        let h = Tf::new(
+            Poly::new(vec![1.0, -1.0]),
+            Poly::new(vec![1.0, -1.5, 0.5]),
+            d,
+            0.0,
+        )
+        .unwrap();
         assert_eq!(h.dc_gain(), Some(2.0));
     }
 }

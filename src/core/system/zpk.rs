@@ -40,7 +40,11 @@ pub fn conjugate_closed(roots: &[C64]) -> Result<Vec<C64>, usize> {
         let partner = (0..roots.len())
             .filter(|&j| j != i && !used[j])
             .filter(|&j| (roots[j].conj() - r).norm() <= CONJUGATE_TOL * scale)
-            .min_by(|&a, &b| (roots[a].conj() - r).norm().total_cmp(&(roots[b].conj() - r).norm()));
+            .min_by(|&a, &b| {
+                (roots[a].conj() - r)
+                    .norm()
+                    .total_cmp(&(roots[b].conj() - r).norm())
+            });
         match partner {
             Some(j) => {
                 used[i] = true;

@@ -1,0 +1,66 @@
+//! `pulso batch` on real files and pipes: bad lines become error lines, never a crash.
+
+use std::io::Write;
+use std::process::{Command, Stdio};
+
+use serde_json::Value;
+
+fn batch(input: &str) -> (std::process::ExitStatus, Vec<Value>) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pulso"))
+        .arg("batch")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(input.as_bytes())
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    let lines = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    (out.status, lines)
+}
+
+#[test]
+fn a_bad_line_yields_an_error_line_and_the_rest_runs() {
+    let input = concat!(
+        r#"{"id": "ok1", "op": "c2d", "params": {"system": {"num": [3], "den": [1, 2, 0]}, "ts": 1, "method": "zoh"}}"#,
+        "\n",
+        "this is not json\n",
+        "\n",
+        r#"{"id": "bad", "op": "c2d", "params": {"system": {"num": [1], "den": [0]}, "ts": 1}}"#,
+        "\n",
+        r#"{"id": "ok2", "op": "analyze", "params": {"system": {"expr": "6/((s+1)*(s+4))"}}}"#,
+        "\n"
+    );
+    let (status, lines) = batch(input);
+    assert!(status.success());
+    assert_eq!(lines.len(), 4);
+    assert_eq!(lines[0]["id"], "ok1");
+    assert_eq!(lines[0]["ok"], true);
+    // zoh 3/(s(s+2)), T = 1: 0.75 (1.135335 z + 0.593994) / ((z-1)(z-0.135335))
+    let num = lines[0]["result"]["system"]["num"].as_array().unwrap();
+    assert!((num[0].as_f64().unwrap() - 0.75 * 1.135335283236613).abs() < 1e-12);
+    assert_eq!(lines[1]["ok"], false);
+    assert_eq!(lines[1]["id"], Value::Null);
+    assert_eq!(lines[1]["error"]["field"], Value::Null);
+    assert_eq!(lines[2]["id"], "bad");
+    assert_eq!(lines[2]["error"]["field"], "/params/system/den");
+    assert_eq!(lines[3]["result"]["dc_gain"], 1.5);
+}
+
+#[test]
+fn unreadable_input_file_is_a_nonzero_exit() {
+    let st = Command::new(env!("CARGO_BIN_EXE_pulso"))
+        .args(["batch", "--input", "/nonexistent/in.ndjson"])
+        .stderr(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(!st.success());
+}
