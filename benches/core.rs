@@ -1,1 +1,126 @@
-fn main() {}
+//! Criterion benches of the core: c2d with every method (2nd and 8th order), a hybrid
+//! loop, margins (3rd/8th order, with and without delay), step responses with info.
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use pulso::core::C64;
+use pulso::core::discretize::hold::HoldKind;
+use pulso::core::discretize::{Method, c2d};
+use pulso::core::interconnect::{LoopSpec, feedback};
+use pulso::core::margins::margins;
+use pulso::core::poly::Poly;
+use pulso::core::system::convert::zpk_to_tf;
+use pulso::core::system::{SampleTime, Tf, Timebase, Zpk};
+use pulso::core::timeresp::{StepOptions, step};
+
+fn tf(num: &[f64], den: &[f64], delay: f64) -> Tf {
+    Tf::new(Poly::new(num.to_vec()), Poly::new(den.to_vec()), Timebase::Continuous, delay).unwrap()
+}
+
+fn eighth_order() -> Tf {
+    let poles = [
+        C64::new(-0.5, 1.0),
+        C64::new(-0.5, -1.0),
+        C64::new(-1.0, 0.0),
+        C64::new(-2.0, 3.0),
+        C64::new(-2.0, -3.0),
+        C64::new(-3.0, 0.0),
+        C64::new(-4.0, 0.5),
+        C64::new(-4.0, -0.5),
+    ];
+    let zeros = [C64::new(-1.5, 0.0), C64::new(-2.5, 1.0), C64::new(-2.5, -1.0)];
+    zpk_to_tf(&Zpk::new(zeros.to_vec(), poles.to_vec(), 40.0).unwrap(), Timebase::Continuous, 0.0).unwrap()
+}
+
+fn bench_c2d(c: &mut Criterion) {
+    let second = tf(&[1.0, -2.0], &[1.0, 3.0, 20.0], 0.0);
+    let eighth = eighth_order();
+    let ts = SampleTime::new(0.1).unwrap();
+    let methods = [
+        Method::Zoh,
+        Method::Foh,
+        Method::Impulse,
+        Method::Pulse,
+        Method::Tustin { prewarp: None },
+        Method::Matched,
+        Method::ForwardEuler,
+        Method::BackwardEuler,
+        Method::Simpson,
+    ];
+    for (name, g) in [("order2", &second), ("order8", &eighth)] {
+        let mut group = c.benchmark_group(format!("c2d/{name}"));
+        for m in methods {
+            // a fresh system each time: no cached roots
+            group.bench_function(m.name(), |b| {
+                b.iter_batched(
+                    || Tf::new(g.num().clone(), g.den().clone(), Timebase::Continuous, 0.0).unwrap(),
+                    |g| c2d(black_box(&g), ts, m).unwrap(),
+                    criterion::BatchSize::SmallInput,
+                )
+            });
+        }
+        group.finish();
+    }
+    let delayed = tf(&[1.0, -2.0], &[1.0, 3.0, 20.0], 1.05);
+    c.bench_function("c2d/order2/zoh_fractional_delay", |b| {
+        b.iter_batched(|| delayed.clone().with_delay(1.05).unwrap(), |g| c2d(black_box(&g), ts, Method::Zoh).unwrap(), criterion::BatchSize::SmallInput)
+    });
+}
+
+fn bench_feedback(c: &mut Criterion) {
+    let plant = tf(&[2.0], &[1.0, 4.0, 0.0], 0.0);
+    let tb = Timebase::Discrete(SampleTime::new(1.0).unwrap());
+    let ctrl = Tf::new(Poly::new(vec![1.5, -1.2]), Poly::new(vec![1.0, -1.0]), tb, 0.0).unwrap();
+    c.bench_function("feedback/hybrid_zoh_order2", |b| {
+        b.iter_batched(
+            || LoopSpec {
+                plant: plant.clone().with_delay(0.0).unwrap(),
+                controller: Some(ctrl.clone()),
+                sensor: None,
+                sign: -1.0,
+                hold: HoldKind::Zoh,
+                pade_order: None,
+            },
+            |spec| feedback(black_box(&spec)).unwrap(),
+            criterion::BatchSize::SmallInput,
+        )
+    });
+}
+
+fn bench_margins(c: &mut Criterion) {
+    let third = tf(&[25.0], &[1.0, 10.0, 10.0, 10.0], 0.0);
+    let eighth = eighth_order();
+    let mut group = c.benchmark_group("margins");
+    for (name, g) in [("order3", &third), ("order8", &eighth)] {
+        for (suffix, delay) in [("", 0.0), ("_delay", 0.1)] {
+            group.bench_function(format!("{name}{suffix}"), |b| {
+                b.iter_batched(
+                    || Tf::new(g.num().clone(), g.den().clone(), Timebase::Continuous, delay).unwrap(),
+                    |g| margins(black_box(&g)).unwrap(),
+                    criterion::BatchSize::SmallInput,
+                )
+            });
+        }
+    }
+    group.finish();
+}
+
+fn bench_step(c: &mut Criterion) {
+    let third = tf(&[8.0, 18.0, 32.0], &[1.0, 6.0, 14.0, 24.0], 0.0);
+    let mut group = c.benchmark_group("step_with_info");
+    for n in [1_000usize, 100_000] {
+        let o = StepOptions { t_final: Some(8.0), n_points: Some(n), ..StepOptions::default() };
+        group.bench_function(format!("order3_{n}_points"), |b| {
+            b.iter_batched(
+                || Tf::new(third.num().clone(), third.den().clone(), Timebase::Continuous, 0.0).unwrap(),
+                |g| step(black_box(&g), &o).unwrap(),
+                criterion::BatchSize::SmallInput,
+            )
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_c2d, bench_feedback, bench_margins, bench_step);
+criterion_main!(benches);

@@ -675,12 +675,6 @@ impl Piece {
     }
 }
 
-impl Run {
-    fn state(&self, k: usize, n: usize) -> &[f64] {
-        let i = k - self.k0;
-        &self.x[i * n..(i + 1) * n]
-    }
-}
 
 /// A stretch of the exact response on which it is monotone: a grid interval, or part of one
 /// split at its interior extremum. `piece` indexes the knot whose Taylor piece covers it.
@@ -698,8 +692,8 @@ struct Segments<'a> {
     sim: &'a StepSim,
     /// knot times (tau first when the delay falls between grid instants)
     kt: Vec<f64>,
-    /// knot states
-    kx: Vec<Vec<f64>>,
+    /// knot states, flat (n per knot)
+    kx: Vec<f64>,
     segs: Vec<Seg>,
     pieces: Vec<Option<Piece>>,
 }
@@ -707,29 +701,27 @@ struct Segments<'a> {
 impl<'a> Segments<'a> {
     fn new(sim: &'a StepSim, run: &Run) -> Result<Segments<'a>, CoreError> {
         let n = sim.n;
-        let mut kt = Vec::new();
-        let mut kx = Vec::new();
-        let mut ky = Vec::new();
         let last = run.y.len() - 1;
-        if run.t[run.k0] > sim.tau {
+        let partial = run.t[run.k0] > sim.tau;
+        let count = last + 1 - run.k0 + usize::from(partial);
+        let mut kt = Vec::with_capacity(count);
+        let mut kx = Vec::with_capacity(count * n);
+        let mut ky = Vec::with_capacity(count);
+        if partial {
             kt.push(sim.tau);
-            kx.push(vec![0.0; n]);
+            kx.extend(std::iter::repeat_n(0.0, n));
             ky.push(sim.d * sim.amp);
         }
-        for k in run.k0..=last {
-            kt.push(run.t[k]);
-            kx.push(run.state(k, n).to_vec());
-            ky.push(run.y[k]);
+        kt.extend_from_slice(&run.t[run.k0..=last]);
+        kx.extend_from_slice(&run.x);
+        ky.extend_from_slice(&run.y[run.k0..=last]);
+        // y' at every knot: c (A x + b u) = (c A) x + c b u
+        let mut ca = vec![0.0; n];
+        for j in 0..n {
+            ca[j] = (0..n).map(|i| sim.c[i] * sim.a[i * n + j]).sum();
         }
-        // y' at every knot: c (A x + b u)
-        let dy: Vec<f64> = kx
-            .iter()
-            .map(|x| {
-                let mut v = vec![0.0; n];
-                matvec(n, &sim.a, x, &mut v);
-                (0..n).map(|i| sim.c[i] * (v[i] + sim.b[i] * sim.amp)).sum()
-            })
-            .collect();
+        let cbu: f64 = (0..n).map(|i| sim.c[i] * sim.b[i]).sum::<f64>() * sim.amp;
+        let dy: Vec<f64> = (0..count).map(|i| kx[i * n..(i + 1) * n].iter().zip(&ca).map(|(x, a)| x * a).sum::<f64>() + cbu).collect();
         let mut me = Segments {
             sim,
             kt,
@@ -790,7 +782,8 @@ impl<'a> Segments<'a> {
     fn piece(&mut self, i: usize) -> Result<&Piece, CoreError> {
         if self.pieces[i].is_none() {
             let len = self.kt[i + 1] - self.kt[i];
-            self.pieces[i] = Some(Piece::new(self.sim, self.kt[i], len, &self.kx[i])?);
+            let n = self.sim.n;
+            self.pieces[i] = Some(Piece::new(self.sim, self.kt[i], len, &self.kx[i * n..(i + 1) * n])?);
         }
         Ok(self.pieces[i].as_ref().expect("just built"))
     }
