@@ -14,3 +14,4 @@ pub mod api;
 pub mod cli;
 pub mod core;
 pub mod error;
+pub mod service;
