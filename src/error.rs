@@ -30,6 +30,8 @@ pub enum ErrorKind {
     Unavailable,
     /// The computation exceeded its time budget (504).
     DeadlineExceeded,
+    /// The client was too slow sending its request (408).
+    RequestTimeout,
     /// The operation does not exist (501 / 404 for unknown routes).
     Unimplemented,
     /// A bug: never caused by input (500).
@@ -50,6 +52,7 @@ impl ErrorKind {
             ErrorKind::Unauthenticated => "unauthenticated",
             ErrorKind::Unavailable => "unavailable",
             ErrorKind::DeadlineExceeded => "deadline_exceeded",
+            ErrorKind::RequestTimeout => "request_timeout",
             ErrorKind::Unimplemented => "unimplemented",
             ErrorKind::Internal => "internal",
         }
@@ -71,7 +74,7 @@ pub struct ApiError {
 }
 
 /// The serialised form of an error inside batch results: `{"code", "message", "field"}`.
-#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq, utoipa::ToSchema)]
 pub struct ErrorBody {
     /// Machine code (see [`ErrorKind::code`]).
     pub code: String,

@@ -12,6 +12,10 @@
 
 pub mod api;
 pub mod cli;
+pub mod config;
 pub mod core;
 pub mod error;
+pub mod http;
+pub mod server;
 pub mod service;
+pub mod telemetry;

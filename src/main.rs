@@ -1,27 +1,30 @@
-//! The `pulso` binary: thin subcommands over the library.
+//! The `pulso` binary: thin subcommands over the library (`serve` is the default).
 
 use std::fs::File;
-use std::io::{self, BufReader, BufWriter};
+use std::io::{self, BufReader, BufWriter, Read, Write};
+use std::net::{SocketAddr, TcpStream, ToSocketAddrs};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Duration;
 
 use clap::{Parser, Subcommand};
-use pulso::api::Limits;
 use pulso::cli::run_batch;
+use pulso::config::{LimitArgs, ServeArgs};
 
 #[derive(Parser)]
-#[command(
-    name = "pulso",
-    version,
-    about = "Analysis of sampled-data control systems"
-)]
+#[command(name = "pulso", version, about = "Analysis of sampled-data control systems", args_conflicts_with_subcommands = true)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
+    /// With no subcommand: serve.
+    #[command(flatten)]
+    serve: ServeArgs,
 }
 
 #[derive(Subcommand)]
 enum Command {
+    /// Serve HTTP/JSON and gRPC (the default).
+    Serve(ServeArgs),
     /// NDJSON requests in (stdin or --input), NDJSON results out (stdout or --output), offline.
     Batch {
         /// Input file (default: standard input).
@@ -30,22 +33,51 @@ enum Command {
         /// Output file (default: standard output).
         #[arg(long)]
         output: Option<PathBuf>,
+        /// Request limits.
+        #[command(flatten)]
+        limits: LimitArgs,
+    },
+    /// Exit 0 when the service's /healthz answers 200 (for container HEALTHCHECK).
+    Healthcheck {
+        /// URL to probe (default: http://$PULSO_HTTP_ADDR/healthz, 0.0.0.0 read as 127.0.0.1).
+        #[arg(long)]
+        url: Option<String>,
+        /// Timeout in seconds.
+        #[arg(long, default_value_t = 3)]
+        timeout: u64,
     },
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Some(Command::Batch { input, output }) => batch(input, output),
-        None => {
-            eprintln!("pulso: give a subcommand (batch); see --help");
-            ExitCode::from(2)
+        Some(Command::Serve(args)) => serve(args),
+        None => serve(cli.serve),
+        Some(Command::Batch { input, output, limits }) => batch(input, output, limits),
+        Some(Command::Healthcheck { url, timeout }) => healthcheck(url, timeout),
+    }
+}
+
+fn serve(args: ServeArgs) -> ExitCode {
+    pulso::telemetry::init_tracing(args.log_format);
+    let rt = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
+        Ok(rt) => rt,
+        Err(e) => {
+            eprintln!("pulso: cannot start the runtime: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    match rt.block_on(pulso::server::run(&args)) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("pulso: {e}");
+            ExitCode::from(1)
         }
     }
 }
 
-fn batch(input: Option<PathBuf>, output: Option<PathBuf>) -> ExitCode {
-    let limits = Limits::default();
+fn batch(input: Option<PathBuf>, output: Option<PathBuf>, limits: LimitArgs) -> ExitCode {
+    let limits = limits.limits();
     let reader: Box<dyn io::BufRead> = match input {
         Some(p) => match File::open(&p) {
             Ok(f) => Box::new(BufReader::new(f)),
@@ -70,6 +102,49 @@ fn batch(input: Option<PathBuf>, output: Option<PathBuf>) -> ExitCode {
         Ok(_) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("pulso batch: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// A minimal HTTP/1.1 GET (slim images have no curl).
+fn healthcheck(url: Option<String>, timeout: u64) -> ExitCode {
+    let url = url.unwrap_or_else(|| {
+        let addr = std::env::var("PULSO_HTTP_ADDR").unwrap_or_else(|_| "127.0.0.1:8080".into());
+        let addr = addr.replace("0.0.0.0", "127.0.0.1").replace("[::]", "[::1]");
+        format!("http://{addr}/healthz")
+    });
+    let Some(rest) = url.strip_prefix("http://") else {
+        eprintln!("pulso healthcheck: only http:// URLs are supported");
+        return ExitCode::from(2);
+    };
+    let (hostport, path) = match rest.find('/') {
+        Some(i) => (&rest[..i], &rest[i..]),
+        None => (rest, "/"),
+    };
+    let t = Duration::from_secs(timeout.max(1));
+    let addr: Option<SocketAddr> = hostport.to_socket_addrs().ok().and_then(|mut a| a.next());
+    let Some(addr) = addr else {
+        eprintln!("pulso healthcheck: cannot resolve {hostport}");
+        return ExitCode::from(1);
+    };
+    let result = (|| -> io::Result<String> {
+        let mut s = TcpStream::connect_timeout(&addr, t)?;
+        s.set_read_timeout(Some(t))?;
+        s.set_write_timeout(Some(t))?;
+        write!(s, "GET {path} HTTP/1.1\r\nHost: {hostport}\r\nConnection: close\r\n\r\n")?;
+        let mut buf = Vec::new();
+        s.take(4096).read_to_end(&mut buf)?;
+        Ok(String::from_utf8_lossy(&buf).into_owned())
+    })();
+    match result {
+        Ok(resp) if resp.starts_with("HTTP/1.1 200") || resp.starts_with("HTTP/1.0 200") => ExitCode::SUCCESS,
+        Ok(resp) => {
+            eprintln!("pulso healthcheck: {}", resp.lines().next().unwrap_or("no status line"));
+            ExitCode::from(1)
+        }
+        Err(e) => {
+            eprintln!("pulso healthcheck: {url}: {e}");
             ExitCode::from(1)
         }
     }

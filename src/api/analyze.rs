@@ -10,7 +10,7 @@ use crate::core::analysis::analyze;
 use crate::error::ApiError;
 
 /// `POST /v1/analyze` body.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct AnalyzeRequest {
     /// The system.
@@ -21,7 +21,7 @@ pub struct AnalyzeRequest {
 }
 
 /// One mode.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 pub struct ModeOut {
     /// The pole.
     pub pole: Complex,
@@ -34,7 +34,7 @@ pub struct ModeOut {
 }
 
 /// One partial-fraction term r/(x-p)^k.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 pub struct TermOut {
     /// Pole p.
     pub pole: Complex,
@@ -45,7 +45,7 @@ pub struct TermOut {
 }
 
 /// Partial fractions.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 pub struct PartialFractionsOut {
     /// Terms sorted by (re, im, power).
     pub terms: Vec<TermOut>,
@@ -54,7 +54,7 @@ pub struct PartialFractionsOut {
 }
 
 /// `analyze` response.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 pub struct AnalyzeResponse {
     /// The system.
     pub system: SystemOut,

@@ -9,7 +9,7 @@ use super::{Limits, Op, Request, Response, execute};
 use crate::error::{ApiError, ErrorBody, ErrorKind};
 
 /// One result line.
-#[derive(Clone, Debug, Serialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, PartialEq, utoipa::ToSchema)]
 pub struct BatchResult {
     /// The request's id, echoed (null when absent or unreadable).
     pub id: Value,
@@ -36,7 +36,7 @@ impl BatchResult {
 }
 
 /// `POST /v1/batch` JSON body.
-#[derive(Clone, Debug, Deserialize, Serialize)]
+#[derive(Clone, Debug, Deserialize, Serialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct BatchRequest {
     /// The request lines.
@@ -44,7 +44,7 @@ pub struct BatchRequest {
 }
 
 /// `POST /v1/batch` JSON response.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, utoipa::ToSchema)]
 pub struct BatchResponse {
     /// One result per request, in order.
     pub results: Vec<BatchResult>,

@@ -9,7 +9,7 @@ use crate::core::discretize::{Method, c2d, split_delay};
 use crate::error::ApiError;
 
 /// `POST /v1/c2d` body.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct C2dRequest {
     /// The continuous system.
@@ -25,7 +25,7 @@ pub struct C2dRequest {
 }
 
 /// `c2d` response.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 pub struct C2dResponse {
     /// The discrete system.
     pub system: SystemOut,

@@ -13,7 +13,7 @@ use crate::error::ApiError;
 pub const MINREAL_TOL: f64 = 1.4901161193847656e-8;
 
 /// `POST /v1/feedback` body.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct FeedbackRequest {
     /// Plant P.
@@ -42,7 +42,7 @@ pub struct FeedbackRequest {
 }
 
 /// `feedback` response.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 pub struct FeedbackResponse {
     /// The closed loop Y/R.
     pub system: SystemOut,

@@ -12,7 +12,7 @@ use crate::error::ApiError;
 pub const DEFAULT_POINTS: usize = 400;
 
 /// `POST /v1/frequency` body.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct FrequencyRequest {
     /// The system.
@@ -32,7 +32,7 @@ pub struct FrequencyRequest {
 }
 
 /// `frequency` response.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 pub struct FrequencyResponse {
     /// rad/s.
     pub frequencies: Vec<f64>,

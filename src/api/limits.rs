@@ -22,6 +22,9 @@ pub struct Limits {
     pub max_pade_order: usize,
     /// Maximum number of given frequencies of a `frequency` request.
     pub max_frequencies: usize,
+    /// Work budget of one computation, in units of about one floating-point operation
+    /// (4e9 is a few seconds on one core); beyond it the request is a 422.
+    pub max_work: u64,
 }
 
 impl Default for Limits {
@@ -36,6 +39,7 @@ impl Default for Limits {
             max_impulse_samples: 100_000,
             max_pade_order: 10,
             max_frequencies: 100_000,
+            max_work: 4_000_000_000,
         }
     }
 }

@@ -9,7 +9,7 @@ use crate::core::margins::margins;
 use crate::error::ApiError;
 
 /// `POST /v1/margins` body.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct MarginsRequest {
     /// The open loop L (unity negative feedback).
@@ -17,7 +17,7 @@ pub struct MarginsRequest {
 }
 
 /// A gain margin.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 pub struct GainMarginOut {
     /// 1/|L|.
     pub value: f64,
@@ -28,7 +28,7 @@ pub struct GainMarginOut {
 }
 
 /// A phase or delay margin.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 pub struct MarginOut {
     /// Degrees (phase) or seconds (delay).
     pub value: f64,
@@ -37,7 +37,7 @@ pub struct MarginOut {
 }
 
 /// Every crossing.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 pub struct AllMargins {
     /// At every phase crossover.
     pub gain_margins: Vec<GainMarginOut>,
@@ -48,7 +48,7 @@ pub struct AllMargins {
 }
 
 /// `margins` response; null = infinite (no crossing).
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 pub struct MarginsResponse {
     /// Headline gain margin (ratio).
     pub gain_margin: Option<f64>,

@@ -23,7 +23,7 @@ use crate::core::discretize::Warning;
 use crate::error::{ApiError, ErrorKind, pointer_token};
 
 /// A structured warning `{"code", "message"}`.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 pub struct WarningOut {
     /// Machine code, e.g. `delay_rounded`.
     pub code: String,
@@ -122,7 +122,7 @@ pub enum Request {
 }
 
 /// A response of any operation (serialises as the operation's own object).
-#[derive(Clone, Debug, Serialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, PartialEq, utoipa::ToSchema)]
 #[serde(untagged)]
 pub enum Response {
     /// c2d
@@ -205,6 +205,10 @@ impl Request {
 /// Runs one request: validation, then the core routine. Pure CPU work; callers run it off
 /// any async runtime.
 pub fn execute(req: &Request, limits: &Limits) -> Result<Response, ApiError> {
+    crate::core::budget::scoped(limits.max_work, || dispatch(req, limits))
+}
+
+fn dispatch(req: &Request, limits: &Limits) -> Result<Response, ApiError> {
     match req {
         Request::C2d(r) => c2d::run(r, limits).map(Response::C2d),
         Request::Feedback(r) => feedback::run(r, limits).map(Response::Feedback),

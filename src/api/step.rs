@@ -9,7 +9,7 @@ use crate::core::timeresp::{StepOptions, step};
 use crate::error::ApiError;
 
 /// `POST /v1/step` body.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct StepRequest {
     /// The system.
@@ -35,7 +35,7 @@ pub struct StepRequest {
 }
 
 /// Step information; null where it does not exist.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 pub struct StepInfoOut {
     /// Rise time (s).
     pub rise_time: Option<f64>,
@@ -58,7 +58,7 @@ pub struct StepInfoOut {
 }
 
 /// `step` response.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 pub struct StepResponse {
     /// Time instants (s).
     pub t: Vec<f64>,

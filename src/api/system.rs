@@ -16,7 +16,7 @@ use crate::core::system::{SampleTime, Ss, Tf, Timebase, Zpk};
 use crate::error::ApiError;
 
 /// A complex number `{"re": x, "im": y}` (`im` defaults to 0 on input).
-#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Complex {
     /// Real part.
@@ -44,7 +44,7 @@ impl From<Complex> for C64 {
 }
 
 /// A vector given flat (`[1, 0]`) or as rows (`[[1], [0]]` / `[[1, 0]]`).
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 #[serde(untagged)]
 pub enum VecOrRows {
     /// Flat list.
@@ -54,7 +54,7 @@ pub enum VecOrRows {
 }
 
 /// A scalar given as a number or as `[[d]]`.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 #[serde(untagged)]
 pub enum ScalarOrRows {
     /// A number.
@@ -66,7 +66,7 @@ pub enum ScalarOrRows {
 /// The `system` object as received. Exactly one form: `num`+`den`, `zeros`+`poles`+`gain`,
 /// `a`+`b`+`c`+`d`, or `expr`. A full system object returned by the service (which carries
 /// num/den and zeros/poles/gain and display) is accepted too and read through num/den.
-#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SystemSpec {
     /// Numerator, highest power first.
@@ -111,7 +111,7 @@ pub struct SystemSpec {
 }
 
 /// A delay in the output: whole samples for discrete systems, seconds for continuous ones.
-#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 #[serde(untagged)]
 pub enum DelayOut {
     /// Discrete: samples.
@@ -131,7 +131,7 @@ impl DelayOut {
 }
 
 /// The full system object of every response.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 pub struct SystemOut {
     /// Numerator (leading zeros trimmed), highest power first.
     pub num: Vec<f64>,

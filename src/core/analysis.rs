@@ -128,6 +128,9 @@ pub fn analyze(g: &Tf, n_samples: usize) -> Result<Analysis, CoreError> {
     let zc = zeros.iter().filter(|&&z| at_dc_point(z, discrete)).count();
     let modes = poles.iter().map(|&p| mode(p, g.timebase())).collect();
     let partial_fractions = partial_fractions(g, &poles)?;
+    if discrete {
+        crate::core::budget::charge((n_samples * g.den().coeffs().len()) as u64)?;
+    }
     let impulse_samples = discrete.then(|| impulse_samples(g, n_samples));
     Ok(Analysis {
         poles,

@@ -37,8 +37,8 @@ pub fn eigenvalues(a: &Mat) -> Result<Vec<C64>, LinalgError> {
     if n == 1 {
         return Ok(vec![C64::new(a[(0, 0)], 0.0)]);
     }
-    let mut m = a.clone();
-    nalgebra::linalg::balancing::balance_parlett_reinsch(&mut m);
+    crate::core::budget::charge(10 * (n as u64).pow(3)).map_err(|_| LinalgError::NonFinite)?;
+    let (m, _) = balance(a);
     let schur =
         Schur::try_new(m, f64::EPSILON, 200 * n.max(10)).ok_or(LinalgError::NoConvergence)?;
     let ev: Vec<C64> = schur.complex_eigenvalues().iter().copied().collect();
@@ -74,14 +74,63 @@ pub fn expm(a: &Mat) -> Result<Mat, LinalgError> {
 }
 
 /// Diagonal balancing `A' = D^-1 A D` with `D` a diagonal of powers of two (exact in floating
-/// point). Returns `(A', d)` with `d` the diagonal of `D`.
+/// point): the LAPACK `dgebal` scheme (off-diagonal row and column 1-norms brought within a
+/// factor of 2 of each other, sweep after sweep), with every loop bounded so that extreme
+/// or subnormal entries cannot make it spin. Returns `(A', d)` with `d` the diagonal of `D`.
 pub fn balance(a: &Mat) -> (Mat, Vec<f64>) {
+    let n = a.nrows();
     let mut m = a.clone();
-    if m.nrows() == 0 || !m.iter().all(|v| v.is_finite()) {
-        return (m, vec![1.0; a.nrows()]);
+    let mut d = vec![1.0; n];
+    if n < 2 || !m.iter().all(|v| v.is_finite()) {
+        return (m, d);
     }
-    let d = nalgebra::linalg::balancing::balance_parlett_reinsch(&mut m);
-    (m, d.iter().copied().collect())
+    for _sweep in 0..100 {
+        let mut converged = true;
+        for i in 0..n {
+            let mut c = 0.0;
+            let mut r = 0.0;
+            for j in 0..n {
+                if j != i {
+                    c += m[(j, i)].abs();
+                    r += m[(i, j)].abs();
+                }
+            }
+            if c == 0.0 || r == 0.0 || !c.is_finite() || !r.is_finite() {
+                continue;
+            }
+            let s = c + r;
+            let mut f = 1.0f64;
+            // each step moves the ratio r/c by 4; 1100 steps span the exponent range
+            for _ in 0..1100 {
+                if c >= r / 2.0 {
+                    break;
+                }
+                c *= 2.0;
+                r /= 2.0;
+                f *= 2.0;
+            }
+            for _ in 0..1100 {
+                if c < r * 2.0 {
+                    break;
+                }
+                c /= 2.0;
+                r *= 2.0;
+                f /= 2.0;
+            }
+            if c + r < 0.95 * s && f.is_finite() && f > 0.0 && (d[i] * f).is_normal() {
+                converged = false;
+                d[i] *= f;
+                for j in 0..n {
+                    m[(j, i)] *= f;
+                    m[(i, j)] /= f;
+                }
+            }
+        }
+        if converged {
+            break;
+        }
+    }
+    (m, d)
 }
 
 #[cfg(test)]

@@ -27,6 +27,7 @@ use crate::core::freqresp::{
 };
 use crate::core::interconnect::{BOUNDARY_TOL, pole_is_stable};
 use crate::core::roots::{positive_real_roots, roots};
+use crate::core::budget;
 use crate::core::solve::brent;
 use crate::core::system::{Tf, Timebase};
 use crate::core::{C64, CoreError};
@@ -88,6 +89,13 @@ pub struct Margins {
     /// Every gain crossover's delay margin.
     pub delay_margins: Vec<DelayMargin>,
 }
+
+/// Turns of the delay's rotation `e^{-jw tau}` searched for phase crossovers (and tracked
+/// by the Nyquist count): the search stops at `min(w_hi, MAX_DELAY_TURNS 2 pi/tau)`.
+pub const MAX_DELAY_TURNS: f64 = 2000.0;
+
+/// Turns the Nyquist count of a delayed loop may track before giving up (422).
+pub const MAX_NYQUIST_TURNS: f64 = 20_000.0;
 
 /// Largest folded degree (order + discrete delay) handled exactly for discrete loops.
 pub const MAX_FOLDED_DEGREE: usize = 400;
@@ -303,10 +311,9 @@ fn search_limit(l: &Tf, wgc: &[f64]) -> Result<f64, CoreError> {
         }
         hi *= 2.0;
     }
-    // keep the grid bounded: at most ~200k steps of the delay's rotation
-    Ok(hi
-        .min(2e5 * std::f64::consts::PI / (8.0 * l.delay()))
-        .max(10.0 * m.min(1e12)))
+    // at most MAX_DELAY_TURNS turns of the delay's rotation e^{-jw tau}: beyond, the
+    // crossings repeat every 2 pi/tau with |L| ever smaller (GM ever larger)
+    Ok(hi.min(MAX_DELAY_TURNS * std::f64::consts::TAU / l.delay()))
 }
 
 /// Samples `f` (complex) on `[lo, hi]` with steps refined until the argument moves less
@@ -315,14 +322,16 @@ fn adaptive_walk(
     f: &impl Fn(f64) -> C64,
     grid: &[f64],
     max_deg: f64,
+    cost: u64,
     mut visit: impl FnMut(f64, C64, f64, C64),
-) {
+) -> Result<(), CoreError> {
     let lim = max_deg.to_radians();
     let mut stack: Vec<(f64, C64, f64, C64, u32)> = Vec::new();
     for win in grid.windows(2) {
         let (a, b) = (win[0], win[1]);
         stack.push((a, f(a), b, f(b), 0));
         while let Some((a, fa, b, fb, depth)) = stack.pop() {
+            budget::charge(cost)?;
             let step = (fb / fa).arg().abs();
             let ratio = (fb.norm() / fa.norm()).ln().abs();
             if depth < 24 && (step > lim || ratio > 1.0 || !step.is_finite()) {
@@ -336,6 +345,7 @@ fn adaptive_walk(
             }
         }
     }
+    Ok(())
 }
 
 /// The initial grid for a delayed loop: log-spaced below 1/tau, linear at pi/(8 tau)
@@ -371,13 +381,14 @@ fn delayed_phase_crossings(l: &Tf, wgc: &[f64]) -> Result<Vec<f64>, CoreError> {
     let grid = delay_grid(l, hi)?;
     let f = |w: f64| l.freq_response(w);
     let mut brackets = Vec::new();
-    adaptive_walk(&f, &grid, 20.0, |a, fa, b, fb| {
+    let cost = l.order() as u64 + 1;
+    adaptive_walk(&f, &grid, 20.0, cost, |a, fa: C64, b, fb: C64| {
         if fa.im == 0.0 && fa.re < 0.0 {
             brackets.push((a, a));
         } else if fa.im.signum() != fb.im.signum() && fb.im != 0.0 && (fa.re < 0.0 || fb.re < 0.0) {
             brackets.push((a, b));
         }
-    });
+    })?;
     let mut out = Vec::new();
     for (a, b) in brackets {
         let w = if a == b {
@@ -448,6 +459,18 @@ fn nyquist_stable(l: &Tf) -> Result<bool, CoreError> {
         }
         hi *= 2.0;
     }
+    if hi * l.delay() / std::f64::consts::TAU > MAX_NYQUIST_TURNS {
+        // small gain: |L| < 1 on the whole axis and no open-loop pole on or right of it
+        let below_one = magnitude_crossings(l, 1.0, false)?.is_empty()
+            && l.eval_rational(C64::new(0.0, top)).norm() < 1.0;
+        if below_one && p_rhp == 0 && on_axis.is_empty() {
+            return Ok(true);
+        }
+        return Err(CoreError::not_computable(format!(
+            "the delay {} s turns the Nyquist curve more than {MAX_NYQUIST_TURNS} times before |L| falls below 1/4; stability of such a loop is not computed",
+            l.delay()
+        )));
+    }
     // axis poles with w >= 0 (the half contour), sorted
     let mut axis_w: Vec<f64> = on_axis
         .iter()
@@ -459,15 +482,20 @@ fn nyquist_stable(l: &Tf) -> Result<bool, CoreError> {
     let eps_of = |w0: f64| 1e-7 * w0.abs().max(1.0).min(hi);
     let mut total = 0.0;
     let mut min_f = f64::INFINITY;
+    let mut failed = None;
+    let cost = l.order() as u64 + 1;
     let mut track = |path: &dyn Fn(f64) -> C64, t0: f64, t1: f64, n0: usize| {
         let g = |t: f64| f(path(t));
         let grid: Vec<f64> = (0..=n0)
             .map(|i| t0 + (t1 - t0) * i as f64 / n0 as f64)
             .collect();
-        adaptive_walk(&g, &grid, 20.0, |_, fa, _, fb| {
+        let r = adaptive_walk(&g, &grid, 20.0, cost, |_, fa: C64, _, fb: C64| {
             total += (fb / fa).arg();
             min_f = min_f.min(fa.norm()).min(fb.norm());
         });
+        if let Err(e) = r {
+            failed = Some(e);
+        }
     };
     // segments along the axis between indentations
     let mut start = 0.0;
@@ -507,6 +535,9 @@ fn nyquist_stable(l: &Tf) -> Result<bool, CoreError> {
         start = w0 + e;
     }
     seg(start, hi, &mut track);
+    if let Some(e) = failed {
+        return Err(e);
+    }
     if min_f < 1e-9 {
         return Ok(false); // a closed-loop pole on the contour: not strictly stable
     }

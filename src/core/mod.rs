@@ -11,6 +11,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod analysis;
+pub mod budget;
 pub mod discretize;
 pub mod error;
 pub mod freqresp;

@@ -356,6 +356,7 @@ pub fn step(g: &Tf, o: &StepOptions) -> Result<StepResponse, CoreError> {
     let y_final = g.dc_gain().map(|k| k * o.amplitude);
     let (t, y, info) = match g.timebase() {
         Timebase::Discrete(ts) => {
+            crate::core::budget::charge((count * (g.num().coeffs().len() + g.den().coeffs().len())) as u64)?;
             let t: Vec<f64> = (0..count).map(|k| k as f64 * ts.get()).collect();
             let y = discrete_response(g, &vec![o.amplitude; count]);
             let info = if stable {
@@ -568,6 +569,7 @@ impl StepSim {
             }
             let (phi, gam) = self.exp_pair(dt)?;
             let mut next = vec![0.0; n];
+            crate::core::budget::charge(((t.len() - k0) * (n * n + n + 1)) as u64)?;
             for k in k0..t.len() {
                 let i = k - k0;
                 let x = &xs[i * n..(i + 1) * n];
@@ -636,6 +638,7 @@ impl Piece {
         } else {
             ((sim.anorm * len).ceil() as usize).min(1 << 16)
         };
+        crate::core::budget::charge((m * 40 * (sim.n * sim.n + 1)) as u64)?;
         let h = len / m as f64;
         let mut polys = Vec::with_capacity(m);
         let mut x = x0.to_vec();

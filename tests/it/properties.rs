@@ -90,7 +90,7 @@ fn coeffs_close(a: &Poly, b: &Poly, rel: f64) -> bool {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 48, .. ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: crate::cases(48), .. ProptestConfig::default() })]
 
     #[test]
     fn zoh_poles_are_e_to_the_pt(g in stable_system(false), t in 0.01f64..1.0) {

@@ -1,0 +1,142 @@
+//! Every address, limit and timeout, from flags and `PULSO_*` environment variables
+//! (flags win). The defaults are documented in the README's configuration table.
+
+use std::net::SocketAddr;
+use std::time::Duration;
+
+use clap::{Args, ValueEnum};
+
+use crate::api::Limits;
+use crate::http::HttpSettings;
+use crate::service::ServiceConfig;
+
+/// Request limits (shared by `serve` and `batch`).
+#[derive(Args, Debug, Clone)]
+pub struct LimitArgs {
+    /// Maximum order (denominator degree, poles, states) of an input system.
+    #[arg(long, env = "PULSO_MAX_ORDER", default_value_t = 64)]
+    pub max_order: usize,
+    /// Maximum points of a time or frequency response.
+    #[arg(long, env = "PULSO_MAX_POINTS", default_value_t = 100_000)]
+    pub max_points: usize,
+    /// Maximum items of a synchronous batch.
+    #[arg(long, env = "PULSO_MAX_BATCH", default_value_t = 10_000)]
+    pub max_batch: usize,
+    /// Maximum length of an expression (characters).
+    #[arg(long, env = "PULSO_MAX_EXPR_LEN", default_value_t = 10_000)]
+    pub max_expr_len: usize,
+    /// Maximum nesting depth of an expression.
+    #[arg(long, env = "PULSO_MAX_EXPR_DEPTH", default_value_t = 200)]
+    pub max_expr_depth: usize,
+    /// Maximum discrete delay in samples.
+    #[arg(long, env = "PULSO_MAX_DELAY_SAMPLES", default_value_t = 100_000)]
+    pub max_delay_samples: usize,
+    /// Maximum given frequencies of a frequency request.
+    #[arg(long, env = "PULSO_MAX_FREQUENCIES", default_value_t = 100_000)]
+    pub max_frequencies: usize,
+    /// Maximum n_samples of analyze.
+    #[arg(long, env = "PULSO_MAX_IMPULSE_SAMPLES", default_value_t = 100_000)]
+    pub max_impulse_samples: usize,
+    /// Maximum Padé order for delays in continuous loops.
+    #[arg(long, env = "PULSO_MAX_PADE_ORDER", default_value_t = 10)]
+    pub max_pade_order: usize,
+    /// Work budget of one computation (about one flop per unit; 4e9 is a few seconds).
+    #[arg(long, env = "PULSO_MAX_WORK", default_value_t = 4_000_000_000)]
+    pub max_work: u64,
+}
+
+impl LimitArgs {
+    /// The limits.
+    pub fn limits(&self) -> Limits {
+        Limits {
+            max_order: self.max_order,
+            max_points: self.max_points,
+            max_batch: self.max_batch,
+            max_expr_len: self.max_expr_len,
+            max_expr_depth: self.max_expr_depth,
+            max_delay_samples: self.max_delay_samples,
+            max_impulse_samples: self.max_impulse_samples,
+            max_pade_order: self.max_pade_order,
+            max_frequencies: self.max_frequencies,
+            max_work: self.max_work,
+        }
+    }
+}
+
+/// Log line format.
+#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LogFormat {
+    /// Human-readable lines.
+    Text,
+    /// One JSON object per line.
+    Json,
+}
+
+/// `pulso serve`.
+#[derive(Args, Debug, Clone)]
+pub struct ServeArgs {
+    /// HTTP listen address.
+    #[arg(long, env = "PULSO_HTTP_ADDR", default_value = "127.0.0.1:8080")]
+    pub http_addr: SocketAddr,
+    /// gRPC listen address.
+    #[arg(long, env = "PULSO_GRPC_ADDR", default_value = "127.0.0.1:50051")]
+    pub grpc_addr: SocketAddr,
+    /// Largest accepted HTTP body in bytes.
+    #[arg(long, env = "PULSO_MAX_BODY_BYTES", default_value_t = 8 * 1024 * 1024)]
+    pub max_body_bytes: usize,
+    /// Time budget of one computation (ms).
+    #[arg(long, env = "PULSO_COMPUTE_TIMEOUT_MS", default_value_t = 10_000)]
+    pub compute_timeout_ms: u64,
+    /// Time budget of one synchronous batch (ms).
+    #[arg(long, env = "PULSO_BATCH_TIMEOUT_MS", default_value_t = 120_000)]
+    pub batch_timeout_ms: u64,
+    /// Most computations in flight; beyond, 503 / UNAVAILABLE with Retry-After.
+    #[arg(long, env = "PULSO_MAX_CONCURRENCY", default_value_t = 256)]
+    pub max_concurrency: usize,
+    /// Time in-flight requests get to finish after SIGTERM/SIGINT (s).
+    #[arg(long, env = "PULSO_DRAIN_SECONDS", default_value_t = 10)]
+    pub drain_seconds: u64,
+    /// Time a client gets to send its request headers, also the keep-alive idle limit (s).
+    #[arg(long, env = "PULSO_HEADER_TIMEOUT_SECONDS", default_value_t = 10)]
+    pub header_timeout_seconds: u64,
+    /// Time a client gets to send its request body (s).
+    #[arg(long, env = "PULSO_BODY_TIMEOUT_SECONDS", default_value_t = 30)]
+    pub body_timeout_seconds: u64,
+    /// Log format (RUST_LOG sets the filter).
+    #[arg(long, env = "PULSO_LOG_FORMAT", value_enum, default_value = "text")]
+    pub log_format: LogFormat,
+    /// Request limits.
+    #[command(flatten)]
+    pub limits: LimitArgs,
+}
+
+impl ServeArgs {
+    /// The shared-service settings.
+    pub fn service_config(&self) -> ServiceConfig {
+        ServiceConfig {
+            limits: self.limits.limits(),
+            max_concurrency: self.max_concurrency,
+            compute_timeout: Duration::from_millis(self.compute_timeout_ms),
+            batch_timeout: Duration::from_millis(self.batch_timeout_ms),
+        }
+    }
+
+    /// The HTTP door settings.
+    pub fn http_settings(&self) -> HttpSettings {
+        HttpSettings { max_body_bytes: self.max_body_bytes, body_timeout: Duration::from_secs(self.body_timeout_seconds) }
+    }
+
+    /// Defaults with both listeners on ephemeral loopback ports (tests).
+    pub fn ephemeral() -> ServeArgs {
+        use clap::Parser;
+        #[derive(Parser)]
+        struct Wrap {
+            #[command(flatten)]
+            serve: ServeArgs,
+        }
+        let mut a = Wrap::parse_from(["pulso"]).serve;
+        a.http_addr = "127.0.0.1:0".parse().expect("loopback");
+        a.grpc_addr = "127.0.0.1:0".parse().expect("loopback");
+        a
+    }
+}

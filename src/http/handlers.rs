@@ -1,0 +1,88 @@
+//! Thin handlers: translate the HTTP request into an `api::Request`, call the shared
+//! service, translate the answer back.
+
+use axum::extract::State;
+use axum::http::{HeaderValue, StatusCode, Uri, header};
+use axum::response::{IntoResponse, Response};
+use serde_json::json;
+
+use super::extract::JsonBody;
+use super::problem::ProblemResponse;
+use super::{AppState, json_response};
+use crate::api::batch::{BatchRequest, BatchResponse};
+use crate::api::{Op, Request, decode_slice};
+use crate::error::{ApiError, ErrorKind};
+
+/// `POST /v1/{op}`.
+pub async fn operation(State(app): State<AppState>, op: Op, JsonBody(body): JsonBody) -> Result<Response, ProblemResponse> {
+    let req = Request::from_slice(op, &body)?;
+    let span = tracing::Span::current();
+    span.record("op", op.name());
+    let (method, order) = req.summary();
+    if let Some(m) = method {
+        span.record("c2d_method", m.as_str());
+    }
+    if let Some(n) = order {
+        span.record("order", n);
+    }
+    let resp = app.service.run(req).await?;
+    Ok(json_response(&resp))
+}
+
+/// `POST /v1/batch` with a JSON body `{"requests": [...]}`.
+pub async fn batch(State(app): State<AppState>, JsonBody(body): JsonBody) -> Result<Response, ProblemResponse> {
+    tracing::Span::current().record("op", "batch");
+    let req: BatchRequest = decode_slice(&body)?;
+    let results = app.service.batch(req.requests).await?;
+    Ok(json_response(&BatchResponse { results }))
+}
+
+/// `GET /healthz`: the process is alive.
+pub async fn healthz() -> Response {
+    json_response(&json!({"status": "ok"}))
+}
+
+/// `GET /readyz`: ready for traffic (503 while draining).
+pub async fn readyz(State(app): State<AppState>) -> Response {
+    if app.service.is_ready() {
+        json_response(&json!({"ready": true}))
+    } else {
+        ProblemResponse(ApiError::new(ErrorKind::Unavailable, "the service is draining and takes no new work").retry_after(5))
+            .into_response()
+    }
+}
+
+/// `GET /metrics`: Prometheus text exposition.
+pub async fn metrics(State(app): State<AppState>) -> Response {
+    let body = app.metrics.render();
+    (StatusCode::OK, [(header::CONTENT_TYPE, HeaderValue::from_static("text/plain; version=0.0.4"))], body).into_response()
+}
+
+/// `GET /openapi.json`.
+pub async fn openapi_json() -> Response {
+    (
+        StatusCode::OK,
+        [(header::CONTENT_TYPE, HeaderValue::from_static("application/json"))],
+        super::openapi::document_json(),
+    )
+        .into_response()
+}
+
+/// Unknown routes.
+pub async fn not_found(uri: Uri) -> ProblemResponse {
+    ProblemResponse(ApiError::new(
+        ErrorKind::NotFound,
+        format!("no route {}; the operations are listed in /openapi.json", uri.path()),
+    ))
+}
+
+/// Known routes with the wrong method.
+pub async fn method_not_allowed(uri: Uri) -> Response {
+    let mut r = ProblemResponse(ApiError::new(
+        ErrorKind::InvalidArgument,
+        format!("{} does not accept this method; see /openapi.json", uri.path()),
+    ))
+    .into_response();
+    *r.status_mut() = StatusCode::METHOD_NOT_ALLOWED;
+    r
+}

@@ -1,0 +1,99 @@
+//! The HTTP/JSON door (axum 0.8): a small router of thin handlers over [`Service`], problem
+//! details for every error, request ids, an access span per request, Prometheus metrics,
+//! health and readiness, and the OpenAPI document.
+
+pub mod extract;
+pub mod handlers;
+pub mod observe;
+pub mod openapi;
+pub mod problem;
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use axum::Router;
+use axum::http::{HeaderName, HeaderValue, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use axum::routing::{get, post};
+use metrics_exporter_prometheus::PrometheusHandle;
+use tower::ServiceBuilder;
+use tower_http::catch_panic::CatchPanicLayer;
+use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
+
+use crate::api::Op;
+use crate::error::{ApiError, ErrorKind};
+use crate::service::Service;
+use problem::ProblemResponse;
+
+/// Limits of the HTTP door itself.
+#[derive(Clone, Debug)]
+pub struct HttpSettings {
+    /// Largest accepted body (bytes).
+    pub max_body_bytes: usize,
+    /// Time allowed to receive a body.
+    pub body_timeout: Duration,
+}
+
+impl Default for HttpSettings {
+    fn default() -> Self {
+        HttpSettings { max_body_bytes: 8 * 1024 * 1024, body_timeout: Duration::from_secs(30) }
+    }
+}
+
+/// Shared state of the handlers.
+#[derive(Clone)]
+pub struct AppState {
+    /// The shared service.
+    pub service: Service,
+    /// Door settings.
+    pub http: Arc<HttpSettings>,
+    /// The Prometheus registry's renderer.
+    pub metrics: PrometheusHandle,
+}
+
+/// The request-id header.
+pub const REQUEST_ID: HeaderName = HeaderName::from_static("x-request-id");
+
+/// The router with every route and layer.
+pub fn router(state: AppState) -> Router {
+    let mut r = Router::new();
+    for op in Op::ALL {
+        r = r.route(&format!("/v1/{}", op.name()), post(move |s: axum::extract::State<AppState>, b: extract::JsonBody| handlers::operation(s, op, b)));
+    }
+    r.route("/v1/batch", post(handlers::batch))
+        .route("/healthz", get(handlers::healthz))
+        .route("/readyz", get(handlers::readyz))
+        .route("/metrics", get(handlers::metrics))
+        .route("/openapi.json", get(handlers::openapi_json))
+        .fallback(handlers::not_found)
+        .method_not_allowed_fallback(handlers::method_not_allowed)
+        .with_state(state.clone())
+        .layer(
+            ServiceBuilder::new()
+                .layer(SetRequestIdLayer::new(REQUEST_ID, MakeRequestUuid))
+                .layer(PropagateRequestIdLayer::new(REQUEST_ID))
+                .layer(axum::middleware::from_fn_with_state(state, observe::observe))
+                .layer(CatchPanicLayer::custom(panic_response)),
+        )
+}
+
+/// The 500 problem answered when a handler panics (the process keeps serving).
+pub fn panic_response(_err: Box<dyn std::any::Any + Send + 'static>) -> Response {
+    tracing::error!("a handler panicked");
+    ProblemResponse(ApiError::new(ErrorKind::Internal, "the service hit a bug while handling this request; it has been logged"))
+        .into_response()
+}
+
+/// A JSON 200 response (with the outcome for the access span).
+pub fn json_response<T: serde::Serialize>(value: &T) -> Response {
+    match serde_json::to_vec(value) {
+        Ok(body) => {
+            let mut resp = (StatusCode::OK, [(header::CONTENT_TYPE, HeaderValue::from_static("application/json"))], body)
+                .into_response();
+            resp.extensions_mut().insert(problem::Outcome("ok"));
+            resp
+        }
+        Err(e) => ProblemResponse(ApiError::new(ErrorKind::Internal, format!("the response could not be encoded: {e}")))
+            .into_response(),
+    }
+}

@@ -1,0 +1,125 @@
+//! The access middleware: one `http` span per request (method, route template, request
+//! id, W3C trace id, op, c2d method, order, outcome, status, latency), the Prometheus
+//! metrics `http_requests_total{route,status}` and `http_request_duration_seconds{route}`,
+//! and W3C `traceparent` continuation (the trace id is kept, a new span id is answered).
+
+use std::time::Instant;
+
+use axum::extract::{Request, State};
+use axum::http::HeaderValue;
+use axum::middleware::Next;
+use axum::response::Response;
+use tracing::Instrument;
+
+use super::problem::Outcome;
+use super::{AppState, REQUEST_ID};
+use crate::api::Op;
+
+/// The route template of a path (never a raw path or an id, to keep label sets small).
+pub fn route_label(path: &str) -> &'static str {
+    for op in Op::ALL {
+        if path.strip_prefix("/v1/") == Some(op.name()) {
+            return match op {
+                Op::C2d => "/v1/c2d",
+                Op::Feedback => "/v1/feedback",
+                Op::Margins => "/v1/margins",
+                Op::Step => "/v1/step",
+                Op::Analyze => "/v1/analyze",
+                Op::Frequency => "/v1/frequency",
+            };
+        }
+    }
+    match path {
+        "/v1/batch" => "/v1/batch",
+        "/v1/jobs" => "/v1/jobs",
+        "/healthz" => "/healthz",
+        "/readyz" => "/readyz",
+        "/metrics" => "/metrics",
+        "/openapi.json" => "/openapi.json",
+        "/" => "/",
+        p if p.starts_with("/v1/jobs/") && p.ends_with("/results") => "/v1/jobs/{id}/results",
+        p if p.starts_with("/v1/jobs/") => "/v1/jobs/{id}",
+        p if p.starts_with("/v1/plot/") => "/v1/plot/{kind}",
+        p if p.starts_with("/static/") => "/static/{file}",
+        _ => "unmatched",
+    }
+}
+
+/// A parsed W3C traceparent: `00-<32 hex trace id>-<16 hex parent id>-<2 hex flags>`.
+pub fn parse_traceparent(v: &str) -> Option<(String, String)> {
+    let parts: Vec<&str> = v.trim().split('-').collect();
+    if parts.len() < 4 || parts[0].len() != 2 || parts[1].len() != 32 || parts[2].len() != 16 || parts[3].len() != 2 {
+        return None;
+    }
+    let hex = |s: &str| s.chars().all(|c| c.is_ascii_hexdigit() && !c.is_ascii_uppercase());
+    if !parts.iter().take(4).all(|p| hex(p)) || parts[0] == "ff" || parts[1].chars().all(|c| c == '0') || parts[2].chars().all(|c| c == '0') {
+        return None;
+    }
+    Some((parts[1].to_string(), parts[3].to_string()))
+}
+
+fn new_span_id() -> String {
+    let u = uuid::Uuid::new_v4();
+    u.simple().to_string()[..16].to_string()
+}
+
+/// The middleware (see the module documentation).
+pub async fn observe(State(_app): State<AppState>, req: Request, next: Next) -> Response {
+    let start = Instant::now();
+    let route = route_label(req.uri().path());
+    let request_id = req.headers().get(REQUEST_ID).and_then(|v| v.to_str().ok()).unwrap_or("").to_string();
+    let trace = req.headers().get("traceparent").and_then(|v| v.to_str().ok()).and_then(parse_traceparent);
+    let trace_id = trace.as_ref().map(|t| t.0.clone()).unwrap_or_default();
+    let span = tracing::info_span!(
+        "http",
+        method = %req.method(),
+        route,
+        request_id = %request_id,
+        trace_id = %trace_id,
+        op = tracing::field::Empty,
+        c2d_method = tracing::field::Empty,
+        order = tracing::field::Empty,
+        outcome = tracing::field::Empty,
+        status = tracing::field::Empty,
+        latency_ms = tracing::field::Empty,
+    );
+    let mut resp = next.run(req).instrument(span.clone()).await;
+    let status = resp.status().as_u16();
+    let outcome = resp.extensions().get::<Outcome>().map(|o| o.0).unwrap_or(if status < 400 { "ok" } else { "error" });
+    let elapsed = start.elapsed();
+    span.record("outcome", outcome);
+    span.record("status", status);
+    span.record("latency_ms", elapsed.as_secs_f64() * 1e3);
+    span.in_scope(|| {
+        if status >= 500 {
+            tracing::warn!("request done");
+        } else {
+            tracing::info!("request done");
+        }
+    });
+    if let Some((tid, flags)) = trace
+        && let Ok(v) = HeaderValue::from_str(&format!("00-{tid}-{}-{flags}", new_span_id()))
+    {
+        resp.headers_mut().insert("traceparent", v);
+    }
+    let status_s = status.to_string();
+    metrics::counter!("http_requests_total", "route" => route, "status" => status_s).increment(1);
+    metrics::histogram!("http_request_duration_seconds", "route" => route).record(elapsed.as_secs_f64());
+    resp
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn traceparent_parsing() {
+        let v = "00-4bf92f3577b34da6a3ce929d0e0e4736-00f067aa0ba902b7-01";
+        assert_eq!(parse_traceparent(v), Some(("4bf92f3577b34da6a3ce929d0e0e4736".into(), "01".into())));
+        assert_eq!(parse_traceparent("00-0000-00f067aa0ba902b7-01"), None);
+        assert_eq!(parse_traceparent("00-00000000000000000000000000000000-00f067aa0ba902b7-01"), None);
+        assert_eq!(route_label("/v1/c2d"), "/v1/c2d");
+        assert_eq!(route_label("/v1/jobs/abc/results"), "/v1/jobs/{id}/results");
+        assert_eq!(route_label("/etc/passwd"), "unmatched");
+    }
+}

@@ -1,0 +1,76 @@
+//! The OpenAPI document, generated from the request/response types (utoipa). A committed
+//! copy (`openapi.json`) is checked against it by a test, so drift breaks the build.
+
+use utoipa::OpenApi;
+
+use super::problem::Problem;
+use crate::api::analyze::{AnalyzeRequest, AnalyzeResponse};
+use crate::api::batch::{BatchRequest, BatchResponse};
+use crate::api::c2d::{C2dRequest, C2dResponse};
+use crate::api::feedback::{FeedbackRequest, FeedbackResponse};
+use crate::api::frequency::{FrequencyRequest, FrequencyResponse};
+use crate::api::margins::{MarginsRequest, MarginsResponse};
+use crate::api::step::{StepRequest, StepResponse};
+
+macro_rules! op_path {
+    ($name:ident, $path:literal, $req:ty, $resp:ty, $summary:literal) => {
+        #[utoipa::path(
+            post,
+            path = $path,
+            summary = $summary,
+            request_body(content = $req, content_type = "application/json"),
+            responses(
+                (status = 200, description = "The result", body = $resp),
+                (status = 400, description = "Invalid input; `field` is the JSON pointer of the offending member", body = Problem, content_type = "application/problem+json"),
+                (status = 413, description = "Body larger than the limit", body = Problem, content_type = "application/problem+json"),
+                (status = 415, description = "Body is not JSON", body = Problem, content_type = "application/problem+json"),
+                (status = 422, description = "Valid input whose result overflows or cannot be computed", body = Problem, content_type = "application/problem+json"),
+                (status = 503, description = "At the concurrency limit or draining (see Retry-After)", body = Problem, content_type = "application/problem+json"),
+                (status = 504, description = "The computation exceeded the compute timeout", body = Problem, content_type = "application/problem+json"),
+            ),
+            tag = "analysis"
+        )]
+        #[allow(dead_code)]
+        fn $name() {}
+    };
+}
+
+op_path!(c2d, "/v1/c2d", C2dRequest, C2dResponse, "Continuous to discrete (every classic method, exact fractional delays)");
+op_path!(feedback, "/v1/feedback", FeedbackRequest, FeedbackResponse, "Closed loop Y/R = C P / (1 - sign C P H): continuous, discrete or hybrid");
+op_path!(margins, "/v1/margins", MarginsRequest, MarginsResponse, "Gain, phase and delay margins of an open loop, exact");
+op_path!(step, "/v1/step", StepRequest, StepResponse, "Step response with grid-free step information");
+op_path!(analyze, "/v1/analyze", AnalyzeRequest, AnalyzeResponse, "Poles, zeros, gains, type, stability, modes, partial fractions");
+op_path!(frequency, "/v1/frequency", FrequencyRequest, FrequencyResponse, "Bode and Nyquist data, bandwidth");
+op_path!(batch, "/v1/batch", BatchRequest, BatchResponse, "Many requests of any operation; results in input order (NDJSON streaming with Content-Type: application/x-ndjson)");
+
+#[utoipa::path(get, path = "/healthz", responses((status = 200, description = "Alive")), tag = "service")]
+#[allow(dead_code)]
+fn healthz() {}
+
+#[utoipa::path(get, path = "/readyz", responses((status = 200, description = "Ready"), (status = 503, description = "Draining", body = Problem, content_type = "application/problem+json")), tag = "service")]
+#[allow(dead_code)]
+fn readyz() {}
+
+#[utoipa::path(get, path = "/metrics", responses((status = 200, description = "Prometheus text exposition", content_type = "text/plain")), tag = "service")]
+#[allow(dead_code)]
+fn metrics() {}
+
+/// The document.
+#[derive(OpenApi)]
+#[openapi(
+    info(
+        title = "pulso",
+        description = "Analysis of sampled-data control systems: c2d with every classic method and exact delays, closed loops, exact margins, step responses. Definitions: CONVENTIONS.md; every response carries the `conventions` it applied.",
+        license(name = "MIT OR Apache-2.0")
+    ),
+    paths(c2d, feedback, margins, step, analyze, frequency, batch, healthz, readyz, metrics),
+    components(schemas(Problem))
+)]
+pub struct ApiDoc;
+
+/// The OpenAPI document as pretty JSON (with the crate version).
+pub fn document_json() -> String {
+    let mut doc = ApiDoc::openapi();
+    doc.info.version = env!("CARGO_PKG_VERSION").to_string();
+    doc.to_pretty_json().unwrap_or_else(|_| "{}".to_string())
+}

@@ -1,0 +1,158 @@
+//! Binds both listeners, runs the HTTP and gRPC doors on one shared [`Service`], and shuts
+//! down gracefully: on SIGTERM/SIGINT (or [`Running::shutdown`]) readiness flips, the
+//! listeners stop accepting, in-flight requests finish within the drain time, then the
+//! process exits 0.
+
+use std::net::SocketAddr;
+use std::time::Duration;
+
+use hyper_util::rt::{TokioExecutor, TokioIo, TokioTimer};
+use hyper_util::server::conn::auto::Builder;
+use hyper_util::server::graceful::GracefulShutdown;
+use hyper_util::service::TowerToHyperService;
+use tokio::net::TcpListener;
+use tokio::task::JoinHandle;
+use tokio_util::sync::CancellationToken;
+
+use crate::config::ServeArgs;
+use crate::http::{AppState, router};
+use crate::service::Service;
+use crate::telemetry;
+
+/// A running server.
+pub struct Running {
+    /// The bound HTTP address.
+    pub http_addr: SocketAddr,
+    /// The bound gRPC address.
+    pub grpc_addr: SocketAddr,
+    /// The shared service.
+    pub service: Service,
+    shutdown: CancellationToken,
+    tasks: Vec<JoinHandle<()>>,
+}
+
+impl Running {
+    /// A token that stops the server when cancelled.
+    pub fn shutdown_token(&self) -> CancellationToken {
+        self.shutdown.clone()
+    }
+
+    /// Starts the graceful shutdown and waits for both doors to finish.
+    pub async fn shutdown(self) {
+        self.service.set_ready(false);
+        self.shutdown.cancel();
+        self.wait().await;
+    }
+
+    /// Waits until both doors have stopped.
+    pub async fn wait(self) {
+        for t in self.tasks {
+            let _ = t.await;
+        }
+    }
+}
+
+/// Binds the listeners and starts both doors.
+pub async fn start(args: &ServeArgs) -> std::io::Result<Running> {
+    let metrics = telemetry::metrics_handle();
+    let service = Service::new(&args.service_config());
+    let http_listener = TcpListener::bind(args.http_addr).await?;
+    let grpc_listener = TcpListener::bind(args.grpc_addr).await?;
+    let http_addr = http_listener.local_addr()?;
+    let grpc_addr = grpc_listener.local_addr()?;
+    let shutdown = CancellationToken::new();
+    let drain = Duration::from_secs(args.drain_seconds);
+    let state = AppState { service: service.clone(), http: std::sync::Arc::new(args.http_settings()), metrics: metrics.clone() };
+    let app = router(state);
+    let header_timeout = Duration::from_secs(args.header_timeout_seconds.max(1));
+    let mut tasks = Vec::new();
+    tasks.push(tokio::spawn(serve_http(http_listener, app, header_timeout, shutdown.clone(), drain)));
+    // GRPC-MERGE: the gRPC door joins here
+    drop(grpc_listener);
+    // the Prometheus recorder's housekeeping
+    {
+        let token = shutdown.clone();
+        tokio::spawn(async move {
+            loop {
+                tokio::select! {
+                    _ = tokio::time::sleep(Duration::from_secs(5)) => metrics.run_upkeep(),
+                    _ = token.cancelled() => break,
+                }
+            }
+        });
+    }
+    tracing::info!(%http_addr, %grpc_addr, "pulso is serving");
+    Ok(Running { http_addr, grpc_addr, service, shutdown, tasks })
+}
+
+/// Runs until SIGTERM or SIGINT, then drains and returns.
+pub async fn run(args: &ServeArgs) -> std::io::Result<()> {
+    let running = start(args).await?;
+    let token = running.shutdown_token();
+    let service = running.service.clone();
+    tokio::spawn(async move {
+        wait_for_signal().await;
+        tracing::info!("shutting down: readiness off, draining in-flight requests");
+        service.set_ready(false);
+        token.cancel();
+    });
+    running.wait().await;
+    tracing::info!("stopped");
+    Ok(())
+}
+
+async fn wait_for_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{SignalKind, signal};
+        match (signal(SignalKind::terminate()), signal(SignalKind::interrupt())) {
+            (Ok(mut term), Ok(mut int)) => {
+                tokio::select! {
+                    _ = term.recv() => {}
+                    _ = int.recv() => {}
+                }
+            }
+            _ => {
+                let _ = tokio::signal::ctrl_c().await;
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+    }
+}
+
+/// The HTTP accept loop (HTTP/1.1 and h2c) with a header-read timeout and graceful drain.
+async fn serve_http(listener: TcpListener, app: axum::Router, header_timeout: Duration, shutdown: CancellationToken, drain: Duration) {
+    let mut builder = Builder::new(TokioExecutor::new());
+    builder.http1().timer(TokioTimer::new()).header_read_timeout(header_timeout).keep_alive(true);
+    builder.http2().timer(TokioTimer::new()).max_concurrent_streams(256);
+    let graceful = GracefulShutdown::new();
+    loop {
+        tokio::select! {
+            accepted = listener.accept() => match accepted {
+                Ok((stream, _peer)) => {
+                    let _ = stream.set_nodelay(true);
+                    let svc = TowerToHyperService::new(app.clone());
+                    let conn = builder.serve_connection_with_upgrades(TokioIo::new(stream), svc).into_owned();
+                    let conn = graceful.watch(conn);
+                    tokio::spawn(async move {
+                        let _ = conn.await;
+                    });
+                }
+                Err(e) => {
+                    // e.g. out of file descriptors: back off instead of spinning
+                    tracing::warn!(error = %e, "accept failed");
+                    tokio::time::sleep(Duration::from_millis(20)).await;
+                }
+            },
+            _ = shutdown.cancelled() => break,
+        }
+    }
+    drop(listener);
+    tokio::select! {
+        _ = graceful.shutdown() => {}
+        _ = tokio::time::sleep(drain) => tracing::warn!("drain time over; closing the remaining connections"),
+    }
+}
