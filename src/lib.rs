@@ -8,10 +8,11 @@
 //! ```
 //!
 //! [`core`] is pure mathematics; [`api`] holds the transport-neutral requests, responses,
-//! validation and the one dispatch every door calls.
+//! validation and the one dispatch every door calls; [`grpc`] is the gRPC door (tonic).
 
 pub mod api;
 pub mod cli;
 pub mod core;
 pub mod error;
+pub mod grpc;
 pub mod service;

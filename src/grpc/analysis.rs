@@ -1,0 +1,434 @@
+//! `pulso.v1.AnalysisService`: each unary handler converts the message in
+//! ([`super::convert`]), calls [`Service::run`] (or [`Service::batch`]) and converts the
+//! answer out; an [`ApiError`] becomes a status through [`super::status`].
+//! `BatchStream` is a spawned producer task that reads the inbound stream, runs up to
+//! [`STREAM_PARALLELISM`] items at once through [`Service::item`] and sends their results,
+//! in input order, through a bounded channel of [`STREAM_BUFFER`] results (back-pressure
+//! on a slow reader); per-item errors travel as data (`ok: false`), and only a failure of
+//! the inbound stream itself ends the call with an error status.
+//!
+//! Every call: the request id of metadata `x-request-id` (reused when sent and sane —
+//! visible ASCII, at most [`MAX_REQUEST_ID_LEN`] characters — else a new UUIDv4) is echoed
+//! in the response metadata (headers, also on errors); a `grpc` span with fields `method`,
+//! `op`, `request_id`, `outcome`, `latency_ms`; the counter
+//! `grpc_requests_total{method,code}` and the histogram
+//! `grpc_request_duration_seconds{method}`, with `method` the full gRPC path
+//! (`/pulso.v1.AnalysisService/C2d`) and `code` the canonical status name (`OK`,
+//! `INVALID_ARGUMENT`, ...). For `BatchStream` they are recorded when the stream ends,
+//! over its whole life.
+
+use std::future::Future;
+use std::time::Instant;
+
+use futures_util::StreamExt;
+use serde_json::Value;
+use tokio::sync::mpsc;
+use tokio_stream::wrappers::ReceiverStream;
+use tonic::metadata::{MetadataMap, MetadataValue};
+use tonic::{Code, Status, Streaming};
+use tracing::Instrument;
+
+use super::convert::{batch_item_to_json, batch_result_to_pb, failed_item};
+use super::pb;
+use super::pb::analysis_service_server::AnalysisService;
+use super::status::{code_name, to_status};
+use crate::api::{self, Op, Request, Response};
+use crate::error::{ApiError, ErrorKind};
+use crate::service::Service;
+
+/// The metadata key of the request id.
+pub const REQUEST_ID: &str = "x-request-id";
+
+/// Longest request id reused from the caller; longer ones are replaced.
+pub const MAX_REQUEST_ID_LEN: usize = 128;
+
+/// Results buffered between the `BatchStream` producer and the HTTP/2 stream.
+pub const STREAM_BUFFER: usize = 16;
+
+/// Items of one `BatchStream` computed at once (results still leave in input order).
+pub const STREAM_PARALLELISM: usize = 4;
+
+/// The full gRPC paths of the methods: the `method` label of the metrics and spans.
+pub mod methods {
+    macro_rules! path {
+        ($name:literal) => {
+            concat!("/pulso.v1.AnalysisService/", $name)
+        };
+    }
+    /// `C2d`.
+    pub const C2D: &str = path!("C2d");
+    /// `Feedback`.
+    pub const FEEDBACK: &str = path!("Feedback");
+    /// `Margins`.
+    pub const MARGINS: &str = path!("Margins");
+    /// `Step`.
+    pub const STEP: &str = path!("Step");
+    /// `Analyze`.
+    pub const ANALYZE: &str = path!("Analyze");
+    /// `Frequency`.
+    pub const FREQUENCY: &str = path!("Frequency");
+    /// `Batch`.
+    pub const BATCH: &str = path!("Batch");
+    /// `BatchStream`.
+    pub const BATCH_STREAM: &str = path!("BatchStream");
+}
+
+/// The AnalysisService implementation over the shared [`Service`].
+#[derive(Clone)]
+pub struct Analysis {
+    service: Service,
+}
+
+impl Analysis {
+    /// A handler set over `service`.
+    pub fn new(service: Service) -> Self {
+        Analysis { service }
+    }
+}
+
+/// The caller's request id if sane, else a new UUIDv4.
+fn request_id(metadata: &MetadataMap) -> String {
+    metadata
+        .get(REQUEST_ID)
+        .and_then(|v| v.to_str().ok())
+        .filter(|s| {
+            !s.is_empty()
+                && s.len() <= MAX_REQUEST_ID_LEN
+                && s.bytes().all(|b| b.is_ascii_graphic())
+        })
+        .map(str::to_owned)
+        .unwrap_or_else(|| uuid::Uuid::new_v4().to_string())
+}
+
+fn set_request_id(metadata: &mut MetadataMap, id: &str) {
+    if let Ok(v) = MetadataValue::try_from(id) {
+        metadata.insert(REQUEST_ID, v);
+    }
+}
+
+/// One call's telemetry: its id, span and start.
+struct Call {
+    method: &'static str,
+    request_id: String,
+    span: tracing::Span,
+    start: Instant,
+}
+
+impl Call {
+    fn begin(method: &'static str, op: &'static str, metadata: &MetadataMap) -> Call {
+        let request_id = request_id(metadata);
+        let span = tracing::info_span!(
+            "grpc",
+            method,
+            op,
+            request_id = %request_id,
+            outcome = tracing::field::Empty,
+            latency_ms = tracing::field::Empty,
+        );
+        Call {
+            method,
+            request_id,
+            span,
+            start: Instant::now(),
+        }
+    }
+
+    /// Records the end: span fields, one event, the metrics.
+    fn finish(&self, code: Code, outcome: &str) {
+        let elapsed = self.start.elapsed();
+        let latency_ms = elapsed.as_secs_f64() * 1e3;
+        self.span.record("outcome", outcome);
+        self.span.record("latency_ms", latency_ms);
+        self.span.in_scope(|| {
+            if matches!(code, Code::Internal | Code::Unknown | Code::DataLoss) {
+                tracing::error!(code = code_name(code), "grpc call failed");
+            } else {
+                tracing::info!(code = code_name(code), "grpc call");
+            }
+        });
+        metrics::counter!("grpc_requests_total", "method" => self.method, "code" => code_name(code))
+            .increment(1);
+        metrics::histogram!("grpc_request_duration_seconds", "method" => self.method)
+            .record(elapsed.as_secs_f64());
+    }
+}
+
+/// An answer of another operation than asked (a bug).
+fn mismatch(op: Op) -> ApiError {
+    ApiError::new(
+        ErrorKind::Internal,
+        format!(
+            "the {} computation returned another operation's answer (a bug)",
+            op.name()
+        ),
+    )
+}
+
+impl Analysis {
+    /// The frame of every unary call: request id, span, metrics; `work` does the
+    /// conversion and the computation.
+    async fn unary<P, R, F, Fut>(
+        &self,
+        method: &'static str,
+        op: &'static str,
+        request: tonic::Request<P>,
+        work: F,
+    ) -> Result<tonic::Response<R>, Status>
+    where
+        F: FnOnce(Service, P) -> Fut,
+        Fut: Future<Output = Result<R, ApiError>>,
+    {
+        let call = Call::begin(method, op, request.metadata());
+        let msg = request.into_inner();
+        let result = work(self.service.clone(), msg)
+            .instrument(call.span.clone())
+            .await;
+        match result {
+            Ok(r) => {
+                call.finish(Code::Ok, "ok");
+                let mut resp = tonic::Response::new(r);
+                set_request_id(resp.metadata_mut(), &call.request_id);
+                Ok(resp)
+            }
+            Err(e) => {
+                let mut status = to_status(&e);
+                call.finish(status.code(), e.kind.code());
+                set_request_id(status.metadata_mut(), &call.request_id);
+                Err(status)
+            }
+        }
+    }
+}
+
+/// One streamed item: converted, run, converted back (errors as data).
+async fn stream_item(service: &Service, item: pb::BatchItem) -> pb::BatchResult {
+    match batch_item_to_json(item) {
+        Ok(v) => batch_result_to_pb(service.item(v).await),
+        Err((id, e)) => failed_item(id, &e),
+    }
+}
+
+#[tonic::async_trait]
+impl AnalysisService for Analysis {
+    async fn c2d(
+        &self,
+        request: tonic::Request<pb::C2dRequest>,
+    ) -> Result<tonic::Response<pb::C2dResponse>, Status> {
+        self.unary(
+            methods::C2D,
+            Op::C2d.name(),
+            request,
+            |svc, msg| async move {
+                let req = api::c2d::C2dRequest::try_from(msg)?;
+                match svc.run(Request::C2d(req)).await? {
+                    Response::C2d(r) => Ok(r.into()),
+                    _ => Err(mismatch(Op::C2d)),
+                }
+            },
+        )
+        .await
+    }
+
+    async fn feedback(
+        &self,
+        request: tonic::Request<pb::FeedbackRequest>,
+    ) -> Result<tonic::Response<pb::FeedbackResponse>, Status> {
+        self.unary(
+            methods::FEEDBACK,
+            Op::Feedback.name(),
+            request,
+            |svc, msg| async move {
+                let req = api::feedback::FeedbackRequest::try_from(msg)?;
+                match svc.run(Request::Feedback(req)).await? {
+                    Response::Feedback(r) => Ok(r.into()),
+                    _ => Err(mismatch(Op::Feedback)),
+                }
+            },
+        )
+        .await
+    }
+
+    async fn margins(
+        &self,
+        request: tonic::Request<pb::MarginsRequest>,
+    ) -> Result<tonic::Response<pb::MarginsResponse>, Status> {
+        self.unary(
+            methods::MARGINS,
+            Op::Margins.name(),
+            request,
+            |svc, msg| async move {
+                let req = api::margins::MarginsRequest::try_from(msg)?;
+                match svc.run(Request::Margins(req)).await? {
+                    Response::Margins(r) => Ok(r.into()),
+                    _ => Err(mismatch(Op::Margins)),
+                }
+            },
+        )
+        .await
+    }
+
+    async fn step(
+        &self,
+        request: tonic::Request<pb::StepRequest>,
+    ) -> Result<tonic::Response<pb::StepResponse>, Status> {
+        self.unary(
+            methods::STEP,
+            Op::Step.name(),
+            request,
+            |svc, msg| async move {
+                let req = api::step::StepRequest::try_from(msg)?;
+                match svc.run(Request::Step(req)).await? {
+                    Response::Step(r) => Ok(r.into()),
+                    _ => Err(mismatch(Op::Step)),
+                }
+            },
+        )
+        .await
+    }
+
+    async fn analyze(
+        &self,
+        request: tonic::Request<pb::AnalyzeRequest>,
+    ) -> Result<tonic::Response<pb::AnalyzeResponse>, Status> {
+        self.unary(
+            methods::ANALYZE,
+            Op::Analyze.name(),
+            request,
+            |svc, msg| async move {
+                let req = api::analyze::AnalyzeRequest::try_from(msg)?;
+                match svc.run(Request::Analyze(req)).await? {
+                    Response::Analyze(r) => Ok(r.into()),
+                    _ => Err(mismatch(Op::Analyze)),
+                }
+            },
+        )
+        .await
+    }
+
+    async fn frequency(
+        &self,
+        request: tonic::Request<pb::FrequencyRequest>,
+    ) -> Result<tonic::Response<pb::FrequencyResponse>, Status> {
+        self.unary(
+            methods::FREQUENCY,
+            Op::Frequency.name(),
+            request,
+            |svc, msg| async move {
+                let req = api::frequency::FrequencyRequest::try_from(msg)?;
+                match svc.run(Request::Frequency(req)).await? {
+                    Response::Frequency(r) => Ok(r.into()),
+                    _ => Err(mismatch(Op::Frequency)),
+                }
+            },
+        )
+        .await
+    }
+
+    async fn batch(
+        &self,
+        request: tonic::Request<pb::BatchRequest>,
+    ) -> Result<tonic::Response<pb::BatchResponse>, Status> {
+        self.unary(methods::BATCH, "batch", request, |svc, msg| async move {
+            // items that cannot be converted keep their place (a null placeholder, which
+            // the batch runs as a cheap error) and get their own error result
+            let n = msg.requests.len();
+            let mut lines = Vec::with_capacity(n);
+            let mut failed = Vec::with_capacity(n);
+            for item in msg.requests {
+                match batch_item_to_json(item) {
+                    Ok(v) => {
+                        lines.push(v);
+                        failed.push(None);
+                    }
+                    Err((id, e)) => {
+                        lines.push(Value::Null);
+                        failed.push(Some(failed_item(id, &e)));
+                    }
+                }
+            }
+            let results = svc.batch(lines).await?;
+            Ok(pb::BatchResponse {
+                results: results
+                    .into_iter()
+                    .zip(failed)
+                    .map(|(r, f)| f.unwrap_or_else(|| batch_result_to_pb(r)))
+                    .collect(),
+            })
+        })
+        .await
+    }
+
+    type BatchStreamStream = ReceiverStream<Result<pb::BatchResult, Status>>;
+
+    async fn batch_stream(
+        &self,
+        request: tonic::Request<Streaming<pb::BatchItem>>,
+    ) -> Result<tonic::Response<Self::BatchStreamStream>, Status> {
+        let call = Call::begin(methods::BATCH_STREAM, "batch", request.metadata());
+        let inbound = request.into_inner();
+        let (tx, rx) = mpsc::channel(STREAM_BUFFER);
+        let service = self.service.clone();
+        let span = call.span.clone();
+        let request_id = call.request_id.clone();
+        tokio::spawn(
+            async move {
+                let results = inbound
+                    .map(|item| {
+                        let service = service.clone();
+                        async move {
+                            match item {
+                                Ok(item) => Ok(stream_item(&service, item).await),
+                                Err(status) => Err(status),
+                            }
+                        }
+                    })
+                    .buffered(STREAM_PARALLELISM);
+                futures_util::pin_mut!(results);
+                let (mut code, mut outcome) = (Code::Ok, "ok".to_string());
+                let mut items = 0u64;
+                while let Some(r) = results.next().await {
+                    let failed = match &r {
+                        Ok(_) => None,
+                        Err(s) => Some(s.code()),
+                    };
+                    if tx.send(r).await.is_err() {
+                        // the client went away
+                        code = Code::Cancelled;
+                        outcome = "cancelled".into();
+                        break;
+                    }
+                    if let Some(c) = failed {
+                        code = c;
+                        outcome = code_name(c).to_ascii_lowercase();
+                        break;
+                    }
+                    items += 1;
+                }
+                tracing::debug!(items, "batch stream ended");
+                call.finish(code, &outcome);
+            }
+            .instrument(span),
+        );
+        let mut resp = tonic::Response::new(ReceiverStream::new(rx));
+        set_request_id(resp.metadata_mut(), &request_id);
+        Ok(resp)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn request_ids_are_reused_when_sane() {
+        let mut m = MetadataMap::new();
+        m.insert(REQUEST_ID, MetadataValue::from_static("abc-123"));
+        assert_eq!(request_id(&m), "abc-123");
+        let mut long = MetadataMap::new();
+        let s = "x".repeat(MAX_REQUEST_ID_LEN + 1);
+        long.insert(REQUEST_ID, MetadataValue::try_from(s.as_str()).unwrap());
+        let fresh = request_id(&long);
+        assert!(uuid::Uuid::parse_str(&fresh).is_ok());
+        assert!(uuid::Uuid::parse_str(&request_id(&MetadataMap::new())).is_ok());
+    }
+}
