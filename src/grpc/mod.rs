@@ -96,7 +96,7 @@ pub async fn set_health(reporter: &HealthReporter, serving: bool) {
 }
 
 /// Serves AnalysisService, health and reflection on `listener` until `shutdown`
-/// completes, then drains in-flight calls and returns. Health is SERVING while
+/// completes, then (health NOT_SERVING) drains in-flight calls and returns. Health is SERVING while
 /// `service.is_ready()` and follows it within [`HEALTH_POLL_INTERVAL`] (so
 /// `service.set_ready(false)` turns it NOT_SERVING).
 pub async fn serve(
@@ -121,13 +121,19 @@ pub async fn serve_with_health(
     let watcher = tokio::spawn(follow_readiness(service.clone(), reporter.clone(), ready));
 
     let health = tonic_health::pb::health_server::HealthServer::new(
-        HealthService::from_health_reporter(reporter),
+        HealthService::from_health_reporter(reporter.clone()),
     );
     let analysis =
         pb::analysis_service_server::AnalysisServiceServer::new(analysis::Analysis::new(service))
             .max_decoding_message_size(MAX_DECODING_MESSAGE_SIZE)
             .max_encoding_message_size(MAX_ENCODING_MESSAGE_SIZE);
     let incoming = TcpIncoming::from(listener).with_nodelay(Some(true));
+    // once shutdown begins, health answers NOT_SERVING while in-flight calls drain
+    let draining = reporter;
+    let shutdown = async move {
+        shutdown.await;
+        set_health(&draining, false).await;
+    };
     let result = tonic::transport::Server::builder()
         .max_concurrent_streams(MAX_CONCURRENT_STREAMS)
         .http2_keepalive_interval(Some(HTTP2_KEEPALIVE_INTERVAL))
