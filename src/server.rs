@@ -67,8 +67,26 @@ pub async fn start(args: &ServeArgs) -> std::io::Result<Running> {
     let header_timeout = Duration::from_secs(args.header_timeout_seconds.max(1));
     let mut tasks = Vec::new();
     tasks.push(tokio::spawn(serve_http(http_listener, app, header_timeout, shutdown.clone(), drain)));
-    // GRPC-MERGE: the gRPC door joins here
-    drop(grpc_listener);
+    {
+        let service = service.clone();
+        let token = shutdown.clone();
+        tasks.push(tokio::spawn(async move {
+            let stop = token.clone();
+            let serving = crate::grpc::serve(grpc_listener, service, async move { stop.cancelled().await });
+            let drained = async {
+                token.cancelled().await;
+                tokio::time::sleep(drain).await;
+            };
+            tokio::select! {
+                r = serving => {
+                    if let Err(e) = r {
+                        tracing::error!(error = %e, "the gRPC server failed");
+                    }
+                }
+                _ = drained => tracing::warn!("gRPC drain time over; closing the remaining calls"),
+            }
+        }));
+    }
     // the Prometheus recorder's housekeeping
     {
         let token = shutdown.clone();

@@ -13,6 +13,7 @@ use crate::error::{ApiError, ErrorKind};
 pub const PROBLEM_JSON: &str = "application/problem+json";
 
 /// The HTTP status of an error kind.
+#[deny(clippy::wildcard_enum_match_arm)]
 pub fn status_of(kind: ErrorKind) -> StatusCode {
     match kind {
         ErrorKind::InvalidArgument => StatusCode::BAD_REQUEST,

@@ -1,9 +1,10 @@
-//! The one integration-test binary (one link on 2 cores): fixtures, validation, properties, CLI.
+//! The one integration-test binary (one link on 2 cores): fixtures, validation, properties, CLI, gRPC.
 
 mod cli;
 mod compare;
 mod fixtures;
 mod fuzz;
+mod grpc;
 mod http;
 mod openapi;
 mod properties;
