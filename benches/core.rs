@@ -15,7 +15,13 @@ use pulso::core::system::{SampleTime, Tf, Timebase, Zpk};
 use pulso::core::timeresp::{StepOptions, step};
 
 fn tf(num: &[f64], den: &[f64], delay: f64) -> Tf {
-    Tf::new(Poly::new(num.to_vec()), Poly::new(den.to_vec()), Timebase::Continuous, delay).unwrap()
+    Tf::new(
+        Poly::new(num.to_vec()),
+        Poly::new(den.to_vec()),
+        Timebase::Continuous,
+        delay,
+    )
+    .unwrap()
 }
 
 fn eighth_order() -> Tf {
@@ -29,8 +35,17 @@ fn eighth_order() -> Tf {
         C64::new(-4.0, 0.5),
         C64::new(-4.0, -0.5),
     ];
-    let zeros = [C64::new(-1.5, 0.0), C64::new(-2.5, 1.0), C64::new(-2.5, -1.0)];
-    zpk_to_tf(&Zpk::new(zeros.to_vec(), poles.to_vec(), 40.0).unwrap(), Timebase::Continuous, 0.0).unwrap()
+    let zeros = [
+        C64::new(-1.5, 0.0),
+        C64::new(-2.5, 1.0),
+        C64::new(-2.5, -1.0),
+    ];
+    zpk_to_tf(
+        &Zpk::new(zeros.to_vec(), poles.to_vec(), 40.0).unwrap(),
+        Timebase::Continuous,
+        0.0,
+    )
+    .unwrap()
 }
 
 fn bench_c2d(c: &mut Criterion) {
@@ -54,7 +69,10 @@ fn bench_c2d(c: &mut Criterion) {
             // a fresh system each time: no cached roots
             group.bench_function(m.name(), |b| {
                 b.iter_batched(
-                    || Tf::new(g.num().clone(), g.den().clone(), Timebase::Continuous, 0.0).unwrap(),
+                    || {
+                        Tf::new(g.num().clone(), g.den().clone(), Timebase::Continuous, 0.0)
+                            .unwrap()
+                    },
                     |g| c2d(black_box(&g), ts, m).unwrap(),
                     criterion::BatchSize::SmallInput,
                 )
@@ -64,14 +82,24 @@ fn bench_c2d(c: &mut Criterion) {
     }
     let delayed = tf(&[1.0, -2.0], &[1.0, 3.0, 20.0], 1.05);
     c.bench_function("c2d/order2/zoh_fractional_delay", |b| {
-        b.iter_batched(|| delayed.clone().with_delay(1.05).unwrap(), |g| c2d(black_box(&g), ts, Method::Zoh).unwrap(), criterion::BatchSize::SmallInput)
+        b.iter_batched(
+            || delayed.clone().with_delay(1.05).unwrap(),
+            |g| c2d(black_box(&g), ts, Method::Zoh).unwrap(),
+            criterion::BatchSize::SmallInput,
+        )
     });
 }
 
 fn bench_feedback(c: &mut Criterion) {
     let plant = tf(&[2.0], &[1.0, 4.0, 0.0], 0.0);
     let tb = Timebase::Discrete(SampleTime::new(1.0).unwrap());
-    let ctrl = Tf::new(Poly::new(vec![1.5, -1.2]), Poly::new(vec![1.0, -1.0]), tb, 0.0).unwrap();
+    let ctrl = Tf::new(
+        Poly::new(vec![1.5, -1.2]),
+        Poly::new(vec![1.0, -1.0]),
+        tb,
+        0.0,
+    )
+    .unwrap();
     c.bench_function("feedback/hybrid_zoh_order2", |b| {
         b.iter_batched(
             || LoopSpec {
@@ -96,7 +124,15 @@ fn bench_margins(c: &mut Criterion) {
         for (suffix, delay) in [("", 0.0), ("_delay", 0.1)] {
             group.bench_function(format!("{name}{suffix}"), |b| {
                 b.iter_batched(
-                    || Tf::new(g.num().clone(), g.den().clone(), Timebase::Continuous, delay).unwrap(),
+                    || {
+                        Tf::new(
+                            g.num().clone(),
+                            g.den().clone(),
+                            Timebase::Continuous,
+                            delay,
+                        )
+                        .unwrap()
+                    },
                     |g| margins(black_box(&g)).unwrap(),
                     criterion::BatchSize::SmallInput,
                 )
@@ -110,10 +146,22 @@ fn bench_step(c: &mut Criterion) {
     let third = tf(&[8.0, 18.0, 32.0], &[1.0, 6.0, 14.0, 24.0], 0.0);
     let mut group = c.benchmark_group("step_with_info");
     for n in [1_000usize, 100_000] {
-        let o = StepOptions { t_final: Some(8.0), n_points: Some(n), ..StepOptions::default() };
+        let o = StepOptions {
+            t_final: Some(8.0),
+            n_points: Some(n),
+            ..StepOptions::default()
+        };
         group.bench_function(format!("order3_{n}_points"), |b| {
             b.iter_batched(
-                || Tf::new(third.num().clone(), third.den().clone(), Timebase::Continuous, 0.0).unwrap(),
+                || {
+                    Tf::new(
+                        third.num().clone(),
+                        third.den().clone(),
+                        Timebase::Continuous,
+                        0.0,
+                    )
+                    .unwrap()
+                },
                 |g| step(black_box(&g), &o).unwrap(),
                 criterion::BatchSize::SmallInput,
             )
@@ -122,5 +170,11 @@ fn bench_step(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_c2d, bench_feedback, bench_margins, bench_step);
+criterion_group!(
+    benches,
+    bench_c2d,
+    bench_feedback,
+    bench_margins,
+    bench_step
+);
 criterion_main!(benches);

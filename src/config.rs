@@ -123,7 +123,10 @@ impl ServeArgs {
 
     /// The HTTP door settings.
     pub fn http_settings(&self) -> HttpSettings {
-        HttpSettings { max_body_bytes: self.max_body_bytes, body_timeout: Duration::from_secs(self.body_timeout_seconds) }
+        HttpSettings {
+            max_body_bytes: self.max_body_bytes,
+            body_timeout: Duration::from_secs(self.body_timeout_seconds),
+        }
     }
 
     /// Defaults with both listeners on ephemeral loopback ports (tests).

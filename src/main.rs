@@ -12,7 +12,12 @@ use pulso::cli::run_batch;
 use pulso::config::{LimitArgs, ServeArgs};
 
 #[derive(Parser)]
-#[command(name = "pulso", version, about = "Analysis of sampled-data control systems", args_conflicts_with_subcommands = true)]
+#[command(
+    name = "pulso",
+    version,
+    about = "Analysis of sampled-data control systems",
+    args_conflicts_with_subcommands = true
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -53,14 +58,21 @@ fn main() -> ExitCode {
     match cli.command {
         Some(Command::Serve(args)) => serve(args),
         None => serve(cli.serve),
-        Some(Command::Batch { input, output, limits }) => batch(input, output, limits),
+        Some(Command::Batch {
+            input,
+            output,
+            limits,
+        }) => batch(input, output, limits),
         Some(Command::Healthcheck { url, timeout }) => healthcheck(url, timeout),
     }
 }
 
 fn serve(args: ServeArgs) -> ExitCode {
     pulso::telemetry::init_tracing(args.log_format);
-    let rt = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
+    let rt = match tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+    {
         Ok(rt) => rt,
         Err(e) => {
             eprintln!("pulso: cannot start the runtime: {e}");
@@ -111,7 +123,9 @@ fn batch(input: Option<PathBuf>, output: Option<PathBuf>, limits: LimitArgs) -> 
 fn healthcheck(url: Option<String>, timeout: u64) -> ExitCode {
     let url = url.unwrap_or_else(|| {
         let addr = std::env::var("PULSO_HTTP_ADDR").unwrap_or_else(|_| "127.0.0.1:8080".into());
-        let addr = addr.replace("0.0.0.0", "127.0.0.1").replace("[::]", "[::1]");
+        let addr = addr
+            .replace("0.0.0.0", "127.0.0.1")
+            .replace("[::]", "[::1]");
         format!("http://{addr}/healthz")
     });
     let Some(rest) = url.strip_prefix("http://") else {
@@ -132,15 +146,23 @@ fn healthcheck(url: Option<String>, timeout: u64) -> ExitCode {
         let mut s = TcpStream::connect_timeout(&addr, t)?;
         s.set_read_timeout(Some(t))?;
         s.set_write_timeout(Some(t))?;
-        write!(s, "GET {path} HTTP/1.1\r\nHost: {hostport}\r\nConnection: close\r\n\r\n")?;
+        write!(
+            s,
+            "GET {path} HTTP/1.1\r\nHost: {hostport}\r\nConnection: close\r\n\r\n"
+        )?;
         let mut buf = Vec::new();
         s.take(4096).read_to_end(&mut buf)?;
         Ok(String::from_utf8_lossy(&buf).into_owned())
     })();
     match result {
-        Ok(resp) if resp.starts_with("HTTP/1.1 200") || resp.starts_with("HTTP/1.0 200") => ExitCode::SUCCESS,
+        Ok(resp) if resp.starts_with("HTTP/1.1 200") || resp.starts_with("HTTP/1.0 200") => {
+            ExitCode::SUCCESS
+        }
         Ok(resp) => {
-            eprintln!("pulso healthcheck: {}", resp.lines().next().unwrap_or("no status line"));
+            eprintln!(
+                "pulso healthcheck: {}",
+                resp.lines().next().unwrap_or("no status line")
+            );
             ExitCode::from(1)
         }
         Err(e) => {

@@ -62,17 +62,32 @@ pub async fn start(args: &ServeArgs) -> std::io::Result<Running> {
     let grpc_addr = grpc_listener.local_addr()?;
     let shutdown = CancellationToken::new();
     let drain = Duration::from_secs(args.drain_seconds);
-    let state = AppState { service: service.clone(), http: std::sync::Arc::new(args.http_settings()), metrics: metrics.clone() };
+    let state = AppState {
+        service: service.clone(),
+        http: std::sync::Arc::new(args.http_settings()),
+        metrics: metrics.clone(),
+    };
     let app = router(state);
     let header_timeout = Duration::from_secs(args.header_timeout_seconds.max(1));
     let mut tasks = Vec::new();
-    tasks.push(tokio::spawn(serve_http(http_listener, app, header_timeout, shutdown.clone(), drain)));
+    tasks.push(tokio::spawn(serve_http(
+        http_listener,
+        app,
+        header_timeout,
+        shutdown.clone(),
+        drain,
+    )));
     {
         let service = service.clone();
         let token = shutdown.clone();
         tasks.push(tokio::spawn(async move {
             let stop = token.clone();
-            let serving = crate::grpc::serve(grpc_listener, service, async move { stop.cancelled().await });
+            let serving =
+                crate::grpc::serve(
+                    grpc_listener,
+                    service,
+                    async move { stop.cancelled().await },
+                );
             let drained = async {
                 token.cancelled().await;
                 tokio::time::sleep(drain).await;
@@ -100,7 +115,13 @@ pub async fn start(args: &ServeArgs) -> std::io::Result<Running> {
         });
     }
     tracing::info!(%http_addr, %grpc_addr, "pulso is serving");
-    Ok(Running { http_addr, grpc_addr, service, shutdown, tasks })
+    Ok(Running {
+        http_addr,
+        grpc_addr,
+        service,
+        shutdown,
+        tasks,
+    })
 }
 
 /// Runs until SIGTERM or SIGINT, then drains and returns.
@@ -123,7 +144,10 @@ async fn wait_for_signal() {
     #[cfg(unix)]
     {
         use tokio::signal::unix::{SignalKind, signal};
-        match (signal(SignalKind::terminate()), signal(SignalKind::interrupt())) {
+        match (
+            signal(SignalKind::terminate()),
+            signal(SignalKind::interrupt()),
+        ) {
             (Ok(mut term), Ok(mut int)) => {
                 tokio::select! {
                     _ = term.recv() => {}
@@ -142,10 +166,23 @@ async fn wait_for_signal() {
 }
 
 /// The HTTP accept loop (HTTP/1.1 and h2c) with a header-read timeout and graceful drain.
-async fn serve_http(listener: TcpListener, app: axum::Router, header_timeout: Duration, shutdown: CancellationToken, drain: Duration) {
+async fn serve_http(
+    listener: TcpListener,
+    app: axum::Router,
+    header_timeout: Duration,
+    shutdown: CancellationToken,
+    drain: Duration,
+) {
     let mut builder = Builder::new(TokioExecutor::new());
-    builder.http1().timer(TokioTimer::new()).header_read_timeout(header_timeout).keep_alive(true);
-    builder.http2().timer(TokioTimer::new()).max_concurrent_streams(256);
+    builder
+        .http1()
+        .timer(TokioTimer::new())
+        .header_read_timeout(header_timeout)
+        .keep_alive(true);
+    builder
+        .http2()
+        .timer(TokioTimer::new())
+        .max_concurrent_streams(256);
     let graceful = GracefulShutdown::new();
     loop {
         tokio::select! {

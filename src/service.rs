@@ -92,7 +92,11 @@ impl Service {
     fn permit(&self) -> Result<OwnedSemaphorePermit, ApiError> {
         self.inner.permits.clone().try_acquire_owned().map_err(|_| {
             metrics::counter!("pulso_rejected_total", "reason" => "concurrency").increment(1);
-            ApiError::new(ErrorKind::Unavailable, "the service is at its concurrency limit; retry shortly").retry_after(1)
+            ApiError::new(
+                ErrorKind::Unavailable,
+                "the service is at its concurrency limit; retry shortly",
+            )
+            .retry_after(1)
         })
     }
 
@@ -108,10 +112,16 @@ impl Service {
         });
         let r = match tokio::time::timeout(self.inner.compute_timeout, task).await {
             Ok(Ok(r)) => r,
-            Ok(Err(_)) => Err(ApiError::new(ErrorKind::Internal, "the computation failed unexpectedly (a bug); it has been logged")),
+            Ok(Err(_)) => Err(ApiError::new(
+                ErrorKind::Internal,
+                "the computation failed unexpectedly (a bug); it has been logged",
+            )),
             Err(_) => Err(ApiError::new(
                 ErrorKind::DeadlineExceeded,
-                format!("the computation exceeded the compute timeout of {} ms", self.inner.compute_timeout.as_millis()),
+                format!(
+                    "the computation exceeded the compute timeout of {} ms",
+                    self.inner.compute_timeout.as_millis()
+                ),
             )),
         };
         record(op, &r, start);
@@ -136,14 +146,23 @@ impl Service {
         let task = tokio::task::spawn_blocking(move || {
             let _permit = permit;
             use rayon::prelude::*;
-            items.into_par_iter().map(|item| run_item(item, &limits)).collect::<Vec<_>>()
+            items
+                .into_par_iter()
+                .map(|item| run_item(item, &limits))
+                .collect::<Vec<_>>()
         });
         let r = match tokio::time::timeout(self.inner.batch_timeout, task).await {
             Ok(Ok(v)) => Ok(v),
-            Ok(Err(_)) => Err(ApiError::new(ErrorKind::Internal, "the batch failed unexpectedly (a bug)")),
+            Ok(Err(_)) => Err(ApiError::new(
+                ErrorKind::Internal,
+                "the batch failed unexpectedly (a bug)",
+            )),
             Err(_) => Err(ApiError::new(
                 ErrorKind::DeadlineExceeded,
-                format!("the batch exceeded its time budget of {} s; use /v1/jobs", self.inner.batch_timeout.as_secs()),
+                format!(
+                    "the batch exceeded its time budget of {} s; use /v1/jobs",
+                    self.inner.batch_timeout.as_secs()
+                ),
             )),
         };
         record("batch", &r, start);
@@ -168,10 +187,16 @@ impl Service {
         });
         match tokio::time::timeout(self.inner.compute_timeout, task).await {
             Ok(Ok(r)) => r,
-            Ok(Err(_)) => BatchResult::failed(id, &ApiError::new(ErrorKind::Internal, "the item failed unexpectedly (a bug)")),
+            Ok(Err(_)) => BatchResult::failed(
+                id,
+                &ApiError::new(ErrorKind::Internal, "the item failed unexpectedly (a bug)"),
+            ),
             Err(_) => BatchResult::failed(
                 id,
-                &ApiError::new(ErrorKind::DeadlineExceeded, "the item exceeded the compute timeout"),
+                &ApiError::new(
+                    ErrorKind::DeadlineExceeded,
+                    "the item exceeded the compute timeout",
+                ),
             ),
         }
     }
@@ -180,5 +205,6 @@ impl Service {
 fn record<T>(op: &'static str, r: &Result<T, ApiError>, start: Instant) {
     let o = outcome(r);
     metrics::counter!("pulso_operations_total", "op" => op, "outcome" => o).increment(1);
-    metrics::histogram!("pulso_operation_duration_seconds", "op" => op).record(start.elapsed().as_secs_f64());
+    metrics::histogram!("pulso_operation_duration_seconds", "op" => op)
+        .record(start.elapsed().as_secs_f64());
 }

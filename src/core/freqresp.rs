@@ -160,7 +160,9 @@ fn wrap180(deg: f64) -> f64 {
 pub fn freqresp(g: &Tf, w: &[f64]) -> Result<FreqData, CoreError> {
     let q = integrator_count(g)?;
     let tb = g.timebase();
-    crate::core::budget::charge((w.len() * 8 * (g.num().coeffs().len() + g.den().coeffs().len())) as u64)?;
+    crate::core::budget::charge(
+        (w.len() * 8 * (g.num().coeffs().len() + g.den().coeffs().len())) as u64,
+    )?;
     let mut out = FreqData {
         w: w.to_vec(),
         magnitude: Vec::with_capacity(w.len()),

@@ -21,13 +21,13 @@
 //!   `Z = P - (winding of 1 + L(jw))`, the contour indented to the right around poles on the
 //!   imaginary axis. Never from the signs of the margins.
 
+use crate::core::budget;
 use crate::core::freqresp::{
     axis_pair, axis_to_w, characteristic_scale, even_to_x, magnitude_crossings, polish, scale_arg,
     split_jw,
 };
 use crate::core::interconnect::{BOUNDARY_TOL, pole_is_stable};
 use crate::core::roots::{positive_real_roots, roots};
-use crate::core::budget;
 use crate::core::solve::brent;
 use crate::core::system::{Tf, Timebase};
 use crate::core::{C64, CoreError};

@@ -356,7 +356,9 @@ pub fn step(g: &Tf, o: &StepOptions) -> Result<StepResponse, CoreError> {
     let y_final = g.dc_gain().map(|k| k * o.amplitude);
     let (t, y, info) = match g.timebase() {
         Timebase::Discrete(ts) => {
-            crate::core::budget::charge((count * (g.num().coeffs().len() + g.den().coeffs().len())) as u64)?;
+            crate::core::budget::charge(
+                (count * (g.num().coeffs().len() + g.den().coeffs().len())) as u64,
+            )?;
             let t: Vec<f64> = (0..count).map(|k| k as f64 * ts.get()).collect();
             let y = discrete_response(g, &vec![o.amplitude; count]);
             let info = if stable {
@@ -678,7 +680,6 @@ impl Piece {
     }
 }
 
-
 /// A stretch of the exact response on which it is monotone: a grid interval, or part of one
 /// split at its interior extremum. `piece` indexes the knot whose Taylor piece covers it.
 #[derive(Clone, Copy, Debug)]
@@ -724,7 +725,16 @@ impl<'a> Segments<'a> {
             ca[j] = (0..n).map(|i| sim.c[i] * sim.a[i * n + j]).sum();
         }
         let cbu: f64 = (0..n).map(|i| sim.c[i] * sim.b[i]).sum::<f64>() * sim.amp;
-        let dy: Vec<f64> = (0..count).map(|i| kx[i * n..(i + 1) * n].iter().zip(&ca).map(|(x, a)| x * a).sum::<f64>() + cbu).collect();
+        let dy: Vec<f64> = (0..count)
+            .map(|i| {
+                kx[i * n..(i + 1) * n]
+                    .iter()
+                    .zip(&ca)
+                    .map(|(x, a)| x * a)
+                    .sum::<f64>()
+                    + cbu
+            })
+            .collect();
         let mut me = Segments {
             sim,
             kt,
@@ -786,7 +796,12 @@ impl<'a> Segments<'a> {
         if self.pieces[i].is_none() {
             let len = self.kt[i + 1] - self.kt[i];
             let n = self.sim.n;
-            self.pieces[i] = Some(Piece::new(self.sim, self.kt[i], len, &self.kx[i * n..(i + 1) * n])?);
+            self.pieces[i] = Some(Piece::new(
+                self.sim,
+                self.kt[i],
+                len,
+                &self.kx[i * n..(i + 1) * n],
+            )?);
         }
         Ok(self.pieces[i].as_ref().expect("just built"))
     }

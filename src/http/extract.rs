@@ -27,7 +27,13 @@ pub fn media_type(req_headers: &axum::http::HeaderMap) -> Option<String> {
     req_headers
         .get(header::CONTENT_TYPE)
         .and_then(|v| v.to_str().ok())
-        .map(|v| v.split(';').next().unwrap_or("").trim().to_ascii_lowercase())
+        .map(|v| {
+            v.split(';')
+                .next()
+                .unwrap_or("")
+                .trim()
+                .to_ascii_lowercase()
+        })
 }
 
 /// True for `application/json` and `application/*+json`.
@@ -37,7 +43,13 @@ pub fn is_json(mt: &str) -> bool {
 
 /// True for the NDJSON media types.
 pub fn is_ndjson(mt: &str) -> bool {
-    matches!(mt, "application/x-ndjson" | "application/ndjson" | "application/jsonl" | "application/jsonlines")
+    matches!(
+        mt,
+        "application/x-ndjson"
+            | "application/ndjson"
+            | "application/jsonl"
+            | "application/jsonlines"
+    )
 }
 
 /// A JSON body read within the limits.
@@ -56,7 +68,10 @@ impl FromRequest<AppState> for JsonBody {
             )
             .into());
         }
-        read_body(req, state.http.max_body_bytes, state.http.body_timeout).await.map(JsonBody).map_err(Into::into)
+        read_body(req, state.http.max_body_bytes, state.http.body_timeout)
+            .await
+            .map(JsonBody)
+            .map_err(Into::into)
     }
 }
 
@@ -66,16 +81,26 @@ pub async fn read_body(req: Request, max: usize, timeout: Duration) -> Result<By
     match tokio::time::timeout(timeout, body.collect()).await {
         Err(_) => Err(ApiError::new(
             ErrorKind::RequestTimeout,
-            format!("the request body did not arrive within {} s", timeout.as_secs()),
+            format!(
+                "the request body did not arrive within {} s",
+                timeout.as_secs()
+            ),
         )),
         Ok(Err(e)) => {
-            if e.downcast_ref::<http_body_util::LengthLimitError>().is_some() {
+            if e.downcast_ref::<http_body_util::LengthLimitError>()
+                .is_some()
+            {
                 Err(ApiError::new(
                     ErrorKind::PayloadTooLarge,
-                    format!("the body is larger than {max} bytes (configurable: --max-body-bytes / PULSO_MAX_BODY_BYTES)"),
+                    format!(
+                        "the body is larger than {max} bytes (configurable: --max-body-bytes / PULSO_MAX_BODY_BYTES)"
+                    ),
                 ))
             } else {
-                Err(ApiError::new(ErrorKind::InvalidArgument, format!("the body could not be read: {e}")))
+                Err(ApiError::new(
+                    ErrorKind::InvalidArgument,
+                    format!("the body could not be read: {e}"),
+                ))
             }
         }
         Ok(Ok(c)) => Ok(c.to_bytes()),

@@ -14,7 +14,11 @@ use crate::api::{Op, Request, decode_slice};
 use crate::error::{ApiError, ErrorKind};
 
 /// `POST /v1/{op}`.
-pub async fn operation(State(app): State<AppState>, op: Op, JsonBody(body): JsonBody) -> Result<Response, ProblemResponse> {
+pub async fn operation(
+    State(app): State<AppState>,
+    op: Op,
+    JsonBody(body): JsonBody,
+) -> Result<Response, ProblemResponse> {
     let req = Request::from_slice(op, &body)?;
     let span = tracing::Span::current();
     span.record("op", op.name());
@@ -30,7 +34,10 @@ pub async fn operation(State(app): State<AppState>, op: Op, JsonBody(body): Json
 }
 
 /// `POST /v1/batch` with a JSON body `{"requests": [...]}`.
-pub async fn batch(State(app): State<AppState>, JsonBody(body): JsonBody) -> Result<Response, ProblemResponse> {
+pub async fn batch(
+    State(app): State<AppState>,
+    JsonBody(body): JsonBody,
+) -> Result<Response, ProblemResponse> {
     tracing::Span::current().record("op", "batch");
     let req: BatchRequest = decode_slice(&body)?;
     let results = app.service.batch(req.requests).await?;
@@ -47,22 +54,39 @@ pub async fn readyz(State(app): State<AppState>) -> Response {
     if app.service.is_ready() {
         json_response(&json!({"ready": true}))
     } else {
-        ProblemResponse(ApiError::new(ErrorKind::Unavailable, "the service is draining and takes no new work").retry_after(5))
-            .into_response()
+        ProblemResponse(
+            ApiError::new(
+                ErrorKind::Unavailable,
+                "the service is draining and takes no new work",
+            )
+            .retry_after(5),
+        )
+        .into_response()
     }
 }
 
 /// `GET /metrics`: Prometheus text exposition.
 pub async fn metrics(State(app): State<AppState>) -> Response {
     let body = app.metrics.render();
-    (StatusCode::OK, [(header::CONTENT_TYPE, HeaderValue::from_static("text/plain; version=0.0.4"))], body).into_response()
+    (
+        StatusCode::OK,
+        [(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static("text/plain; version=0.0.4"),
+        )],
+        body,
+    )
+        .into_response()
 }
 
 /// `GET /openapi.json`.
 pub async fn openapi_json() -> Response {
     (
         StatusCode::OK,
-        [(header::CONTENT_TYPE, HeaderValue::from_static("application/json"))],
+        [(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static("application/json"),
+        )],
         super::openapi::document_json(),
     )
         .into_response()
@@ -72,7 +96,10 @@ pub async fn openapi_json() -> Response {
 pub async fn not_found(uri: Uri) -> ProblemResponse {
     ProblemResponse(ApiError::new(
         ErrorKind::NotFound,
-        format!("no route {}; the operations are listed in /openapi.json", uri.path()),
+        format!(
+            "no route {}; the operations are listed in /openapi.json",
+            uri.path()
+        ),
     ))
 }
 
@@ -80,7 +107,10 @@ pub async fn not_found(uri: Uri) -> ProblemResponse {
 pub async fn method_not_allowed(uri: Uri) -> Response {
     let mut r = ProblemResponse(ApiError::new(
         ErrorKind::InvalidArgument,
-        format!("{} does not accept this method; see /openapi.json", uri.path()),
+        format!(
+            "{} does not accept this method; see /openapi.json",
+            uri.path()
+        ),
     ))
     .into_response();
     *r.status_mut() = StatusCode::METHOD_NOT_ALLOWED;

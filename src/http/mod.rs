@@ -36,7 +36,10 @@ pub struct HttpSettings {
 
 impl Default for HttpSettings {
     fn default() -> Self {
-        HttpSettings { max_body_bytes: 8 * 1024 * 1024, body_timeout: Duration::from_secs(30) }
+        HttpSettings {
+            max_body_bytes: 8 * 1024 * 1024,
+            body_timeout: Duration::from_secs(30),
+        }
     }
 }
 
@@ -58,7 +61,14 @@ pub const REQUEST_ID: HeaderName = HeaderName::from_static("x-request-id");
 pub fn router(state: AppState) -> Router {
     let mut r = Router::new();
     for op in Op::ALL {
-        r = r.route(&format!("/v1/{}", op.name()), post(move |s: axum::extract::State<AppState>, b: extract::JsonBody| handlers::operation(s, op, b)));
+        r = r.route(
+            &format!("/v1/{}", op.name()),
+            post(
+                move |s: axum::extract::State<AppState>, b: extract::JsonBody| {
+                    handlers::operation(s, op, b)
+                },
+            ),
+        );
     }
     r.route("/v1/batch", post(handlers::batch))
         .route("/healthz", get(handlers::healthz))
@@ -72,7 +82,10 @@ pub fn router(state: AppState) -> Router {
             ServiceBuilder::new()
                 .layer(SetRequestIdLayer::new(REQUEST_ID, MakeRequestUuid))
                 .layer(PropagateRequestIdLayer::new(REQUEST_ID))
-                .layer(axum::middleware::from_fn_with_state(state, observe::observe))
+                .layer(axum::middleware::from_fn_with_state(
+                    state,
+                    observe::observe,
+                ))
                 .layer(CatchPanicLayer::custom(panic_response)),
         )
 }
@@ -80,20 +93,33 @@ pub fn router(state: AppState) -> Router {
 /// The 500 problem answered when a handler panics (the process keeps serving).
 pub fn panic_response(_err: Box<dyn std::any::Any + Send + 'static>) -> Response {
     tracing::error!("a handler panicked");
-    ProblemResponse(ApiError::new(ErrorKind::Internal, "the service hit a bug while handling this request; it has been logged"))
-        .into_response()
+    ProblemResponse(ApiError::new(
+        ErrorKind::Internal,
+        "the service hit a bug while handling this request; it has been logged",
+    ))
+    .into_response()
 }
 
 /// A JSON 200 response (with the outcome for the access span).
 pub fn json_response<T: serde::Serialize>(value: &T) -> Response {
     match serde_json::to_vec(value) {
         Ok(body) => {
-            let mut resp = (StatusCode::OK, [(header::CONTENT_TYPE, HeaderValue::from_static("application/json"))], body)
+            let mut resp = (
+                StatusCode::OK,
+                [(
+                    header::CONTENT_TYPE,
+                    HeaderValue::from_static("application/json"),
+                )],
+                body,
+            )
                 .into_response();
             resp.extensions_mut().insert(problem::Outcome("ok"));
             resp
         }
-        Err(e) => ProblemResponse(ApiError::new(ErrorKind::Internal, format!("the response could not be encoded: {e}")))
-            .into_response(),
+        Err(e) => ProblemResponse(ApiError::new(
+            ErrorKind::Internal,
+            format!("the response could not be encoded: {e}"),
+        ))
+        .into_response(),
     }
 }

@@ -48,11 +48,23 @@ pub fn route_label(path: &str) -> &'static str {
 /// A parsed W3C traceparent: `00-<32 hex trace id>-<16 hex parent id>-<2 hex flags>`.
 pub fn parse_traceparent(v: &str) -> Option<(String, String)> {
     let parts: Vec<&str> = v.trim().split('-').collect();
-    if parts.len() < 4 || parts[0].len() != 2 || parts[1].len() != 32 || parts[2].len() != 16 || parts[3].len() != 2 {
+    if parts.len() < 4
+        || parts[0].len() != 2
+        || parts[1].len() != 32
+        || parts[2].len() != 16
+        || parts[3].len() != 2
+    {
         return None;
     }
-    let hex = |s: &str| s.chars().all(|c| c.is_ascii_hexdigit() && !c.is_ascii_uppercase());
-    if !parts.iter().take(4).all(|p| hex(p)) || parts[0] == "ff" || parts[1].chars().all(|c| c == '0') || parts[2].chars().all(|c| c == '0') {
+    let hex = |s: &str| {
+        s.chars()
+            .all(|c| c.is_ascii_hexdigit() && !c.is_ascii_uppercase())
+    };
+    if !parts.iter().take(4).all(|p| hex(p))
+        || parts[0] == "ff"
+        || parts[1].chars().all(|c| c == '0')
+        || parts[2].chars().all(|c| c == '0')
+    {
         return None;
     }
     Some((parts[1].to_string(), parts[3].to_string()))
@@ -67,8 +79,17 @@ fn new_span_id() -> String {
 pub async fn observe(State(_app): State<AppState>, req: Request, next: Next) -> Response {
     let start = Instant::now();
     let route = route_label(req.uri().path());
-    let request_id = req.headers().get(REQUEST_ID).and_then(|v| v.to_str().ok()).unwrap_or("").to_string();
-    let trace = req.headers().get("traceparent").and_then(|v| v.to_str().ok()).and_then(parse_traceparent);
+    let request_id = req
+        .headers()
+        .get(REQUEST_ID)
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("")
+        .to_string();
+    let trace = req
+        .headers()
+        .get("traceparent")
+        .and_then(|v| v.to_str().ok())
+        .and_then(parse_traceparent);
     let trace_id = trace.as_ref().map(|t| t.0.clone()).unwrap_or_default();
     let span = tracing::info_span!(
         "http",
@@ -85,7 +106,11 @@ pub async fn observe(State(_app): State<AppState>, req: Request, next: Next) -> 
     );
     let mut resp = next.run(req).instrument(span.clone()).await;
     let status = resp.status().as_u16();
-    let outcome = resp.extensions().get::<Outcome>().map(|o| o.0).unwrap_or(if status < 400 { "ok" } else { "error" });
+    let outcome = resp
+        .extensions()
+        .get::<Outcome>()
+        .map(|o| o.0)
+        .unwrap_or(if status < 400 { "ok" } else { "error" });
     let elapsed = start.elapsed();
     span.record("outcome", outcome);
     span.record("status", status);
@@ -104,7 +129,8 @@ pub async fn observe(State(_app): State<AppState>, req: Request, next: Next) -> 
     }
     let status_s = status.to_string();
     metrics::counter!("http_requests_total", "route" => route, "status" => status_s).increment(1);
-    metrics::histogram!("http_request_duration_seconds", "route" => route).record(elapsed.as_secs_f64());
+    metrics::histogram!("http_request_duration_seconds", "route" => route)
+        .record(elapsed.as_secs_f64());
     resp
 }
 
@@ -115,9 +141,15 @@ mod tests {
     #[test]
     fn traceparent_parsing() {
         let v = "00-4bf92f3577b34da6a3ce929d0e0e4736-00f067aa0ba902b7-01";
-        assert_eq!(parse_traceparent(v), Some(("4bf92f3577b34da6a3ce929d0e0e4736".into(), "01".into())));
+        assert_eq!(
+            parse_traceparent(v),
+            Some(("4bf92f3577b34da6a3ce929d0e0e4736".into(), "01".into()))
+        );
         assert_eq!(parse_traceparent("00-0000-00f067aa0ba902b7-01"), None);
-        assert_eq!(parse_traceparent("00-00000000000000000000000000000000-00f067aa0ba902b7-01"), None);
+        assert_eq!(
+            parse_traceparent("00-00000000000000000000000000000000-00f067aa0ba902b7-01"),
+            None
+        );
         assert_eq!(route_label("/v1/c2d"), "/v1/c2d");
         assert_eq!(route_label("/v1/jobs/abc/results"), "/v1/jobs/{id}/results");
         assert_eq!(route_label("/etc/passwd"), "unmatched");

@@ -35,13 +35,55 @@ macro_rules! op_path {
     };
 }
 
-op_path!(c2d, "/v1/c2d", C2dRequest, C2dResponse, "Continuous to discrete (every classic method, exact fractional delays)");
-op_path!(feedback, "/v1/feedback", FeedbackRequest, FeedbackResponse, "Closed loop Y/R = C P / (1 - sign C P H): continuous, discrete or hybrid");
-op_path!(margins, "/v1/margins", MarginsRequest, MarginsResponse, "Gain, phase and delay margins of an open loop, exact");
-op_path!(step, "/v1/step", StepRequest, StepResponse, "Step response with grid-free step information");
-op_path!(analyze, "/v1/analyze", AnalyzeRequest, AnalyzeResponse, "Poles, zeros, gains, type, stability, modes, partial fractions");
-op_path!(frequency, "/v1/frequency", FrequencyRequest, FrequencyResponse, "Bode and Nyquist data, bandwidth");
-op_path!(batch, "/v1/batch", BatchRequest, BatchResponse, "Many requests of any operation; results in input order (NDJSON streaming with Content-Type: application/x-ndjson)");
+op_path!(
+    c2d,
+    "/v1/c2d",
+    C2dRequest,
+    C2dResponse,
+    "Continuous to discrete (every classic method, exact fractional delays)"
+);
+op_path!(
+    feedback,
+    "/v1/feedback",
+    FeedbackRequest,
+    FeedbackResponse,
+    "Closed loop Y/R = C P / (1 - sign C P H): continuous, discrete or hybrid"
+);
+op_path!(
+    margins,
+    "/v1/margins",
+    MarginsRequest,
+    MarginsResponse,
+    "Gain, phase and delay margins of an open loop, exact"
+);
+op_path!(
+    step,
+    "/v1/step",
+    StepRequest,
+    StepResponse,
+    "Step response with grid-free step information"
+);
+op_path!(
+    analyze,
+    "/v1/analyze",
+    AnalyzeRequest,
+    AnalyzeResponse,
+    "Poles, zeros, gains, type, stability, modes, partial fractions"
+);
+op_path!(
+    frequency,
+    "/v1/frequency",
+    FrequencyRequest,
+    FrequencyResponse,
+    "Bode and Nyquist data, bandwidth"
+);
+op_path!(
+    batch,
+    "/v1/batch",
+    BatchRequest,
+    BatchResponse,
+    "Many requests of any operation; results in input order (NDJSON streaming with Content-Type: application/x-ndjson)"
+);
 
 #[utoipa::path(get, path = "/healthz", responses((status = 200, description = "Alive")), tag = "service")]
 #[allow(dead_code)]
@@ -63,7 +105,9 @@ fn metrics() {}
         description = "Analysis of sampled-data control systems: c2d with every classic method and exact delays, closed loops, exact margins, step responses. Definitions: CONVENTIONS.md; every response carries the `conventions` it applied.",
         license(name = "MIT OR Apache-2.0")
     ),
-    paths(c2d, feedback, margins, step, analyze, frequency, batch, healthz, readyz, metrics),
+    paths(
+        c2d, feedback, margins, step, analyze, frequency, batch, healthz, readyz, metrics
+    ),
     components(schemas(Problem))
 )]
 pub struct ApiDoc;

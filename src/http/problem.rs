@@ -80,7 +80,8 @@ impl IntoResponse for ProblemResponse {
         let problem = Problem::of(&e);
         let body = serde_json::to_vec(&problem).unwrap_or_else(|_| b"{}".to_vec());
         let mut resp = (status_of(e.kind), body).into_response();
-        resp.headers_mut().insert(header::CONTENT_TYPE, HeaderValue::from_static(PROBLEM_JSON));
+        resp.headers_mut()
+            .insert(header::CONTENT_TYPE, HeaderValue::from_static(PROBLEM_JSON));
         if let Some(s) = e.retry_after
             && let Ok(v) = HeaderValue::from_str(&s.to_string())
         {

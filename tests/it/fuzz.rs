@@ -12,7 +12,10 @@ use serde_json::{Value, json};
 fn fixture_requests() -> &'static Vec<(String, Value)> {
     static REQS: OnceLock<Vec<(String, Value)>> = OnceLock::new();
     REQS.get_or_init(|| {
-        crate::fixtures::load_cases().into_iter().map(|c| (c["op"].as_str().unwrap().to_string(), c["request"].clone())).collect()
+        crate::fixtures::load_cases()
+            .into_iter()
+            .map(|c| (c["op"].as_str().unwrap().to_string(), c["request"].clone()))
+            .collect()
     })
 }
 
@@ -22,9 +25,21 @@ fn leaf() -> impl Strategy<Value = Value> {
         Just(Value::Null),
         any::<bool>().prop_map(Value::from),
         any::<i64>().prop_map(Value::from),
-        prop_oneof![Just(0.0), Just(-0.0), Just(1e308), Just(-1e308), Just(5e-324), Just(1e-300), Just(-1.0), Just(1e12), Just(0.5)]
-            .prop_map(|v: f64| json!(v)),
-        any::<f64>().prop_filter("finite", |v| v.is_finite()).prop_map(|v| json!(v)),
+        prop_oneof![
+            Just(0.0),
+            Just(-0.0),
+            Just(1e308),
+            Just(-1e308),
+            Just(5e-324),
+            Just(1e-300),
+            Just(-1.0),
+            Just(1e12),
+            Just(0.5)
+        ]
+        .prop_map(|v: f64| json!(v)),
+        any::<f64>()
+            .prop_filter("finite", |v| v.is_finite())
+            .prop_map(|v| json!(v)),
         "[a-z0-9_^*/+()\\-. ]{0,24}".prop_map(Value::from),
         Just(json!("NaN")),
         Just(json!([])),
@@ -61,8 +76,24 @@ fn mutate(v: &mut Value, path: &[usize], new: Value, remove: bool) {
 fn expr_strategy() -> impl Strategy<Value = String> {
     prop_oneof![
         "[sz0-9+\\-*/^(). e]{0,40}",
-        prop::collection::vec(prop_oneof![Just("s"), Just("z"), Just("("), Just(")"), Just("^"), Just("-"), Just("2"), Just("exp(-1.5*s)"), Just("*"), Just("/"), Just("1e308"), Just("^-99")], 0..30)
-            .prop_map(|v| v.concat()),
+        prop::collection::vec(
+            prop_oneof![
+                Just("s"),
+                Just("z"),
+                Just("("),
+                Just(")"),
+                Just("^"),
+                Just("-"),
+                Just("2"),
+                Just("exp(-1.5*s)"),
+                Just("*"),
+                Just("/"),
+                Just("1e308"),
+                Just("^-99")
+            ],
+            0..30
+        )
+        .prop_map(|v| v.concat()),
         (1usize..3000).prop_map(|n| "(".repeat(n) + "s" + &")".repeat(n)),
         (1usize..200).prop_map(|n| format!("(s+1)^{n}")),
     ]
@@ -116,16 +147,32 @@ fn mutated_bodies_through_the_router_never_5xx() {
     use pulso::http::{AppState, HttpSettings, router};
     use pulso::service::{Service, ServiceConfig};
     use tower::ServiceExt;
-    let cases: u32 = std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(256);
-    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
+    let cases: u32 = std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(256);
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
     let state = AppState {
         service: Service::new(&ServiceConfig::default()),
         http: std::sync::Arc::new(HttpSettings::default()),
         metrics: pulso::telemetry::metrics_handle(),
     };
     let app = router(state);
-    let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig { cases, ..ProptestConfig::default() });
-    let strategy = (0usize..1000, prop::collection::vec(0usize..8, 0..5), leaf(), any::<bool>(), prop::collection::vec(any::<u8>(), 0..40));
+    let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {
+        cases,
+        ..ProptestConfig::default()
+    });
+    let strategy = (
+        0usize..1000,
+        prop::collection::vec(0usize..8, 0..5),
+        leaf(),
+        any::<bool>(),
+        prop::collection::vec(any::<u8>(), 0..40),
+    );
     let result = runner.run(&strategy, |(i, path, new, remove, junk)| {
         let reqs = fixture_requests();
         let (op, body) = &reqs[i % reqs.len()];

@@ -12,5 +12,8 @@ mod validation;
 
 /// Proptest cases: `PROPTEST_CASES` when set (CI bounds the fuzz run with it), else `default`.
 pub fn cases(default: u32) -> u32 {
-    std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+    std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
 }
