@@ -62,6 +62,7 @@ ERROR_CODES = {
     "unauthenticated": "UNAUTHENTICATED",
     "unavailable": "UNAVAILABLE",
     "deadline_exceeded": "DEADLINE_EXCEEDED",
+    "request_timeout": "DEADLINE_EXCEEDED",
     "unimplemented": "UNIMPLEMENTED",
     "internal": "INTERNAL",
 }

@@ -93,6 +93,12 @@ pub struct ServeArgs {
     /// Most computations in flight; beyond, 503 / UNAVAILABLE with Retry-After.
     #[arg(long, env = "PULSO_MAX_CONCURRENCY", default_value_t = 256)]
     pub max_concurrency: usize,
+    /// Threads of the async runtime serving the connections (0 = one per core).
+    #[arg(long, env = "PULSO_IO_THREADS", default_value_t = 0)]
+    pub io_threads: usize,
+    /// Threads of the compute pool (0 = one per core).
+    #[arg(long, env = "PULSO_COMPUTE_THREADS", default_value_t = 0)]
+    pub compute_threads: usize,
     /// Time in-flight requests get to finish after SIGTERM/SIGINT (s).
     #[arg(long, env = "PULSO_DRAIN_SECONDS", default_value_t = 10)]
     pub drain_seconds: u64,
@@ -118,6 +124,7 @@ impl ServeArgs {
             max_concurrency: self.max_concurrency,
             compute_timeout: Duration::from_millis(self.compute_timeout_ms),
             batch_timeout: Duration::from_millis(self.batch_timeout_ms),
+            compute_threads: self.compute_threads,
         }
     }
 

@@ -8,6 +8,11 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use clap::{Parser, Subcommand};
+
+/// mimalloc: the server allocates many small short-lived buffers per request (JSON in and
+/// out); glibc malloc cost ~14 % of the CPU of a c2d request in profiles.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 use pulso::cli::run_batch;
 use pulso::config::{LimitArgs, ServeArgs};
 

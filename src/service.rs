@@ -1,14 +1,21 @@
-//! The service both doors share: runs `api::execute` off the async runtime under a
-//! concurrency limit and a compute timeout, records per-operation metrics, and holds the
-//! readiness flag. HTTP and gRPC handlers call [`Service::run`] / [`Service::batch`] and
-//! only translate.
+//! The service both doors share: runs `api::execute` off the async runtime, on a bounded
+//! compute pool (rayon, one thread per core: a per-request `spawn_blocking` costs more in
+//! thread wake-ups than a c2d costs to compute), under a concurrency limit and a compute
+//! timeout; records per-operation metrics; holds the readiness flag.
+//!
+//! Requests that are certainly small ([`Request::is_light`]: an a-priori work bound of a
+//! few tens of microseconds, e.g. a c2d of order <= 10) are computed inline instead:
+//! measured in-process, a c2d through the pool costs 34 µs of CPU per request against 8 µs
+//! inline, the difference being two thread wake-ups. Everything else, and every batch, goes
+//! to the pool under the compute timeout.
 
+use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
-use tokio::sync::{OwnedSemaphorePermit, Semaphore};
+use tokio::sync::{OwnedSemaphorePermit, Semaphore, oneshot};
 
 use crate::api::batch::{BatchResult, run_item};
 use crate::api::{Limits, Request, Response, execute};
@@ -25,6 +32,8 @@ pub struct ServiceConfig {
     pub compute_timeout: Duration,
     /// Time budget of one synchronous batch.
     pub batch_timeout: Duration,
+    /// Threads of the compute pool (0 = one per core).
+    pub compute_threads: usize,
 }
 
 impl Default for ServiceConfig {
@@ -34,6 +43,7 @@ impl Default for ServiceConfig {
             max_concurrency: 256,
             compute_timeout: Duration::from_secs(10),
             batch_timeout: Duration::from_secs(120),
+            compute_threads: 0,
         }
     }
 }
@@ -41,32 +51,59 @@ impl Default for ServiceConfig {
 struct Inner {
     limits: Arc<Limits>,
     permits: Arc<Semaphore>,
+    pool: rayon::ThreadPool,
     compute_timeout: Duration,
     batch_timeout: Duration,
     ready: AtomicBool,
 }
 
-/// Cheap to clone; every clone shares the same limits, permits and readiness.
+/// Cheap to clone; every clone shares the same limits, pool, permits and readiness.
 #[derive(Clone)]
 pub struct Service {
     inner: Arc<Inner>,
 }
 
 /// How a computation ended, for metrics and spans.
-pub fn outcome(r: &Result<impl Sized, ApiError>) -> &'static str {
+pub fn outcome<T>(r: &Result<T, ApiError>) -> &'static str {
     match r {
         Ok(_) => "ok",
         Err(e) => e.kind.code(),
     }
 }
 
+fn bug(what: &str) -> ApiError {
+    ApiError::new(
+        ErrorKind::Internal,
+        format!("the {what} failed unexpectedly (a bug); it has been logged"),
+    )
+}
+
 impl Service {
     /// A new service (ready).
     pub fn new(cfg: &ServiceConfig) -> Self {
+        let threads = if cfg.compute_threads == 0 {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(2)
+        } else {
+            cfg.compute_threads
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .thread_name(|i| format!("pulso-compute-{i}"))
+            // jobs catch their own panics; this only keeps a stray one from aborting
+            .panic_handler(|_| tracing::error!("a compute job panicked"))
+            .build()
+            .unwrap_or_else(|_| {
+                rayon::ThreadPoolBuilder::new()
+                    .build()
+                    .expect("a default rayon pool")
+            });
         Service {
             inner: Arc::new(Inner {
                 limits: Arc::new(cfg.limits.clone()),
                 permits: Arc::new(Semaphore::new(cfg.max_concurrency.max(1))),
+                pool,
                 compute_timeout: cfg.compute_timeout,
                 batch_timeout: cfg.batch_timeout,
                 ready: AtomicBool::new(true),
@@ -100,22 +137,45 @@ impl Service {
         })
     }
 
+    /// Runs `job` on the compute pool, holding `permit` until it ends, and waits at most
+    /// `timeout` for it (a computation that overruns keeps its permit until done: the
+    /// capacity really is in use). `None` when the job panicked.
+    async fn on_pool<T: Send + 'static>(
+        &self,
+        permit: OwnedSemaphorePermit,
+        timeout: Duration,
+        job: impl FnOnce() -> T + Send + 'static,
+    ) -> Result<Option<T>, tokio::time::error::Elapsed> {
+        let (tx, rx) = oneshot::channel();
+        self.inner.pool.spawn(move || {
+            let _permit = permit;
+            let r = catch_unwind(AssertUnwindSafe(job)).ok();
+            let _ = tx.send(r);
+        });
+        tokio::time::timeout(timeout, async move { rx.await.ok().flatten() }).await
+    }
+
     /// Runs one request off the runtime, within the concurrency limit and compute timeout.
     pub async fn run(&self, req: Request) -> Result<Response, ApiError> {
         let op = req.op().name();
         let permit = self.permit()?;
         let limits = self.inner.limits.clone();
         let start = Instant::now();
-        let task = tokio::task::spawn_blocking(move || {
-            let _permit = permit;
-            execute(&req, &limits)
-        });
-        let r = match tokio::time::timeout(self.inner.compute_timeout, task).await {
-            Ok(Ok(r)) => r,
-            Ok(Err(_)) => Err(ApiError::new(
-                ErrorKind::Internal,
-                "the computation failed unexpectedly (a bug); it has been logged",
-            )),
+        if req.is_light() {
+            // a-priori bounded to tens of microseconds: cheaper here than on another thread
+            let r = execute(&req, &limits);
+            drop(permit);
+            record(op, &r, start);
+            return r;
+        }
+        let r = match self
+            .on_pool(permit, self.inner.compute_timeout, move || {
+                execute(&req, &limits)
+            })
+            .await
+        {
+            Ok(Some(r)) => r,
+            Ok(None) => Err(bug("computation")),
             Err(_) => Err(ApiError::new(
                 ErrorKind::DeadlineExceeded,
                 format!(
@@ -135,7 +195,10 @@ impl Service {
         if items.len() > max {
             return Err(ApiError::new(
                 ErrorKind::PayloadTooLarge,
-                format!("the batch has {} items, above the limit of {max} (configurable: max_batch); use /v1/jobs for more", items.len()),
+                format!(
+                    "the batch has {} items, above the limit of {max} (configurable: max_batch); use /v1/jobs for more",
+                    items.len()
+                ),
             )
             .with_field("/requests"));
         }
@@ -143,20 +206,16 @@ impl Service {
         let limits = self.inner.limits.clone();
         let start = Instant::now();
         let n = items.len();
-        let task = tokio::task::spawn_blocking(move || {
-            let _permit = permit;
+        let job = move || {
             use rayon::prelude::*;
             items
                 .into_par_iter()
                 .map(|item| run_item(item, &limits))
                 .collect::<Vec<_>>()
-        });
-        let r = match tokio::time::timeout(self.inner.batch_timeout, task).await {
-            Ok(Ok(v)) => Ok(v),
-            Ok(Err(_)) => Err(ApiError::new(
-                ErrorKind::Internal,
-                "the batch failed unexpectedly (a bug)",
-            )),
+        };
+        let r = match self.on_pool(permit, self.inner.batch_timeout, job).await {
+            Ok(Some(v)) => Ok(v),
+            Ok(None) => Err(bug("batch")),
             Err(_) => Err(ApiError::new(
                 ErrorKind::DeadlineExceeded,
                 format!(
@@ -170,27 +229,22 @@ impl Service {
         r
     }
 
-    /// Runs one batch item (for streams): off the runtime, within the limits.
+    /// Runs one batch item (for streams) off the runtime, within the limits.
     pub async fn item(&self, item: Value) -> BatchResult {
-        let limits = self.inner.limits.clone();
+        let id = item.get("id").cloned().unwrap_or(Value::Null);
         let permit = match self.permit() {
             Ok(p) => p,
-            Err(e) => {
-                let id = item.get("id").cloned().unwrap_or(Value::Null);
-                return BatchResult::failed(id, &e);
-            }
+            Err(e) => return BatchResult::failed(id, &e),
         };
-        let id = item.get("id").cloned().unwrap_or(Value::Null);
-        let task = tokio::task::spawn_blocking(move || {
-            let _permit = permit;
-            run_item(item, &limits)
-        });
-        match tokio::time::timeout(self.inner.compute_timeout, task).await {
-            Ok(Ok(r)) => r,
-            Ok(Err(_)) => BatchResult::failed(
-                id,
-                &ApiError::new(ErrorKind::Internal, "the item failed unexpectedly (a bug)"),
-            ),
+        let limits = self.inner.limits.clone();
+        match self
+            .on_pool(permit, self.inner.compute_timeout, move || {
+                run_item(item, &limits)
+            })
+            .await
+        {
+            Ok(Some(r)) => r,
+            Ok(None) => BatchResult::failed(id, &bug("item")),
             Err(_) => BatchResult::failed(
                 id,
                 &ApiError::new(

@@ -84,6 +84,7 @@ pub struct AnalyzeResponse {
     /// First samples of the inverse z-transform (discrete; null for continuous).
     pub impulse_samples: Option<Vec<f64>>,
     /// Conventions applied.
+    #[schema(value_type = std::collections::BTreeMap<String, String>)]
     pub conventions: Conventions,
 }
 

@@ -34,6 +34,7 @@ pub struct C2dResponse {
     /// Warnings (e.g. a delay rounded to whole samples).
     pub warnings: Vec<WarningOut>,
     /// The conventions applied.
+    #[schema(value_type = std::collections::BTreeMap<String, String>)]
     pub conventions: Conventions,
 }
 

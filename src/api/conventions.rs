@@ -1,17 +1,18 @@
 //! The `conventions` member of every response: the choices applied where MATLAB,
 //! python-control and textbooks differ (CONVENTIONS.md), so no client has to guess.
 
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 
 use crate::core::discretize::Method;
 
-/// Convention name -> the choice applied.
-pub type Conventions = BTreeMap<String, String>;
+/// Convention name -> the choice applied (static text: no allocation per response).
+pub type Conventions = BTreeMap<Cow<'static, str>, Cow<'static, str>>;
 
-fn map(pairs: &[(&str, &str)]) -> Conventions {
+fn map(pairs: &[(&'static str, &'static str)]) -> Conventions {
     pairs
         .iter()
-        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .map(|&(k, v)| (Cow::Borrowed(k), Cow::Borrowed(v)))
         .collect()
 }
 
@@ -90,7 +91,7 @@ pub fn feedback(hybrid: bool, hold: &str) -> Conventions {
         ),
     ]);
     if hybrid {
-        c.insert("hybrid_hold".into(), hold.into());
+        c.insert("hybrid_hold".into(), Cow::Owned(hold.to_string()));
         c.insert(
             "hybrid_sampling".into(),
             "plant replaced by its exact hold equivalent; output sampled at kT".into(),

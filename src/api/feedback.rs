@@ -55,6 +55,7 @@ pub struct FeedbackResponse {
     /// Warnings.
     pub warnings: Vec<WarningOut>,
     /// Conventions applied.
+    #[schema(value_type = std::collections::BTreeMap<String, String>)]
     pub conventions: Conventions,
 }
 

@@ -49,6 +49,7 @@ pub struct FrequencyResponse {
     /// Bandwidth in rad/s (null when undefined).
     pub bandwidth: Option<f64>,
     /// Conventions applied.
+    #[schema(value_type = std::collections::BTreeMap<String, String>)]
     pub conventions: Conventions,
 }
 

@@ -71,6 +71,7 @@ pub struct MarginsResponse {
     /// Every crossing.
     pub all: AllMargins,
     /// Conventions applied.
+    #[schema(value_type = std::collections::BTreeMap<String, String>)]
     pub conventions: Conventions,
 }
 

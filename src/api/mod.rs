@@ -152,8 +152,21 @@ impl Request {
         }
     }
 
-    /// Decodes an operation's body from JSON bytes (errors carry JSON pointers).
+    /// Decodes an operation's body from JSON bytes (errors carry JSON pointers). Valid
+    /// bodies take the plain serde path; only a failing one is decoded again with path
+    /// tracking to name the offending field.
     pub fn from_slice(op: Op, body: &[u8]) -> Result<Request, ApiError> {
+        let fast = match op {
+            Op::C2d => serde_json::from_slice(body).map(Request::C2d),
+            Op::Feedback => serde_json::from_slice(body).map(Request::Feedback),
+            Op::Analyze => serde_json::from_slice(body).map(Request::Analyze),
+            Op::Margins => serde_json::from_slice(body).map(Request::Margins),
+            Op::Step => serde_json::from_slice(body).map(Request::Step),
+            Op::Frequency => serde_json::from_slice(body).map(Request::Frequency),
+        };
+        if let Ok(r) = fast {
+            return Ok(r);
+        }
         let mut de = serde_json::Deserializer::from_slice(body);
         let r = match op {
             Op::C2d => Request::C2d(decode_from(&mut de)?),
@@ -179,6 +192,74 @@ impl Request {
         })
     }
 
+    /// True when the request is certainly small: an a-priori bound of its work is a few tens
+    /// of microseconds (low order, few points, no continuous delay in a margins loop, no
+    /// automatic time grid). Such requests are computed inline by the service: handing them
+    /// to another thread costs several times more than computing them.
+    pub fn is_light(&self) -> bool {
+        use system::SystemSpec;
+        // an upper bound of the order, or None when unknown (an expression with large powers)
+        fn order(s: &SystemSpec) -> Option<usize> {
+            if let Some(e) = &s.expr {
+                let small_powers = e.split('^').skip(1).all(|rest| {
+                    let digits: String = rest
+                        .trim_start_matches(['(', '-', '+', ' '])
+                        .chars()
+                        .take_while(|c| c.is_ascii_digit())
+                        .collect();
+                    digits.parse::<u32>().is_ok_and(|p| p <= 4)
+                });
+                return (e.len() <= 80 && small_powers).then_some(e.len() / 4 + 1);
+            }
+            let n = s
+                .den
+                .as_ref()
+                .map(|d| d.len())
+                .or(s.poles.as_ref().map(|p| p.len()))
+                .or(s.a.as_ref().map(|a| a.len()))?;
+            let m = s
+                .num
+                .as_ref()
+                .map(|d| d.len())
+                .or(s.zeros.as_ref().map(|z| z.len()))
+                .unwrap_or(0);
+            Some(n.max(m))
+        }
+        let delayed = |s: &SystemSpec| {
+            s.ts.is_none()
+                && (s.delay.is_some_and(|d| d > 0.0)
+                    || s.expr.as_ref().is_some_and(|e| e.contains("exp")))
+        };
+        let small = |s: &SystemSpec, max: usize| order(s).is_some_and(|n| n <= max);
+        match self {
+            Request::C2d(r) => small(&r.system, 10),
+            Request::Feedback(r) => {
+                let parts = [Some(&r.plant), r.controller.as_ref(), r.sensor.as_ref()];
+                let total: Option<usize> = parts.iter().flatten().map(|s| order(s)).sum();
+                total.is_some_and(|n| n <= 10) && r.pade_order.is_none_or(|p| p <= 2)
+            }
+            Request::Analyze(r) => small(&r.system, 12) && r.n_samples.is_none_or(|n| n <= 2000),
+            Request::Margins(r) => small(&r.system, 8) && !delayed(&r.system),
+            Request::Step(r) => {
+                let points = match (r.n_points, r.t_final, r.dt) {
+                    (Some(n), _, _) => Some(n as f64),
+                    (None, Some(tf), Some(dt)) if dt > 0.0 => Some(tf / dt),
+                    _ => None,
+                };
+                small(&r.system, 6) && points.is_some_and(|p| p <= 2000.0)
+            }
+            Request::Frequency(r) => {
+                let points = r
+                    .frequencies
+                    .as_ref()
+                    .map(|f| f.len() as u64)
+                    .or(r.n_points)
+                    .unwrap_or(400);
+                small(&r.system, 10) && points <= 1000
+            }
+        }
+    }
+
     /// A short description for spans and metrics: (c2d method, system order).
     pub fn summary(&self) -> (Option<String>, Option<usize>) {
         let order = |s: &system::SystemSpec| {
@@ -199,6 +280,19 @@ impl Request {
             Request::Step(r) => (None, order(&r.system)),
             Request::Frequency(r) => (None, order(&r.system)),
         }
+    }
+}
+
+impl Response {
+    /// About how many bytes its JSON takes (24 per number of the long arrays, plus 1 KiB).
+    pub fn json_size_hint(&self) -> usize {
+        let numbers = match self {
+            Response::Step(r) => r.t.len() + r.y.len(),
+            Response::Frequency(r) => 6 * r.frequencies.len(),
+            Response::Analyze(r) => r.impulse_samples.as_ref().map_or(0, |v| v.len()),
+            _ => 0,
+        };
+        1024 + 24 * numbers
     }
 }
 

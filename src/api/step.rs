@@ -69,6 +69,7 @@ pub struct StepResponse {
     /// All poles strictly stable.
     pub stable: bool,
     /// Conventions applied.
+    #[schema(value_type = std::collections::BTreeMap<String, String>)]
     pub conventions: Conventions,
 }
 

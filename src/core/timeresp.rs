@@ -570,15 +570,13 @@ impl StepSim {
                 xs[..n].copy_from_slice(&g0);
             }
             let (phi, gam) = self.exp_pair(dt)?;
-            let mut next = vec![0.0; n];
             crate::core::budget::charge(((t.len() - k0) * (n * n + n + 1)) as u64)?;
             for k in k0..t.len() {
                 let i = k - k0;
-                let x = &xs[i * n..(i + 1) * n];
-                y[k] = self.output(x);
+                y[k] = self.output(&xs[i * n..(i + 1) * n]);
                 if k + 1 < t.len() {
-                    self.advance(&phi, &gam, x, &mut next);
-                    xs[(i + 1) * n..(i + 2) * n].copy_from_slice(&next);
+                    let (done, rest) = xs.split_at_mut((i + 1) * n);
+                    self.advance(&phi, &gam, &done[i * n..], &mut rest[..n]);
                 }
             }
         }
@@ -694,66 +692,81 @@ struct Seg {
 /// The response after the delay as monotone segments, with the Taylor pieces on demand.
 struct Segments<'a> {
     sim: &'a StepSim,
-    /// knot times (tau first when the delay falls between grid instants)
-    kt: Vec<f64>,
-    /// knot states, flat (n per knot)
-    kx: Vec<f64>,
+    run: &'a Run,
+    /// a knot at tau precedes the grid instants (the delay falls between them)
+    partial: bool,
+    zero: Vec<f64>,
     segs: Vec<Seg>,
-    pieces: Vec<Option<Piece>>,
+    /// the few Taylor pieces built so far (by knot index)
+    pieces: Vec<(usize, Piece)>,
 }
 
 impl<'a> Segments<'a> {
-    fn new(sim: &'a StepSim, run: &Run) -> Result<Segments<'a>, CoreError> {
-        let n = sim.n;
-        let last = run.y.len() - 1;
-        let partial = run.t[run.k0] > sim.tau;
-        let count = last + 1 - run.k0 + usize::from(partial);
-        let mut kt = Vec::with_capacity(count);
-        let mut kx = Vec::with_capacity(count * n);
-        let mut ky = Vec::with_capacity(count);
-        if partial {
-            kt.push(sim.tau);
-            kx.extend(std::iter::repeat_n(0.0, n));
-            ky.push(sim.d * sim.amp);
+    fn knots(&self) -> usize {
+        self.run.y.len() - self.run.k0 + usize::from(self.partial)
+    }
+
+    /// Grid index of knot i (None for the knot at tau).
+    fn grid(&self, i: usize) -> Option<usize> {
+        if self.partial {
+            (i > 0).then(|| self.run.k0 + i - 1)
+        } else {
+            Some(self.run.k0 + i)
         }
-        kt.extend_from_slice(&run.t[run.k0..=last]);
-        kx.extend_from_slice(&run.x);
-        ky.extend_from_slice(&run.y[run.k0..=last]);
+    }
+
+    fn kt(&self, i: usize) -> f64 {
+        self.grid(i).map_or(self.sim.tau, |k| self.run.t[k])
+    }
+
+    fn ky(&self, i: usize) -> f64 {
+        self.grid(i)
+            .map_or(self.sim.d * self.sim.amp, |k| self.run.y[k])
+    }
+
+    fn kx(&self, i: usize) -> &[f64] {
+        let n = self.sim.n;
+        match self.grid(i) {
+            None => &self.zero,
+            Some(k) => &self.run.x[(k - self.run.k0) * n..(k - self.run.k0 + 1) * n],
+        }
+    }
+
+    fn new(sim: &'a StepSim, run: &'a Run) -> Result<Segments<'a>, CoreError> {
+        let n = sim.n;
+        let partial = run.t[run.k0] > sim.tau;
+        let mut me = Segments {
+            sim,
+            run,
+            partial,
+            zero: vec![0.0; n],
+            segs: Vec::new(),
+            pieces: Vec::new(),
+        };
+        let count = me.knots();
+        me.segs.reserve(count + 8);
         // y' at every knot: c (A x + b u) = (c A) x + c b u
         let mut ca = vec![0.0; n];
         for j in 0..n {
             ca[j] = (0..n).map(|i| sim.c[i] * sim.a[i * n + j]).sum();
         }
         let cbu: f64 = (0..n).map(|i| sim.c[i] * sim.b[i]).sum::<f64>() * sim.amp;
-        let dy: Vec<f64> = (0..count)
-            .map(|i| {
-                kx[i * n..(i + 1) * n]
-                    .iter()
-                    .zip(&ca)
-                    .map(|(x, a)| x * a)
-                    .sum::<f64>()
-                    + cbu
-            })
-            .collect();
-        let mut me = Segments {
-            sim,
-            kt,
-            kx,
-            segs: Vec::new(),
-            pieces: Vec::new(),
-        };
-        me.pieces = (0..me.kt.len()).map(|_| None).collect();
-        for i in 0..me.kt.len().saturating_sub(1) {
-            let (a, b) = (me.kt[i], me.kt[i + 1]);
-            let (ya, yb) = (ky[i], ky[i + 1]);
-            let (da, db) = (dy[i], dy[i + 1]);
-            if da * db < 0.0 {
+        let slope = |x: &[f64]| x.iter().zip(&ca).map(|(x, a)| x * a).sum::<f64>() + cbu;
+        let mut da = slope(me.kx(0));
+        for i in 0..count.saturating_sub(1) {
+            let (a, b) = (me.kt(i), me.kt(i + 1));
+            let (ya, yb) = (me.ky(i), me.ky(i + 1));
+            let db = slope(me.kx(i + 1));
+            let stationary = if da * db < 0.0 {
                 let p = me.piece(i)?;
-                if let Some(t) = brent(|t| p.dy(t), a, b, 0.0)
-                    && t > a
-                    && t < b
-                {
-                    let ym = p.y(t);
+                brent(|t| p.dy(t), a, b, 0.0)
+                    .filter(|&t| t > a && t < b)
+                    .map(|t| (t, p.y(t)))
+            } else {
+                None
+            };
+            match stationary {
+                Some((t, ym)) => {
                     me.segs.push(Seg {
                         a,
                         b: t,
@@ -768,24 +781,25 @@ impl<'a> Segments<'a> {
                         yb,
                         piece: i,
                     });
-                    continue;
                 }
+                None => me.segs.push(Seg {
+                    a,
+                    b,
+                    ya,
+                    yb,
+                    piece: i,
+                }),
             }
-            me.segs.push(Seg {
-                a,
-                b,
-                ya,
-                yb,
-                piece: i,
-            });
+            da = db;
         }
         if me.segs.is_empty() {
             // a single knot: a degenerate segment at it
+            let (t0, y0) = (me.kt(0), me.ky(0));
             me.segs.push(Seg {
-                a: me.kt[0],
-                b: me.kt[0],
-                ya: ky[0],
-                yb: ky[0],
+                a: t0,
+                b: t0,
+                ya: y0,
+                yb: y0,
                 piece: 0,
             });
         }
@@ -793,17 +807,16 @@ impl<'a> Segments<'a> {
     }
 
     fn piece(&mut self, i: usize) -> Result<&Piece, CoreError> {
-        if self.pieces[i].is_none() {
-            let len = self.kt[i + 1] - self.kt[i];
-            let n = self.sim.n;
-            self.pieces[i] = Some(Piece::new(
-                self.sim,
-                self.kt[i],
-                len,
-                &self.kx[i * n..(i + 1) * n],
-            )?);
-        }
-        Ok(self.pieces[i].as_ref().expect("just built"))
+        let at = match self.pieces.iter().position(|(k, _)| *k == i) {
+            Some(at) => at,
+            None => {
+                let len = self.kt(i + 1) - self.kt(i);
+                let p = Piece::new(self.sim, self.kt(i), len, self.kx(i))?;
+                self.pieces.push((i, p));
+                self.pieces.len() - 1
+            }
+        };
+        Ok(&self.pieces[at].1)
     }
 
     /// The root of `f(y(t))` on a monotone segment whose ends bracket it.
@@ -835,14 +848,14 @@ fn continuous_info(
         return Ok(info);
     }
     let mut sg = Segments::new(sim, run)?;
-    let segs = sg.segs.clone();
+    let segs = std::mem::take(&mut sg.segs);
     // every candidate extremum: segment ends (grid instants and refined interior extrema)
-    let mut points: Vec<(f64, f64)> = vec![(segs[0].a, segs[0].ya)];
-    points.extend(segs.iter().map(|s| (s.b, s.yb)));
+    let points =
+        || std::iter::once((segs[0].a, segs[0].ya)).chain(segs.iter().map(|s| (s.b, s.yb)));
     // peak = max |y| over [0, t_final] (y = 0 before tau), first time
-    let (pt, pk) = points.iter().fold(
+    let (pt, pk) = points().fold(
         (0.0, 0.0),
-        |acc, &(t, y)| if y.abs() > acc.1 { (t, y.abs()) } else { acc },
+        |acc, (t, y)| if y.abs() > acc.1 { (t, y.abs()) } else { acc },
     );
     info.peak = Some(pk);
     info.peak_time = Some(pt);
@@ -850,8 +863,9 @@ fn continuous_info(
         return Ok(info);
     }
     let sgn = yf.signum();
-    let maxs = points.iter().map(|p| sgn * p.1).fold(0.0, f64::max);
-    let mins = points.iter().map(|p| sgn * p.1).fold(0.0, f64::min);
+    let (maxs, mins) = points().fold((0.0f64, 0.0f64), |(hi, lo), p| {
+        (hi.max(sgn * p.1), lo.min(sgn * p.1))
+    });
     info.overshoot = Some((100.0 * (maxs - yf.abs()) / yf.abs()).max(0.0));
     info.undershoot = Some((-100.0 * mins / yf.abs()).max(0.0));
     let yl = o.rise_limits.0 * yf;
@@ -883,11 +897,11 @@ fn continuous_info(
             }
         }
         info.rise_time = Some(thi - t_lo);
-        let after: Vec<f64> = std::iter::once(yh)
-            .chain(points.iter().filter(|p| p.0 > thi).map(|p| p.1))
-            .collect();
-        info.settling_min = Some(after.iter().cloned().fold(f64::INFINITY, f64::min));
-        info.settling_max = Some(after.iter().cloned().fold(f64::NEG_INFINITY, f64::max));
+        let (lo, hi) = points()
+            .filter(|p| p.0 > thi)
+            .fold((yh, yh), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+        info.settling_min = Some(lo);
+        info.settling_max = Some(hi);
     }
     // settling: the last time |y - yf| = beta
     let outside = |v: f64| (v - yf).abs() > beta;

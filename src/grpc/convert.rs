@@ -150,7 +150,7 @@ impl From<C2dResponse> for pb::C2dResponse {
             system: Some(r.system.into()),
             method: r.method,
             warnings: warnings(r.warnings),
-            conventions: r.conventions,
+            conventions: conventions_pb(r.conventions),
         }
     }
 }
@@ -179,7 +179,7 @@ impl From<FeedbackResponse> for pb::FeedbackResponse {
             poles: complexes(r.poles),
             stable: r.stable,
             warnings: warnings(r.warnings),
-            conventions: r.conventions,
+            conventions: conventions_pb(r.conventions),
         }
     }
 }
@@ -229,7 +229,7 @@ impl From<MarginsResponse> for pb::MarginsResponse {
                 phase_margins: r.all.phase_margins.into_iter().map(Into::into).collect(),
                 delay_margins: r.all.delay_margins.into_iter().map(Into::into).collect(),
             }),
-            conventions: r.conventions,
+            conventions: conventions_pb(r.conventions),
         }
     }
 }
@@ -272,7 +272,7 @@ impl From<StepResponse> for pb::StepResponse {
             y: r.y,
             info: Some(r.info.into()),
             stable: r.stable,
-            conventions: r.conventions,
+            conventions: conventions_pb(r.conventions),
         }
     }
 }
@@ -332,7 +332,7 @@ impl From<AnalyzeResponse> for pb::AnalyzeResponse {
                 direct: r.partial_fractions.direct,
             }),
             impulse_samples: r.impulse_samples.unwrap_or_default(),
-            conventions: r.conventions,
+            conventions: conventions_pb(r.conventions),
         }
     }
 }
@@ -360,7 +360,7 @@ impl From<FrequencyResponse> for pb::FrequencyResponse {
             real: r.real,
             imag: r.imag,
             bandwidth: finite(r.bandwidth),
-            conventions: r.conventions,
+            conventions: conventions_pb(r.conventions),
         }
     }
 }
@@ -514,6 +514,15 @@ fn response_to_struct(r: Response) -> Result<prost_types::Struct, ApiError> {
         )
     })?;
     json_to_struct(v)
+}
+
+/// The conventions map as owned strings (the proto `map<string, string>`).
+fn conventions_pb(
+    c: crate::api::conventions::Conventions,
+) -> std::collections::BTreeMap<String, String> {
+    c.into_iter()
+        .map(|(k, v)| (k.into_owned(), v.into_owned()))
+        .collect()
 }
 
 #[cfg(test)]

@@ -30,7 +30,7 @@ pub async fn operation(
         span.record("order", n);
     }
     let resp = app.service.run(req).await?;
-    Ok(json_response(&resp))
+    Ok(super::json_response_sized(&resp, resp.json_size_hint()))
 }
 
 /// `POST /v1/batch` with a JSON body `{"requests": [...]}`.
@@ -42,6 +42,14 @@ pub async fn batch(
     let req: BatchRequest = decode_slice(&body)?;
     let results = app.service.batch(req.requests).await?;
     Ok(json_response(&BatchResponse { results }))
+}
+
+/// `POST /v1/echo`: parses the JSON body and answers it unchanged. The HTTP + JSON stack
+/// with no computation: the load benchmark's no-op route, and a cheap end-to-end check.
+pub async fn echo(JsonBody(body): JsonBody) -> Result<Response, ProblemResponse> {
+    tracing::Span::current().record("op", "echo");
+    let v: serde_json::Value = decode_slice(&body)?;
+    Ok(json_response(&v))
 }
 
 /// `GET /healthz`: the process is alive.

@@ -71,6 +71,7 @@ pub fn router(state: AppState) -> Router {
         );
     }
     r.route("/v1/batch", post(handlers::batch))
+        .route("/v1/echo", post(handlers::echo))
         .route("/healthz", get(handlers::healthz))
         .route("/readyz", get(handlers::readyz))
         .route("/metrics", get(handlers::metrics))
@@ -102,8 +103,14 @@ pub fn panic_response(_err: Box<dyn std::any::Any + Send + 'static>) -> Response
 
 /// A JSON 200 response (with the outcome for the access span).
 pub fn json_response<T: serde::Serialize>(value: &T) -> Response {
-    match serde_json::to_vec(value) {
-        Ok(body) => {
+    json_response_sized(value, 1024)
+}
+
+/// As [`json_response`], with the expected body size (large arrays: no regrowth).
+pub fn json_response_sized<T: serde::Serialize>(value: &T, size_hint: usize) -> Response {
+    let mut body = Vec::with_capacity(size_hint);
+    match serde_json::to_writer(&mut body, value) {
+        Ok(()) => {
             let mut resp = (
                 StatusCode::OK,
                 [(

@@ -31,6 +31,7 @@ pub fn route_label(path: &str) -> &'static str {
     }
     match path {
         "/v1/batch" => "/v1/batch",
+        "/v1/echo" => "/v1/echo",
         "/v1/jobs" => "/v1/jobs",
         "/healthz" => "/healthz",
         "/readyz" => "/readyz",

@@ -85,6 +85,17 @@ op_path!(
     "Many requests of any operation; results in input order (NDJSON streaming with Content-Type: application/x-ndjson)"
 );
 
+#[utoipa::path(
+    post,
+    path = "/v1/echo",
+    summary = "The JSON body, answered unchanged: the HTTP + JSON stack with no computation (the benchmarks' no-op)",
+    request_body(content = serde_json::Value, content_type = "application/json"),
+    responses((status = 200, description = "The body it received"), (status = 400, description = "Not JSON", body = Problem, content_type = "application/problem+json")),
+    tag = "service"
+)]
+#[allow(dead_code)]
+fn echo() {}
+
 #[utoipa::path(get, path = "/healthz", responses((status = 200, description = "Alive")), tag = "service")]
 #[allow(dead_code)]
 fn healthz() {}
@@ -106,7 +117,7 @@ fn metrics() {}
         license(name = "MIT OR Apache-2.0")
     ),
     paths(
-        c2d, feedback, margins, step, analyze, frequency, batch, healthz, readyz, metrics
+        c2d, feedback, margins, step, analyze, frequency, batch, echo, healthz, readyz, metrics
     ),
     components(schemas(Problem))
 )]

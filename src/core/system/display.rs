@@ -33,12 +33,45 @@ pub fn format_sig(x: f64, sig: usize) -> String {
         return s;
     }
     let decimals = (sig as i32 - 1 - e).max(0) as usize;
-    let s = format!("{:.*}", decimals, x);
-    if s.contains('.') {
-        s.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        s
+    if sig as i32 - 1 - e < 0 {
+        // large integers: keep `sig` significant digits, e.g. 123456 -> 123500
+        let unit = 10f64.powi(e + 1 - sig as i32);
+        let r = (a / unit).round() * unit;
+        return format!("{}{}", if x < 0.0 { "-" } else { "" }, r as u64);
     }
+    // an integer mantissa of `sig` digits by one scaling (exact formatting with a precision
+    // is ~10x slower, and the display is a 4-digit summary)
+    let m = (a * 10f64.powi(decimals as i32)).round();
+    if !m.is_finite() || m >= 1e15 {
+        let s = format!("{:.*}", decimals, x);
+        return if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        };
+    }
+    let digits = (m as u64).to_string();
+    let mut out = String::with_capacity(digits.len() + 3);
+    if x < 0.0 && m > 0.0 {
+        out.push('-');
+    }
+    if decimals == 0 {
+        out.push_str(&digits);
+        return out;
+    }
+    let padded = if digits.len() <= decimals {
+        "0".repeat(decimals + 1 - digits.len()) + &digits
+    } else {
+        digits
+    };
+    let (int, frac) = padded.split_at(padded.len() - decimals);
+    out.push_str(int);
+    let frac = frac.trim_end_matches('0');
+    if !frac.is_empty() {
+        out.push('.');
+        out.push_str(frac);
+    }
+    out
 }
 
 /// A polynomial in `var` as text, and whether it has more than one term.
@@ -124,6 +157,10 @@ mod tests {
         assert_eq!(format_sig(6.857255e-5, 4), "6.857e-5");
         assert_eq!(format_sig(1234567.0, 4), "1.235e6");
         assert_eq!(format_sig(-0.5, 4), "-0.5");
+        assert_eq!(format_sig(0.99996, 4), "1");
+        assert_eq!(format_sig(9.99996, 4), "10");
+        assert_eq!(format_sig(123456.0, 4), "123500");
+        assert_eq!(format_sig(0.00012345, 4), "0.0001235");
     }
 
     #[test]
