@@ -188,6 +188,30 @@ impl Service {
         r
     }
 
+    /// Runs any CPU job (e.g. rendering a plot) on the compute pool, within the concurrency
+    /// limit and the compute timeout; `label` names it in the metrics.
+    pub async fn compute<T: Send + 'static>(
+        &self,
+        label: &'static str,
+        job: impl FnOnce() -> Result<T, ApiError> + Send + 'static,
+    ) -> Result<T, ApiError> {
+        let permit = self.permit()?;
+        let start = Instant::now();
+        let r = match self.on_pool(permit, self.inner.compute_timeout, job).await {
+            Ok(Some(r)) => r,
+            Ok(None) => Err(bug(label)),
+            Err(_) => Err(ApiError::new(
+                ErrorKind::DeadlineExceeded,
+                format!(
+                    "the computation exceeded the compute timeout of {} ms",
+                    self.inner.compute_timeout.as_millis()
+                ),
+            )),
+        };
+        record(label, &r, start);
+        r
+    }
+
     /// Runs batch items in parallel across the cores; results in input order, one failing
     /// item does not fail the others.
     pub async fn batch(&self, items: Vec<Value>) -> Result<Vec<BatchResult>, ApiError> {
