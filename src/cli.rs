@@ -1,6 +1,13 @@
-//! `pulso batch`: NDJSON requests in, NDJSON results out, in input order, offline.
+//! `pulso batch`: NDJSON requests in, NDJSON results out, in input order, offline, on every
+//! core: lines are read in blocks of [`BLOCK_LINES`], each block is computed in parallel
+//! (rayon keeps the order of a collected parallel iterator), written, and dropped, so memory
+//! stays bounded whatever the input length. A progress bar goes to stderr when it is a
+//! terminal; a one-line summary (items, failures, items/s) always does.
 
-use std::io::{self, BufRead, Write};
+use std::io::{self, BufRead, IsTerminal, Write};
+use std::time::Instant;
+
+use rayon::prelude::*;
 
 use crate::api::Limits;
 use crate::api::batch::{BatchResult, is_blank, run_line};
@@ -10,25 +17,52 @@ use crate::error::{ErrorBody, ErrorKind};
 /// (its bytes are skipped, memory stays bounded).
 pub const MAX_LINE_BYTES: usize = 16 * 1024 * 1024;
 
+/// Lines computed together (bounds memory: one block of requests and results at a time).
+pub const BLOCK_LINES: usize = 4096;
+
 /// Counts of a batch run.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Summary {
     /// Items read (non-blank lines).
     pub items: u64,
     /// Items that failed.
     pub failed: u64,
+    /// Wall time in seconds.
+    pub seconds: f64,
 }
 
-/// Reads one line into `buf` (without the newline), at most `MAX_LINE_BYTES`; returns
-/// `Ok(None)` at the end of input and `Ok(Some(false))` for an over-long line.
-fn read_line(input: &mut impl BufRead, buf: &mut Vec<u8>) -> io::Result<Option<bool>> {
-    buf.clear();
+impl Summary {
+    /// Items per second.
+    pub fn rate(&self) -> f64 {
+        if self.seconds > 0.0 {
+            self.items as f64 / self.seconds
+        } else {
+            0.0
+        }
+    }
+}
+
+/// A line as read: its bytes, or the marker of an over-long one.
+enum Line {
+    Text(Vec<u8>),
+    TooLong,
+}
+
+/// Reads one line (without the newline), at most `MAX_LINE_BYTES`; `Ok(None)` at the end.
+fn read_line(input: &mut impl BufRead) -> io::Result<Option<Line>> {
+    let mut buf = Vec::new();
     let mut too_long = false;
     let mut any = false;
     loop {
         let chunk = input.fill_buf()?;
         if chunk.is_empty() {
-            return Ok(if any { Some(!too_long) } else { None });
+            return Ok(any.then(|| {
+                if too_long {
+                    Line::TooLong
+                } else {
+                    Line::Text(buf)
+                }
+            }));
         }
         any = true;
         let (take, done) = match chunk.iter().position(|&b| b == b'\n') {
@@ -43,52 +77,101 @@ fn read_line(input: &mut impl BufRead, buf: &mut Vec<u8>) -> io::Result<Option<b
             };
             if buf.len() + body.len() > MAX_LINE_BYTES {
                 too_long = true;
-                buf.clear();
+                buf = Vec::new();
             } else {
                 buf.extend_from_slice(body);
             }
         }
         input.consume(take);
         if done {
-            return Ok(Some(!too_long));
+            return Ok(Some(if too_long {
+                Line::TooLong
+            } else {
+                Line::Text(buf)
+            }));
         }
     }
 }
 
-/// Runs every line of `input` through `api::execute`, writing one result line per item.
-/// Fails only when the input cannot be read or the output cannot be written.
-pub fn run_batch(
+fn too_long_result() -> BatchResult {
+    BatchResult {
+        id: serde_json::Value::Null,
+        ok: false,
+        result: None,
+        error: Some(ErrorBody {
+            code: ErrorKind::PayloadTooLarge.code().into(),
+            message: format!("the line is longer than {MAX_LINE_BYTES} bytes"),
+            field: None,
+        }),
+    }
+}
+
+/// Runs every line of `input` through `api::execute`, writing one result line per item in
+/// input order. Fails only when the input cannot be read or the output cannot be written.
+pub fn run_batch(input: impl BufRead, output: impl Write, limits: &Limits) -> io::Result<Summary> {
+    run_batch_with(input, output, limits, io::stderr().is_terminal())
+}
+
+/// As [`run_batch`], with or without the progress bar.
+pub fn run_batch_with(
     mut input: impl BufRead,
     mut output: impl Write,
     limits: &Limits,
+    progress: bool,
 ) -> io::Result<Summary> {
+    let start = Instant::now();
+    let bar = progress.then(|| {
+        let b = indicatif::ProgressBar::new_spinner();
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{spinner} {pos} items ({per_sec}) {elapsed}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
+        );
+        b
+    });
     let mut summary = Summary::default();
-    let mut buf = Vec::new();
-    while let Some(ok) = read_line(&mut input, &mut buf)? {
-        if ok && is_blank(&buf) {
-            continue;
-        }
-        let result = if ok {
-            run_line(&buf, limits)
-        } else {
-            BatchResult {
-                id: serde_json::Value::Null,
-                ok: false,
-                result: None,
-                error: Some(ErrorBody {
-                    code: ErrorKind::PayloadTooLarge.code().into(),
-                    message: format!("the line is longer than {MAX_LINE_BYTES} bytes"),
-                    field: None,
-                }),
+    let mut block: Vec<Line> = Vec::with_capacity(BLOCK_LINES);
+    let mut out = Vec::with_capacity(1 << 20);
+    loop {
+        block.clear();
+        let mut eof = false;
+        while block.len() < BLOCK_LINES {
+            match read_line(&mut input)? {
+                None => {
+                    eof = true;
+                    break;
+                }
+                Some(Line::Text(t)) if is_blank(&t) => continue,
+                Some(l) => block.push(l),
             }
-        };
-        summary.items += 1;
-        if !result.ok {
-            summary.failed += 1;
         }
-        serde_json::to_writer(&mut output, &result)?;
-        output.write_all(b"\n")?;
+        let results: Vec<BatchResult> = block
+            .par_iter()
+            .map(|l| match l {
+                Line::Text(t) => run_line(t, limits),
+                Line::TooLong => too_long_result(),
+            })
+            .collect();
+        out.clear();
+        for r in &results {
+            summary.items += 1;
+            if !r.ok {
+                summary.failed += 1;
+            }
+            serde_json::to_writer(&mut out, r)?;
+            out.push(b'\n');
+        }
+        output.write_all(&out)?;
+        if let Some(b) = &bar {
+            b.set_position(summary.items);
+        }
+        if eof {
+            break;
+        }
     }
     output.flush()?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    summary.seconds = start.elapsed().as_secs_f64();
     Ok(summary)
 }

@@ -114,6 +114,67 @@ pub struct ServeArgs {
     /// Request limits.
     #[command(flatten)]
     pub limits: LimitArgs,
+    #[command(flatten)]
+    pub jobs: JobArgs,
+}
+
+/// Settings of the async jobs.
+#[derive(clap::Args, Clone, Debug)]
+pub struct JobArgs {
+    /// Where jobs live: `sqlite` (a file under --data-dir), `memory` (lost at exit) or a
+    /// `postgres://user:password@host:port/db` URL shared by replicas.
+    #[arg(long, env = "PULSO_JOB_STORE", default_value = "sqlite")]
+    pub job_store: String,
+    /// The directory of the SQLite job store.
+    #[arg(long, env = "PULSO_DATA_DIR", default_value = "./data")]
+    pub data_dir: std::path::PathBuf,
+    /// Seconds finished jobs and their results are kept.
+    #[arg(long, env = "PULSO_JOB_RETENTION_SECONDS", default_value_t = 86_400)]
+    pub job_retention_seconds: u64,
+    /// Items per job.
+    #[arg(long, env = "PULSO_MAX_JOB_ITEMS", default_value_t = 100_000)]
+    pub max_job_items: usize,
+    /// Bytes of one job submission.
+    #[arg(long, env = "PULSO_MAX_JOB_BODY_BYTES", default_value_t = 256 * 1024 * 1024)]
+    pub max_job_body_bytes: usize,
+    /// Items waiting or running (all jobs) before submissions get 429.
+    #[arg(long, env = "PULSO_MAX_QUEUED_ITEMS", default_value_t = 1_000_000)]
+    pub max_queued_items: u64,
+    /// Jobs waiting or running before submissions get 429.
+    #[arg(long, env = "PULSO_MAX_QUEUED_JOBS", default_value_t = 1_000)]
+    pub max_queued_jobs: u64,
+    /// Chunk workers in this process.
+    #[arg(long, env = "PULSO_JOB_WORKERS", default_value_t = 2)]
+    pub job_workers: usize,
+    /// Items per chunk (the unit of claiming and of a result write).
+    #[arg(long, env = "PULSO_JOB_CHUNK_ITEMS", default_value_t = 256)]
+    pub job_chunk_items: usize,
+    /// Seconds of a chunk lease (renewed while it runs; a dead worker's chunk re-runs
+    /// after it).
+    #[arg(long, env = "PULSO_JOB_LEASE_SECONDS", default_value_t = 15)]
+    pub job_lease_seconds: u64,
+    /// Milliseconds between deletions of expired jobs.
+    #[arg(long, env = "PULSO_JOB_JANITOR_MS", default_value_t = 60_000)]
+    pub job_janitor_ms: u64,
+}
+
+impl JobArgs {
+    /// The job-system settings.
+    pub fn config(&self) -> Result<crate::jobs::JobsConfig, String> {
+        Ok(crate::jobs::JobsConfig {
+            store: crate::jobs::StoreSpec::parse(&self.job_store, &self.data_dir)?,
+            retention: Duration::from_secs(self.job_retention_seconds),
+            max_items: self.max_job_items.max(1),
+            max_body_bytes: self.max_job_body_bytes.max(1),
+            max_queued_items: self.max_queued_items,
+            max_queued_jobs: self.max_queued_jobs,
+            workers: self.job_workers.max(1),
+            chunk_items: self.job_chunk_items.clamp(1, 100_000),
+            lease: Duration::from_secs(self.job_lease_seconds.max(1)),
+            janitor_interval: Duration::from_millis(self.job_janitor_ms.max(10)),
+            poll_interval: Duration::from_millis(250),
+        })
+    }
 }
 
 impl ServeArgs {
@@ -147,6 +208,7 @@ impl ServeArgs {
         let mut a = Wrap::parse_from(["pulso"]).serve;
         a.http_addr = "127.0.0.1:0".parse().expect("loopback");
         a.grpc_addr = "127.0.0.1:0".parse().expect("loopback");
+        a.jobs.job_store = "memory".into();
         a
     }
 }

@@ -116,7 +116,16 @@ fn batch(input: Option<PathBuf>, output: Option<PathBuf>, limits: LimitArgs) -> 
         None => Box::new(BufWriter::new(io::stdout().lock())),
     };
     match run_batch(reader, writer, &limits) {
-        Ok(_) => ExitCode::SUCCESS,
+        Ok(s) => {
+            eprintln!(
+                "pulso batch: {} items, {} failed, {:.3} s, {:.0} items/s",
+                s.items,
+                s.failed,
+                s.seconds,
+                s.rate()
+            );
+            ExitCode::SUCCESS
+        }
         Err(e) => {
             eprintln!("pulso batch: {e}");
             ExitCode::from(1)

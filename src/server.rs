@@ -62,10 +62,18 @@ pub async fn start(args: &ServeArgs) -> std::io::Result<Running> {
     let grpc_addr = grpc_listener.local_addr()?;
     let shutdown = CancellationToken::new();
     let drain = Duration::from_secs(args.drain_seconds);
+    let jobs_cfg = args
+        .jobs
+        .config()
+        .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidInput, e))?;
+    let jobs = crate::jobs::Jobs::open(jobs_cfg)
+        .await
+        .map_err(|e| std::io::Error::other(e.to_string()))?;
     let state = AppState {
         service: service.clone(),
         http: std::sync::Arc::new(args.http_settings()),
         metrics: metrics.clone(),
+        jobs: Some(jobs.clone()),
     };
     let app = router(state);
     let header_timeout = Duration::from_secs(args.header_timeout_seconds.max(1));
@@ -102,6 +110,8 @@ pub async fn start(args: &ServeArgs) -> std::io::Result<Running> {
             }
         }));
     }
+    // job workers and janitor: a running chunk finishes (and is stored) before they stop
+    tasks.extend(jobs.spawn(service.clone(), shutdown.clone()));
     // the Prometheus recorder's housekeeping
     {
         let token = shutdown.clone();

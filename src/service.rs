@@ -253,6 +253,50 @@ impl Service {
         r
     }
 
+    /// Runs NDJSON lines (a group of a stream) in parallel on the pool; results in order.
+    /// When the group cannot run (saturated, or over the batch time budget) every line
+    /// gets that error.
+    pub async fn lines(&self, lines: Vec<Vec<u8>>) -> Vec<BatchResult> {
+        let n = lines.len();
+        self.try_lines(lines).await.unwrap_or_else(|e| {
+            (0..n)
+                .map(|_| BatchResult::failed(Value::Null, &e))
+                .collect()
+        })
+    }
+
+    /// As [`Service::lines`], with the group-level failure as an error (a job chunk retries
+    /// it instead of storing it as the items' results). An item that panics (a bug)
+    /// becomes an internal-error result, the others are kept.
+    pub async fn try_lines(&self, lines: Vec<Vec<u8>>) -> Result<Vec<BatchResult>, ApiError> {
+        let n = lines.len();
+        let permit = self.permit()?;
+        let limits = self.inner.limits.clone();
+        let start = Instant::now();
+        let job = move || {
+            use rayon::prelude::*;
+            lines
+                .par_iter()
+                .map(|l| {
+                    catch_unwind(AssertUnwindSafe(|| crate::api::batch::run_line(l, &limits)))
+                        .unwrap_or_else(|_| BatchResult::failed(Value::Null, &bug("item")))
+                })
+                .collect::<Vec<_>>()
+        };
+        let timeout = self.inner.batch_timeout;
+        let r = match self.on_pool(permit, timeout, job).await {
+            Ok(Some(v)) => Ok(v),
+            Ok(None) => Err(bug("group")),
+            Err(_) => Err(ApiError::new(
+                ErrorKind::DeadlineExceeded,
+                "the group of items exceeded the batch time budget",
+            )),
+        };
+        record("batch_lines", &r, start);
+        metrics::counter!("pulso_batch_items_total").increment(n as u64);
+        r
+    }
+
     /// Runs one batch item (for streams) off the runtime, within the limits.
     pub async fn item(&self, item: Value) -> BatchResult {
         let id = item.get("id").cloned().unwrap_or(Value::Null);

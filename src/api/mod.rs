@@ -8,6 +8,7 @@ pub mod c2d;
 pub mod conventions;
 pub mod feedback;
 pub mod frequency;
+pub mod jobs;
 pub mod limits;
 pub mod margins;
 pub mod step;

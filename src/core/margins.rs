@@ -313,7 +313,13 @@ fn search_limit(l: &Tf, wgc: &[f64]) -> Result<f64, CoreError> {
     }
     // at most MAX_DELAY_TURNS turns of the delay's rotation e^{-jw tau}: beyond, the
     // crossings repeat every 2 pi/tau with |L| ever smaller (GM ever larger)
-    Ok(hi.min(MAX_DELAY_TURNS * std::f64::consts::TAU / l.delay()))
+    let hi = hi.min(MAX_DELAY_TURNS * std::f64::consts::TAU / l.delay());
+    if !hi.is_finite() {
+        return Err(CoreError::not_computable(
+            "the phase-crossover search range overflows for this delay",
+        ));
+    }
+    Ok(hi)
 }
 
 /// Samples `f` (complex) on `[lo, hi]` with steps refined until the argument moves less

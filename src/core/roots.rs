@@ -39,10 +39,39 @@ pub fn roots(p: &Poly) -> Result<Vec<C64>, LinalgError> {
                 comp[(i, i - 1)] = 1.0;
             }
             let ev = linalg::eigenvalues(&comp)?;
-            out.extend(polish_conjugate_closed(&reduced, ev));
+            let polished = polish_conjugate_closed(&reduced, ev.clone());
+            // Polishing improves each root on its own; in a cluster of ill-conditioned roots
+            // it can move some and not others, and the set stops being the exact roots of
+            // any nearby polynomial. The eigenvalues are (balanced QR is backward stable):
+            // keep whichever set rebuilds the coefficients better.
+            if backward_error(&reduced, &ev) < 0.25 * backward_error(&reduced, &polished) {
+                out.extend(ev);
+            } else {
+                out.extend(polished);
+            }
         }
     }
     Ok(out)
+}
+
+/// Componentwise backward error of a root set: `max_k |r_k - c_k| / (|c_k| + eps max|c|)`
+/// where `r = c_0 prod (x - z_i)` is the polynomial rebuilt from the roots.
+fn backward_error(p: &Poly, z: &[C64]) -> f64 {
+    let c = p.coeffs();
+    let floor = f64::EPSILON * p.max_abs();
+    // prod (x - z_i), highest power first, in complex arithmetic
+    let mut acc = vec![C64::new(1.0, 0.0)];
+    for &r in z {
+        acc.push(C64::new(0.0, 0.0));
+        for k in (1..acc.len()).rev() {
+            let prev = acc[k - 1];
+            acc[k] -= r * prev;
+        }
+    }
+    acc.iter()
+        .zip(c)
+        .map(|(r, &ck)| ((r * c[0]).re - ck).abs() / (ck.abs() + floor))
+        .fold(0.0, f64::max)
 }
 
 /// Roots of `a x^2 + b x + c` (a != 0) without cancellation: `q = -(b + sign(b) sqrt(D))/2`,

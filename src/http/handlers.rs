@@ -6,7 +6,9 @@ use axum::http::{HeaderValue, StatusCode, Uri, header};
 use axum::response::{IntoResponse, Response};
 use serde_json::json;
 
-use super::extract::JsonBody;
+use axum::extract::FromRequest;
+
+use super::extract::{JsonBody, is_ndjson, media_type};
 use super::problem::ProblemResponse;
 use super::{AppState, json_response};
 use crate::api::batch::{BatchRequest, BatchResponse};
@@ -33,12 +35,17 @@ pub async fn operation(
     Ok(super::json_response_sized(&resp, resp.json_size_hint()))
 }
 
-/// `POST /v1/batch` with a JSON body `{"requests": [...]}`.
+/// `POST /v1/batch`: a JSON body `{"requests": [...]}` answers `{"results": [...]}`; an
+/// NDJSON body (`application/x-ndjson`) streams one result line per input line.
 pub async fn batch(
     State(app): State<AppState>,
-    JsonBody(body): JsonBody,
+    req: axum::extract::Request,
 ) -> Result<Response, ProblemResponse> {
     tracing::Span::current().record("op", "batch");
+    if media_type(req.headers()).is_some_and(|mt| is_ndjson(&mt)) {
+        return Ok(super::stream::batch_ndjson(app, req).await);
+    }
+    let JsonBody(body) = JsonBody::from_request(req, &app).await?;
     let req: BatchRequest = decode_slice(&body)?;
     let results = app.service.batch(req.requests).await?;
     Ok(json_response(&BatchResponse { results }))

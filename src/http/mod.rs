@@ -4,9 +4,11 @@
 
 pub mod extract;
 pub mod handlers;
+pub mod jobs;
 pub mod observe;
 pub mod openapi;
 pub mod problem;
+pub mod stream;
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -52,6 +54,8 @@ pub struct AppState {
     pub http: Arc<HttpSettings>,
     /// The Prometheus registry's renderer.
     pub metrics: PrometheusHandle,
+    /// The async jobs (None: the job routes answer 503).
+    pub jobs: Option<crate::jobs::Jobs>,
 }
 
 /// The request-id header.
@@ -72,6 +76,9 @@ pub fn router(state: AppState) -> Router {
     }
     r.route("/v1/batch", post(handlers::batch))
         .route("/v1/echo", post(handlers::echo))
+        .route("/v1/jobs", post(jobs::submit))
+        .route("/v1/jobs/{id}", get(jobs::get).delete(jobs::cancel))
+        .route("/v1/jobs/{id}/results", get(jobs::results))
         .route("/healthz", get(handlers::healthz))
         .route("/readyz", get(handlers::readyz))
         .route("/metrics", get(handlers::metrics))

@@ -6,6 +6,7 @@ mod fixtures;
 mod fuzz;
 mod grpc;
 mod http;
+mod jobs;
 mod openapi;
 mod properties;
 mod validation;

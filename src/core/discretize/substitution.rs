@@ -13,9 +13,9 @@
 //! (simpson). Reference: Franklin, Powell & Workman §6.1; MATLAB `c2d` ('tustin', prewarp).
 
 use super::Method;
-use crate::core::CoreError;
 use crate::core::poly::Poly;
 use crate::core::system::{SampleTime, Tf, Timebase};
+use crate::core::{C64, CoreError};
 
 /// `s = P(z)/Q(z)` for a substitution method.
 pub fn substitution(method: Method, t: f64) -> Result<(Poly, Poly), CoreError> {
@@ -66,5 +66,90 @@ pub fn substitute(g: &Tf, ts: SampleTime, method: Method, n: usize) -> Result<Tf
             "the substituted denominator vanishes",
         ));
     }
-    Tf::new(num, den, Timebase::Discrete(ts), n as f64)
+    let t = ts.get();
+    let extra = deg - g.num().degree().min(deg);
+    let mapped = |roots: Result<Vec<C64>, CoreError>, excess: usize| -> Option<Vec<C64>> {
+        let mut out = Vec::new();
+        for r in roots.ok()? {
+            out.extend(map_root(method, t, r)?);
+        }
+        for _ in 0..excess {
+            out.extend(q_roots(method));
+        }
+        Some(out)
+    };
+    let poles = mapped(g.poles(), 0);
+    let zeros = if g.num().is_zero() {
+        None
+    } else {
+        mapped(g.zeros(), extra)
+    };
+    Tf::with_roots(num, den, Timebase::Discrete(ts), n as f64, poles, zeros)
+}
+
+/// The image(s) in z of a root `s0` of `G`: the roots of `P(z) - s0 Q(z)`. Mapping the
+/// roots, instead of finding the roots of the substituted coefficients, keeps a multiple or
+/// clustered root as accurate as it was in s (a 7-fold pole spreads as eps^(1/7) when it is
+/// re-found from coefficients). `None` when the image is at infinity (s0 = the pole of the
+/// map), where the degree drops.
+fn map_root(method: Method, t: f64, s0: C64) -> Option<Vec<C64>> {
+    let one = C64::new(1.0, 0.0);
+    let conj = s0.im < 0.0;
+    let s = if conj { s0.conj() } else { s0 };
+    let images: Vec<C64> = match method {
+        Method::Tustin { prewarp } => {
+            let k = match prewarp {
+                None => 2.0 / t,
+                Some(w) => w / (w * t / 2.0).tan(),
+            };
+            vec![(s + k) / (-s + k)]
+        }
+        Method::ForwardEuler => vec![one + s * t],
+        Method::BackwardEuler => vec![one / (one - s * t)],
+        Method::Simpson => {
+            // (k - s) z^2 - 4 s z - (k + s) = 0, k = 3/T
+            let k = 3.0 / t;
+            let a = -s + k;
+            let b = s * -4.0;
+            let c = -(s + k);
+            let sq = (b * b - a * c * 4.0).sqrt();
+            // the cancellation-free pair: q = -(b + sign sqrt)/2, roots q/a and c/q
+            let q = if (b.conj() * sq).re >= 0.0 {
+                -(b + sq) / 2.0
+            } else {
+                -(b - sq) / 2.0
+            };
+            let pair = [q / a, c / q];
+            if s.im == 0.0 {
+                pair.map(|z| C64::new(z.re, 0.0)).to_vec()
+            } else {
+                pair.to_vec()
+            }
+        }
+        _ => return None,
+    };
+    if images
+        .iter()
+        .any(|z| !(z.re.is_finite() && z.im.is_finite()))
+    {
+        return None;
+    }
+    let images = images.into_iter().map(|z| {
+        let z = if s.im == 0.0 { C64::new(z.re, 0.0) } else { z };
+        if conj { z.conj() } else { z }
+    });
+    Some(images.collect())
+}
+
+/// The roots of `Q(z)`: the zeros a relative degree puts in z (see the module doc).
+fn q_roots(method: Method) -> Vec<C64> {
+    match method {
+        Method::Tustin { .. } => vec![C64::new(-1.0, 0.0)],
+        Method::BackwardEuler => vec![C64::new(0.0, 0.0)],
+        Method::Simpson => {
+            let r = 3f64.sqrt();
+            vec![C64::new(-2.0 + r, 0.0), C64::new(-2.0 - r, 0.0)]
+        }
+        _ => Vec::new(),
+    }
 }

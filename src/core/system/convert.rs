@@ -131,15 +131,33 @@ fn numerator_by_interpolation(ss: &Ss, poles: &[C64]) -> Result<Poly, CoreError>
             .fold(C64::new(1.0, 0.0), |acc, p| acc * (x - p));
         values.push(det * (cx + ss.d));
     }
+    // the inverse DFT of the samples, scaled coefficients `c_p rho^p`
+    let scaled: Vec<f64> = (0..m)
+        .map(|p| {
+            let acc: C64 = (0..m)
+                .map(|k| {
+                    values[k]
+                        * C64::from_polar(1.0, -std::f64::consts::TAU * (k * p) as f64 / m as f64)
+                })
+                .sum();
+            acc.re / m as f64
+        })
+        .collect();
+    // The samples carry the error of the solves, eps cond(xI - A) |num(x)|, and cond is
+    // typically 1e2..1e3 for a balanced realisation: a scaled coefficient below
+    // 1e3 (n+1) eps max|num(x_k)| cannot be told from zero and is a structural zero (a
+    // spurious -1e-15 x^7 would otherwise add a zero near 1e14 and change the relative
+    // degree).
+    let vmax = values.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    let noise = 1e3 * m as f64 * f64::EPSILON * vmax;
     let mut coeffs = vec![0.0; m];
-    for p in 0..m {
-        let acc: C64 = (0..m)
-            .map(|k| {
-                values[k] * C64::from_polar(1.0, -std::f64::consts::TAU * (k * p) as f64 / m as f64)
-            })
-            .sum();
+    for (p, c) in scaled.iter().enumerate() {
         // coefficient of x^p, stored highest power first
-        coeffs[n - p] = (acc / m as f64).re / rho.powi(p as i32);
+        coeffs[n - p] = if c.abs() <= noise {
+            0.0
+        } else {
+            c / rho.powi(p as i32)
+        };
     }
     // the leading coefficient of num over the monic den is exactly d
     coeffs[0] = ss.d;

@@ -321,6 +321,10 @@ impl Tf {
     }
 }
 
+/// The smallest positive delay accepted: far below any physical time constant, and large
+/// enough that `1/tau` (and a decade beyond it) is a finite frequency.
+pub const MIN_DELAY: f64 = 1e-200;
+
 fn check_delay(timebase: Timebase, delay: f64) -> Result<(), CoreError> {
     if !delay.is_finite() {
         return Err(CoreError::invalid("the delay must be a finite number").member("delay"));
@@ -328,6 +332,13 @@ fn check_delay(timebase: Timebase, delay: f64) -> Result<(), CoreError> {
     if delay < 0.0 {
         return Err(CoreError::invalid(format!(
             "the delay must be >= 0 (got {delay}); a negative delay is a prediction, not a delay"
+        ))
+        .member("delay"));
+    }
+    if delay > 0.0 && delay < MIN_DELAY {
+        // 1/tau must stay a finite frequency for the margin and Nyquist searches
+        return Err(CoreError::invalid(format!(
+            "a positive delay must be at least {MIN_DELAY:e} (got {delay:e}); give 0 for no delay"
         ))
         .member("delay"));
     }

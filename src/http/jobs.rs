@@ -1,0 +1,378 @@
+//! `/v1/jobs`: submit (JSON or streamed NDJSON upload, `Idempotency-Key`), status, results
+//! (JSON pages or a followed NDJSON stream), cancel. The job logic is in [`crate::jobs`];
+//! these handlers only translate.
+
+use std::time::Duration;
+
+use axum::body::Body;
+use axum::extract::{Path, Query, Request, State};
+use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use bytes::Bytes;
+use http_body_util::BodyExt;
+use sha2::{Digest, Sha256};
+use tokio::sync::mpsc;
+
+use super::AppState;
+use super::extract::{is_json, is_ndjson, media_type};
+use super::problem::{Outcome, ProblemResponse};
+use crate::api::jobs::{JobView, check_idempotency_key, items_from_json};
+use crate::error::{ApiError, ErrorKind};
+use crate::jobs::Jobs;
+use crate::jobs::store::now_ms;
+
+/// Results per JSON page by default, and at most.
+pub const DEFAULT_PAGE: u64 = 1_000;
+/// The largest page (items).
+pub const MAX_PAGE: u64 = 10_000;
+/// A page stops growing past this many bytes (long step responses are ~40 KB each).
+pub const MAX_PAGE_BYTES: usize = 16 * 1024 * 1024;
+
+/// The caller's identity for job ownership (set by the authentication layer; "" when
+/// the service runs without API keys).
+#[derive(Clone, Debug, Default)]
+pub struct Owner(pub String);
+
+fn owner(headers_ext: &axum::http::Extensions) -> String {
+    headers_ext
+        .get::<Owner>()
+        .map(|o| o.0.clone())
+        .unwrap_or_default()
+}
+
+fn jobs(app: &AppState) -> Result<&Jobs, ApiError> {
+    app.jobs.as_ref().ok_or_else(|| {
+        ApiError::new(
+            ErrorKind::Unavailable,
+            "async jobs are not enabled on this server",
+        )
+    })
+}
+
+fn view_response(status: StatusCode, view: &JobView) -> Response {
+    let mut resp = super::json_response(view);
+    *resp.status_mut() = status;
+    if let Ok(v) = HeaderValue::from_str(&view.links.this) {
+        resp.headers_mut().insert(header::LOCATION, v);
+    }
+    resp
+}
+
+/// `POST /v1/jobs`.
+pub async fn submit(
+    State(app): State<AppState>,
+    req: Request,
+) -> Result<Response, ProblemResponse> {
+    tracing::Span::current().record("op", "jobs.submit");
+    let jobs = jobs(&app)?;
+    let cfg = jobs.config().clone();
+    let who = owner(req.extensions());
+    let key = idempotency_key(req.headers())?;
+    let ndjson = match media_type(req.headers()) {
+        None => false,
+        Some(mt) if is_ndjson(&mt) => true,
+        Some(mt) if is_json(&mt) => false,
+        Some(mt) => {
+            return Err(ApiError::new(
+                ErrorKind::UnsupportedMediaType,
+                format!(
+                    "a job body is JSON (application/json) or NDJSON (application/x-ndjson); got {mt}"
+                ),
+            )
+            .into());
+        }
+    };
+    let (digest, items) = read_upload(
+        req,
+        ndjson,
+        cfg.max_body_bytes,
+        cfg.max_items,
+        app.http.body_timeout,
+    )
+    .await?;
+    let accepted = jobs.submit(&who, key, digest, items).await?;
+    let view = JobView::of(&accepted.job, now_ms());
+    let status = if accepted.created {
+        StatusCode::ACCEPTED
+    } else {
+        StatusCode::OK
+    };
+    Ok(view_response(status, &view))
+}
+
+fn idempotency_key(h: &HeaderMap) -> Result<Option<String>, ApiError> {
+    match h.get("idempotency-key") {
+        None => Ok(None),
+        Some(v) => {
+            let s = v.to_str().map_err(|_| {
+                ApiError::new(
+                    ErrorKind::InvalidArgument,
+                    "the idempotency key must be visible ASCII",
+                )
+                .with_field("/headers/idempotency-key")
+            })?;
+            check_idempotency_key(s)?;
+            Ok(Some(s.to_string()))
+        }
+    }
+}
+
+/// Reads the upload frame by frame (each within the body timeout), hashing it and, for
+/// NDJSON, cutting it into item lines as it arrives.
+async fn read_upload(
+    req: Request,
+    ndjson: bool,
+    max_bytes: usize,
+    max_items: usize,
+    frame_timeout: Duration,
+) -> Result<(String, Vec<Vec<u8>>), ApiError> {
+    let mut body = req.into_body();
+    let mut hasher = Sha256::new();
+    let mut seen = 0usize;
+    let mut pending: Vec<u8> = Vec::new();
+    let mut items: Vec<Vec<u8>> = Vec::new();
+    let too_large = || {
+        ApiError::new(
+            ErrorKind::PayloadTooLarge,
+            format!(
+                "the job body is larger than {max_bytes} bytes (configurable: --max-job-body-bytes / PULSO_MAX_JOB_BODY_BYTES)"
+            ),
+        )
+    };
+    loop {
+        let frame = match tokio::time::timeout(frame_timeout, body.frame()).await {
+            Err(_) => {
+                return Err(ApiError::new(
+                    ErrorKind::RequestTimeout,
+                    format!("the job body stalled for {} s", frame_timeout.as_secs()),
+                ));
+            }
+            Ok(None) => break,
+            Ok(Some(Err(e))) => {
+                return Err(ApiError::new(
+                    ErrorKind::InvalidArgument,
+                    format!("the job body could not be read: {e}"),
+                ));
+            }
+            Ok(Some(Ok(f))) => f,
+        };
+        let Ok(data) = frame.into_data() else {
+            continue; // trailers
+        };
+        seen += data.len();
+        if seen > max_bytes {
+            return Err(too_large());
+        }
+        hasher.update(&data);
+        pending.extend_from_slice(&data);
+        if ndjson {
+            let mut start = 0;
+            while let Some(i) = pending[start..].iter().position(|&b| b == b'\n') {
+                push_line(&mut items, &pending[start..start + i], max_items)?;
+                start += i + 1;
+            }
+            pending.drain(..start);
+        }
+    }
+    let digest: String = hasher
+        .finalize()
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    if ndjson {
+        let tail = std::mem::take(&mut pending);
+        push_line(&mut items, &tail, max_items)?;
+        if items.is_empty() {
+            return Err(ApiError::new(
+                ErrorKind::InvalidArgument,
+                "a job needs at least one item (one JSON request per line)",
+            )
+            .with_field(""));
+        }
+        Ok((digest, items))
+    } else {
+        Ok((digest, items_from_json(&pending, max_items)?))
+    }
+}
+
+fn push_line(items: &mut Vec<Vec<u8>>, line: &[u8], max_items: usize) -> Result<(), ApiError> {
+    let line = line.strip_suffix(b"\r").unwrap_or(line);
+    if crate::api::batch::is_blank(line) {
+        return Ok(());
+    }
+    if items.len() >= max_items {
+        return Err(ApiError::new(
+            ErrorKind::PayloadTooLarge,
+            format!(
+                "a job holds at most {max_items} items (configurable: --max-job-items / PULSO_MAX_JOB_ITEMS)"
+            ),
+        ));
+    }
+    items.push(line.to_vec());
+    Ok(())
+}
+
+/// `GET /v1/jobs/{id}`.
+pub async fn get(
+    State(app): State<AppState>,
+    Path(id): Path<String>,
+    req: Request,
+) -> Result<Response, ProblemResponse> {
+    tracing::Span::current().record("op", "jobs.get");
+    let rec = jobs(&app)?.get(&owner(req.extensions()), &id).await?;
+    Ok(super::json_response(&JobView::of(&rec, now_ms())))
+}
+
+/// `DELETE /v1/jobs/{id}`: cancels (a finished job is left as it is).
+pub async fn cancel(
+    State(app): State<AppState>,
+    Path(id): Path<String>,
+    req: Request,
+) -> Result<Response, ProblemResponse> {
+    tracing::Span::current().record("op", "jobs.cancel");
+    let rec = jobs(&app)?.cancel(&owner(req.extensions()), &id).await?;
+    Ok(super::json_response(&JobView::of(&rec, now_ms())))
+}
+
+/// The `offset` and `limit` of a results request.
+#[derive(Debug, Default, serde::Deserialize)]
+pub struct Paging {
+    offset: Option<String>,
+    limit: Option<String>,
+}
+
+fn number(v: Option<&str>, name: &str, default: u64, max: u64) -> Result<u64, ApiError> {
+    match v {
+        None => Ok(default),
+        Some(s) => match s.parse::<u64>() {
+            Ok(n) if n <= max => Ok(n),
+            _ => Err(ApiError::new(
+                ErrorKind::InvalidArgument,
+                format!("'{name}' must be a whole number from 0 to {max} (got '{s}')"),
+            )
+            .with_field(format!("/query/{name}"))),
+        },
+    }
+}
+
+/// `GET /v1/jobs/{id}/results`: a JSON page `{"results": [...], "next_offset"}` or, with
+/// `Accept: application/x-ndjson`, every result from `offset` on as it becomes
+/// available, until the job is over.
+pub async fn results(
+    State(app): State<AppState>,
+    Path(id): Path<String>,
+    Query(paging): Query<Paging>,
+    req: Request,
+) -> Result<Response, ProblemResponse> {
+    tracing::Span::current().record("op", "jobs.results");
+    let jobs = jobs(&app)?.clone();
+    let who = owner(req.extensions());
+    let offset = number(paging.offset.as_deref(), "offset", 0, u64::MAX >> 1)?;
+    let limit = number(paging.limit.as_deref(), "limit", DEFAULT_PAGE, MAX_PAGE)?;
+    let wants_ndjson = req
+        .headers()
+        .get(header::ACCEPT)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|a| {
+            a.split(',')
+                .any(|m| is_ndjson(m.split(';').next().unwrap_or("").trim()))
+        });
+    if wants_ndjson {
+        // 404 before the stream starts
+        jobs.get(&who, &id).await?;
+        return Ok(follow(jobs, who, id, offset));
+    }
+    let (job, mut rows) = jobs.results(&who, &id, offset, limit).await?;
+    let mut bytes = 0;
+    let fits = rows
+        .iter()
+        .take_while(|(_, b)| {
+            bytes += b.len() + 1;
+            bytes <= MAX_PAGE_BYTES
+        })
+        .count();
+    rows.truncate(fits.max(1).min(rows.len()));
+    let next = match rows.last() {
+        Some((i, _)) => i + 1,
+        None if job.status.is_terminal() => offset.saturating_add(limit),
+        None => offset,
+    };
+    let next_offset = if next < job.total {
+        serde_json::json!(next)
+    } else {
+        serde_json::Value::Null
+    };
+    let mut out = Vec::with_capacity(rows.iter().map(|(_, b)| b.len() + 1).sum::<usize>() + 256);
+    out.extend_from_slice(
+        format!(
+            "{{\"id\":\"{}\",\"status\":\"{}\",\"total\":{},\"completed\":{},\"offset\":{offset},\"limit\":{limit},\"next_offset\":{next_offset},\"results\":[",
+            job.id,
+            job.status.as_str(),
+            job.total,
+            job.completed
+        )
+        .as_bytes(),
+    );
+    for (k, (_, body)) in rows.iter().enumerate() {
+        if k > 0 {
+            out.push(b',');
+        }
+        out.extend_from_slice(body.as_bytes());
+    }
+    out.extend_from_slice(b"]}");
+    let mut resp = (
+        StatusCode::OK,
+        [(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static("application/json"),
+        )],
+        out,
+    )
+        .into_response();
+    resp.extensions_mut().insert(Outcome("ok"));
+    Ok(resp)
+}
+
+/// Streams results from `offset` on, polling the store while the job runs; ends when the
+/// job is over and everything stored was sent (or the job expired, or the client left).
+fn follow(jobs: Jobs, who: String, id: String, mut offset: u64) -> Response {
+    let (tx, rx) = mpsc::channel::<Result<Bytes, std::io::Error>>(4);
+    tokio::spawn(async move {
+        let poll = Duration::from_millis(100);
+        loop {
+            let Ok((job, rows)) = jobs.results(&who, &id, offset, MAX_PAGE).await else {
+                return; // expired or the store failed: end the stream
+            };
+            let got = rows.len();
+            if let Some((last, _)) = rows.last() {
+                offset = last + 1;
+                let mut buf = Vec::with_capacity(rows.iter().map(|(_, b)| b.len() + 1).sum());
+                for (_, body) in &rows {
+                    buf.extend_from_slice(body.as_bytes());
+                    buf.push(b'\n');
+                }
+                if tx.send(Ok(Bytes::from(buf))).await.is_err() {
+                    return;
+                }
+            }
+            if got == 0 && job.status.is_terminal() {
+                // a cancelled job's holes are permanent: skip past them
+                offset = offset.saturating_add(MAX_PAGE);
+            }
+            if offset >= job.total {
+                return;
+            }
+            if got == 0 && !job.status.is_terminal() {
+                tokio::time::sleep(poll).await;
+            }
+        }
+    });
+    let stream = tokio_stream::wrappers::ReceiverStream::new(rx);
+    let mut resp = (StatusCode::OK, Body::from_stream(stream)).into_response();
+    resp.headers_mut().insert(
+        header::CONTENT_TYPE,
+        HeaderValue::from_static(super::stream::NDJSON),
+    );
+    resp.extensions_mut().insert(Outcome("ok"));
+    resp
+}

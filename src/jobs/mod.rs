@@ -1,0 +1,545 @@
+//! Durable async jobs: a submission is stored (items cut into chunks) before it is
+//! acknowledged; workers in every process claim chunks from the store, run them through
+//! [`Service::lines`] and store the results; a janitor deletes expired jobs. The process
+//! keeps no job state of its own, so a restart (SQLite) or another replica (PostgreSQL)
+//! carries on where the last one stopped.
+
+pub mod postgres;
+pub mod sqlite;
+pub mod store;
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use sha2::{Digest, Sha256};
+use tokio::sync::Notify;
+use tokio::task::JoinHandle;
+use tokio_util::sync::CancellationToken;
+use tracing::Instrument;
+
+use crate::api::batch::BatchResult;
+use crate::error::{ApiError, ErrorKind};
+use crate::service::Service;
+use store::{
+    ClaimedChunk, ItemResult, JobRecord, JobStatus, JobStore, NewChunk, NewJob, StoreError,
+    Submitted, now_ms,
+};
+
+/// Which engine holds the jobs.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum StoreSpec {
+    /// `DIR/pulso-jobs.sqlite3`.
+    Sqlite(PathBuf),
+    /// A private in-memory SQLite database (lost at exit; tests).
+    Memory,
+    /// A PostgreSQL URL shared by replicas.
+    Postgres(String),
+}
+
+impl StoreSpec {
+    /// From `--job-store` (`sqlite`, `memory` or a `postgres://` URL) and `--data-dir`.
+    pub fn parse(spec: &str, data_dir: &std::path::Path) -> Result<StoreSpec, String> {
+        match spec {
+            "sqlite" | "" => Ok(StoreSpec::Sqlite(data_dir.to_path_buf())),
+            "memory" => Ok(StoreSpec::Memory),
+            s if s.starts_with("postgres://") || s.starts_with("postgresql://") => {
+                Ok(StoreSpec::Postgres(s.to_string()))
+            }
+            other => Err(format!(
+                "unknown job store '{}': give sqlite, memory or a postgres:// URL",
+                postgres::redact(other)
+            )),
+        }
+    }
+}
+
+/// Settings of the job system.
+#[derive(Clone, Debug)]
+pub struct JobsConfig {
+    /// The engine.
+    pub store: StoreSpec,
+    /// How long finished jobs and their results are kept.
+    pub retention: Duration,
+    /// Items per job.
+    pub max_items: usize,
+    /// Bytes of one submission body.
+    pub max_body_bytes: usize,
+    /// Items waiting or running over all jobs before submissions get 429.
+    pub max_queued_items: u64,
+    /// Jobs waiting or running before submissions get 429.
+    pub max_queued_jobs: u64,
+    /// Concurrent chunk workers in this process.
+    pub workers: usize,
+    /// Items per chunk.
+    pub chunk_items: usize,
+    /// A claimed chunk's lease (renewed every third of it while it runs).
+    pub lease: Duration,
+    /// How often expired jobs are deleted.
+    pub janitor_interval: Duration,
+    /// How often an idle worker looks for work submitted to another replica.
+    pub poll_interval: Duration,
+}
+
+impl Default for JobsConfig {
+    fn default() -> Self {
+        JobsConfig {
+            store: StoreSpec::Memory,
+            retention: Duration::from_secs(24 * 3600),
+            max_items: 100_000,
+            max_body_bytes: 256 * 1024 * 1024,
+            max_queued_items: 1_000_000,
+            max_queued_jobs: 1_000,
+            workers: 2,
+            chunk_items: 256,
+            lease: Duration::from_secs(15),
+            janitor_interval: Duration::from_secs(60),
+            poll_interval: Duration::from_millis(250),
+        }
+    }
+}
+
+/// The job system of one process.
+#[derive(Clone)]
+pub struct Jobs {
+    inner: Arc<Inner>,
+}
+
+struct Inner {
+    store: Arc<dyn JobStore>,
+    cfg: JobsConfig,
+    wake: Notify,
+    worker_prefix: String,
+}
+
+fn store_error(e: StoreError) -> ApiError {
+    tracing::error!(error = %e, "job store failure");
+    ApiError::new(
+        ErrorKind::Unavailable,
+        "the job store is unavailable; retry shortly",
+    )
+    .retry_after(5)
+}
+
+fn not_found(id: &str) -> ApiError {
+    ApiError::new(
+        ErrorKind::NotFound,
+        format!("no job '{id}' (unknown, expired after its retention time, or not yours)"),
+    )
+}
+
+/// What a submission became.
+#[derive(Clone, Debug)]
+pub struct Accepted {
+    /// The job.
+    pub job: JobRecord,
+    /// False when an idempotency key named an existing job.
+    pub created: bool,
+}
+
+impl Jobs {
+    /// Opens the store (migrating it).
+    pub async fn open(cfg: JobsConfig) -> Result<Jobs, StoreError> {
+        let store: Arc<dyn JobStore> = match &cfg.store {
+            StoreSpec::Sqlite(dir) => {
+                let dir = dir.clone();
+                Arc::new(
+                    tokio::task::spawn_blocking(move || sqlite::SqliteStore::open(&dir))
+                        .await
+                        .map_err(|e| StoreError(e.to_string()))??,
+                )
+            }
+            StoreSpec::Memory => Arc::new(sqlite::SqliteStore::in_memory()?),
+            StoreSpec::Postgres(url) => Arc::new(postgres::PgStore::connect(url).await?),
+        };
+        tracing::info!(engine = store.engine(), "job store open");
+        Ok(Jobs {
+            inner: Arc::new(Inner {
+                store,
+                cfg,
+                wake: Notify::new(),
+                worker_prefix: uuid::Uuid::new_v4().simple().to_string(),
+            }),
+        })
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &JobsConfig {
+        &self.inner.cfg
+    }
+
+    /// The store.
+    pub fn store(&self) -> &dyn JobStore {
+        self.inner.store.as_ref()
+    }
+
+    /// Stores a job of `items` (NDJSON lines) for `owner`; `body_sha256` identifies the
+    /// submission for the idempotency key. 429 when the queue is full, 409 when the key
+    /// names a job with another body.
+    pub async fn submit(
+        &self,
+        owner: &str,
+        idempotency_key: Option<String>,
+        body_sha256: String,
+        items: Vec<Vec<u8>>,
+    ) -> Result<Accepted, ApiError> {
+        let cfg = &self.inner.cfg;
+        if items.len() > cfg.max_items {
+            return Err(ApiError::new(
+                ErrorKind::PayloadTooLarge,
+                format!("a job holds at most {} items", cfg.max_items),
+            ));
+        }
+        if let Some(key) = &idempotency_key
+            && let Some(existing) = self.find_by_key(owner, key, &body_sha256).await?
+        {
+            return Ok(existing);
+        }
+        let depth = self.store().queue_depth().await.map_err(store_error)?;
+        if depth.jobs >= cfg.max_queued_jobs
+            || depth.items + items.len() as u64 > cfg.max_queued_items
+        {
+            metrics::counter!("pulso_jobs_rejected_total", "reason" => "queue_full").increment(1);
+            return Err(ApiError::new(
+                ErrorKind::ResourceExhausted,
+                format!(
+                    "the job queue is full ({} jobs, {} items waiting; limits {} jobs, {} items); retry later",
+                    depth.jobs, depth.items, cfg.max_queued_jobs, cfg.max_queued_items
+                ),
+            )
+            .retry_after(5));
+        }
+        let total = items.len() as u64;
+        let mut chunks = Vec::with_capacity(items.len().div_ceil(cfg.chunk_items.max(1)));
+        for (k, group) in items.chunks(cfg.chunk_items.max(1)).enumerate() {
+            chunks.push(NewChunk {
+                first_idx: (k * cfg.chunk_items.max(1)) as u64,
+                n_items: group.len() as u32,
+                payload: group.join(&b'\n'),
+            });
+        }
+        let record = JobRecord {
+            id: uuid::Uuid::new_v4().to_string(),
+            owner: owner.to_string(),
+            status: JobStatus::Queued,
+            total,
+            completed: 0,
+            failed_items: 0,
+            created_ms: now_ms(),
+            started_ms: None,
+            finished_ms: None,
+            expires_ms: None,
+            idempotency_key,
+            body_sha256,
+        };
+        let out = self
+            .store()
+            .submit(NewJob { record, chunks })
+            .await
+            .map_err(store_error)?;
+        let accepted = self.accepted(out)?;
+        if accepted.created {
+            metrics::counter!("pulso_jobs_submitted_total").increment(1);
+            tracing::info!(job_id = %accepted.job.id, total, "job accepted");
+            self.inner.wake.notify_waiters();
+        }
+        Ok(accepted)
+    }
+
+    async fn find_by_key(
+        &self,
+        owner: &str,
+        key: &str,
+        sha: &str,
+    ) -> Result<Option<Accepted>, ApiError> {
+        let found = self
+            .store()
+            .find_by_key(owner, key)
+            .await
+            .map_err(store_error)?;
+        match found {
+            None => Ok(None),
+            Some(job) if job.body_sha256 == sha => Ok(Some(Accepted {
+                job,
+                created: false,
+            })),
+            Some(job) => self.accepted(Submitted::Conflict(job)).map(Some),
+        }
+    }
+
+    fn accepted(&self, out: Submitted) -> Result<Accepted, ApiError> {
+        match out {
+            Submitted::Created(job) => Ok(Accepted { job, created: true }),
+            Submitted::Existing(job) => Ok(Accepted {
+                job,
+                created: false,
+            }),
+            Submitted::Conflict(job) => Err(ApiError::new(
+                ErrorKind::AlreadyExists,
+                format!(
+                    "the idempotency key was used for job {} with a different body; use a new key for a new job",
+                    job.id
+                ),
+            )
+            .with_field("/headers/idempotency-key")),
+        }
+    }
+
+    /// The job, if it exists and belongs to `owner`.
+    pub async fn get(&self, owner: &str, id: &str) -> Result<JobRecord, ApiError> {
+        match self.store().get(id).await.map_err(store_error)? {
+            Some(j) if j.owner == owner => Ok(j),
+            _ => Err(not_found(id)),
+        }
+    }
+
+    /// Results `offset .. offset + limit` of a job of `owner`: the run of consecutive
+    /// indices from `offset` while the job runs (no holes), everything stored once it is
+    /// over.
+    pub async fn results(
+        &self,
+        owner: &str,
+        id: &str,
+        offset: u64,
+        limit: u64,
+    ) -> Result<(JobRecord, Vec<(u64, String)>), ApiError> {
+        let job = self.get(owner, id).await?;
+        let mut rows = self
+            .store()
+            .results(id, offset, limit)
+            .await
+            .map_err(store_error)?;
+        if !job.status.is_terminal() {
+            let run = rows
+                .iter()
+                .enumerate()
+                .take_while(|(k, (idx, _))| *idx == offset + *k as u64)
+                .count();
+            rows.truncate(run);
+        }
+        Ok((job, rows))
+    }
+
+    /// Cancels a job of `owner`.
+    pub async fn cancel(&self, owner: &str, id: &str) -> Result<JobRecord, ApiError> {
+        self.get(owner, id).await?;
+        let rec = self
+            .store()
+            .cancel(id, now_ms(), self.inner.cfg.retention.as_millis() as i64)
+            .await
+            .map_err(store_error)?
+            .ok_or_else(|| not_found(id))?;
+        tracing::info!(job_id = %id, status = rec.status.as_str(), "job cancel requested");
+        Ok(rec)
+    }
+
+    /// SHA-256 (hex) of a submission body.
+    pub fn digest(body: &[u8]) -> String {
+        let d = Sha256::digest(body);
+        d.iter().map(|b| format!("{b:02x}")).collect()
+    }
+
+    /// Starts the workers, the janitor and the gauges; they stop when `shutdown` fires
+    /// (a running chunk is finished first).
+    pub fn spawn(&self, service: Service, shutdown: CancellationToken) -> Vec<JoinHandle<()>> {
+        let mut tasks = Vec::new();
+        for w in 0..self.inner.cfg.workers.max(1) {
+            let jobs = self.clone();
+            let service = service.clone();
+            let stop = shutdown.clone();
+            let name = format!("{}-{w}", self.inner.worker_prefix);
+            tasks.push(tokio::spawn(async move {
+                jobs.worker(name, service, stop).await
+            }));
+        }
+        let jobs = self.clone();
+        tasks.push(tokio::spawn(async move { jobs.janitor(shutdown).await }));
+        tasks
+    }
+
+    async fn worker(&self, name: String, service: Service, stop: CancellationToken) {
+        let cfg = &self.inner.cfg;
+        while !stop.is_cancelled() {
+            let lease = cfg.lease.as_millis() as i64;
+            match self.store().claim(&name, now_ms(), lease).await {
+                Ok(Some(chunk)) => {
+                    let span = tracing::info_span!(
+                        "job_chunk",
+                        job_id = %chunk.job_id,
+                        chunk = chunk.chunk,
+                        items = chunk.n_items
+                    );
+                    self.run_chunk(&name, &service, chunk)
+                        .instrument(span)
+                        .await;
+                }
+                Ok(None) => {
+                    tokio::select! {
+                        _ = self.inner.wake.notified() => {}
+                        _ = tokio::time::sleep(cfg.poll_interval) => {}
+                        _ = stop.cancelled() => {}
+                    }
+                }
+                Err(e) => {
+                    tracing::warn!(error = %e, "claiming a job chunk failed; retrying");
+                    tokio::select! {
+                        _ = tokio::time::sleep(Duration::from_secs(1)) => {}
+                        _ = stop.cancelled() => {}
+                    }
+                }
+            }
+        }
+    }
+
+    async fn run_chunk(&self, worker: &str, service: &Service, chunk: ClaimedChunk) {
+        let cfg = &self.inner.cfg;
+        let start = Instant::now();
+        let lines: Vec<Vec<u8>> = if chunk.payload.is_empty() {
+            Vec::new()
+        } else {
+            chunk
+                .payload
+                .split(|&b| b == b'\n')
+                .map(<[u8]>::to_vec)
+                .collect()
+        };
+        let n = lines.len();
+        // keep the lease while the chunk computes
+        let renewing = CancellationToken::new();
+        let renewer = {
+            let jobs = self.clone();
+            let chunk = chunk.clone();
+            let worker = worker.to_string();
+            let done = renewing.clone();
+            let every = cfg.lease / 3;
+            tokio::spawn(async move {
+                loop {
+                    tokio::select! {
+                        _ = tokio::time::sleep(every) => {}
+                        _ = done.cancelled() => return,
+                    }
+                    let until = now_ms() + jobs.inner.cfg.lease.as_millis() as i64;
+                    match jobs.store().renew(&chunk, &worker, until).await {
+                        Ok(true) => {}
+                        Ok(false) => {
+                            tracing::warn!(
+                                "the chunk's lease was lost; another worker may re-run it"
+                            );
+                            return;
+                        }
+                        Err(e) => tracing::warn!(error = %e, "renewing a lease failed"),
+                    }
+                }
+            })
+        };
+        let mut results = None;
+        for attempt in 0..3u32 {
+            match service.try_lines(lines.clone()).await {
+                Ok(r) => {
+                    results = Some(r);
+                    break;
+                }
+                Err(e) if attempt < 2 => {
+                    tracing::warn!(error = %e.message, "a job chunk could not run yet; retrying");
+                    tokio::time::sleep(Duration::from_millis(500 << attempt)).await;
+                }
+                Err(e) => {
+                    results = Some(
+                        (0..n)
+                            .map(|_| BatchResult::failed(serde_json::Value::Null, &e))
+                            .collect(),
+                    );
+                }
+            }
+        }
+        let results = results.unwrap_or_default();
+        let items: Vec<ItemResult> = results
+            .iter()
+            .enumerate()
+            .map(|(k, r)| ItemResult {
+                idx: chunk.first_idx + k as u64,
+                ok: r.ok,
+                body: serde_json::to_string(r).unwrap_or_else(|e| {
+                    format!(
+                        "{{\"id\":null,\"ok\":false,\"error\":{{\"code\":\"internal\",\"message\":\"the result could not be encoded: {e}\"}}}}"
+                    )
+                }),
+            })
+            .collect();
+        let failed = items.iter().filter(|r| !r.ok).count() as u64;
+        let compute = start.elapsed();
+        let mut stored = false;
+        for attempt in 0..5u32 {
+            match self
+                .store()
+                .complete(
+                    &chunk,
+                    items.clone(),
+                    now_ms(),
+                    cfg.retention.as_millis() as i64,
+                )
+                .await
+            {
+                Ok(()) => {
+                    stored = true;
+                    break;
+                }
+                Err(e) => {
+                    tracing::warn!(error = %e, attempt, "storing a chunk's results failed");
+                    tokio::time::sleep(Duration::from_millis(200 << attempt)).await;
+                }
+            }
+        }
+        renewing.cancel();
+        let _ = renewer.await;
+        if stored {
+            metrics::counter!("pulso_job_items_total", "outcome" => "ok")
+                .increment(n as u64 - failed);
+            metrics::counter!("pulso_job_items_total", "outcome" => "error").increment(failed);
+            if n > 0 {
+                let per_item = compute.as_secs_f64() / n as f64;
+                metrics::histogram!("pulso_job_item_duration_seconds").record(per_item);
+            }
+            metrics::histogram!("pulso_job_chunk_duration_seconds")
+                .record(start.elapsed().as_secs_f64());
+        } else {
+            tracing::error!(
+                "a chunk's results could not be stored; its lease will expire and it will re-run"
+            );
+        }
+    }
+
+    async fn janitor(&self, stop: CancellationToken) {
+        let cfg = &self.inner.cfg;
+        let gauge_every = Duration::from_secs(5).min(cfg.janitor_interval);
+        let mut last_expiry = Instant::now() - cfg.janitor_interval;
+        loop {
+            if last_expiry.elapsed() >= cfg.janitor_interval {
+                last_expiry = Instant::now();
+                match self.store().expire(now_ms()).await {
+                    Ok(0) => {}
+                    Ok(n) => tracing::info!(jobs = n, "expired jobs deleted"),
+                    Err(e) => tracing::warn!(error = %e, "deleting expired jobs failed"),
+                }
+            }
+            self.update_gauges().await;
+            tokio::select! {
+                _ = tokio::time::sleep(gauge_every) => {}
+                _ = stop.cancelled() => return,
+            }
+        }
+    }
+
+    async fn update_gauges(&self) {
+        if let Ok(depth) = self.store().queue_depth().await {
+            metrics::gauge!("pulso_job_queue_items").set(depth.items as f64);
+            metrics::gauge!("pulso_job_queue_jobs").set(depth.jobs as f64);
+        }
+        if let Ok(counts) = self.store().count_by_status().await {
+            for s in JobStatus::ALL {
+                let n = counts.iter().find(|(k, _)| *k == s).map_or(0, |(_, n)| *n);
+                metrics::gauge!("pulso_jobs", "state" => s.as_str()).set(n as f64);
+            }
+        }
+    }
+}
