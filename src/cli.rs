@@ -56,13 +56,12 @@ fn read_line(input: &mut impl BufRead) -> io::Result<Option<Line>> {
     loop {
         let chunk = input.fill_buf()?;
         if chunk.is_empty() {
-            return Ok(any.then(|| {
-                if too_long {
-                    Line::TooLong
-                } else {
-                    Line::Text(buf)
-                }
-            }));
+            let line = if too_long {
+                Line::TooLong
+            } else {
+                Line::Text(buf)
+            };
+            return Ok(any.then_some(line));
         }
         any = true;
         let (take, done) = match chunk.iter().position(|&b| b == b'\n') {

@@ -34,7 +34,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Serve HTTP/JSON and gRPC (the default).
-    Serve(ServeArgs),
+    Serve(Box<ServeArgs>),
     /// NDJSON requests in (stdin or --input), NDJSON results out (stdout or --output), offline.
     Batch {
         /// Input file (default: standard input).
@@ -61,7 +61,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Some(Command::Serve(args)) => serve(args),
+        Some(Command::Serve(args)) => serve(*args),
         None => serve(cli.serve),
         Some(Command::Batch {
             input,

@@ -88,14 +88,16 @@ pub async fn start(args: &ServeArgs) -> std::io::Result<Running> {
     {
         let service = service.clone();
         let token = shutdown.clone();
+        let jobs_door = jobs.clone();
         tasks.push(tokio::spawn(async move {
             let stop = token.clone();
-            let serving =
-                crate::grpc::serve(
-                    grpc_listener,
-                    service,
-                    async move { stop.cancelled().await },
-                );
+            let serving = crate::grpc::serve_with_health(
+                grpc_listener,
+                service,
+                Some(jobs_door),
+                tonic_health::server::HealthReporter::new(),
+                async move { stop.cancelled().await },
+            );
             let drained = async {
                 token.cancelled().await;
                 tokio::time::sleep(drain).await;

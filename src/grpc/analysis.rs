@@ -100,14 +100,14 @@ fn request_id(metadata: &MetadataMap) -> String {
         .unwrap_or_else(|| uuid::Uuid::new_v4().to_string())
 }
 
-fn set_request_id(metadata: &mut MetadataMap, id: &str) {
+pub(crate) fn set_request_id(metadata: &mut MetadataMap, id: &str) {
     if let Ok(v) = MetadataValue::try_from(id) {
         metadata.insert(REQUEST_ID, v);
     }
 }
 
 /// One call's telemetry: its id, span and start.
-struct Call {
+pub(crate) struct Call {
     method: &'static str,
     request_id: String,
     span: tracing::Span,
@@ -115,7 +115,12 @@ struct Call {
 }
 
 impl Call {
-    fn begin(method: &'static str, op: &'static str, metadata: &MetadataMap) -> Call {
+    /// The call's request id.
+    pub(crate) fn request_id(&self) -> &str {
+        &self.request_id
+    }
+
+    pub(crate) fn begin(method: &'static str, op: &'static str, metadata: &MetadataMap) -> Call {
         let request_id = request_id(metadata);
         let span = tracing::info_span!(
             "grpc",
@@ -134,7 +139,7 @@ impl Call {
     }
 
     /// Records the end: span fields, one event, the metrics.
-    fn finish(&self, code: Code, outcome: &str) {
+    pub(crate) fn finish(&self, code: Code, outcome: &str) {
         let elapsed = self.start.elapsed();
         let latency_ms = elapsed.as_secs_f64() * 1e3;
         self.span.record("outcome", outcome);

@@ -17,7 +17,7 @@
 //! let service = Service::new(&ServiceConfig::default());
 //! let health = tonic_health::server::HealthReporter::new();
 //! let (tx, rx) = tokio::sync::oneshot::channel::<()>();
-//! let server = tokio::spawn(pulso::grpc::serve_with_health(listener, service.clone(), health.clone(), async move {
+//! let server = tokio::spawn(pulso::grpc::serve_with_health(listener, service.clone(), None, health.clone(), async move {
 //!     let _ = rx.await;
 //! }));
 //! // ... draining: NOT_SERVING at once, then stop
@@ -37,6 +37,7 @@
 
 pub mod analysis;
 pub mod convert;
+pub mod jobs;
 pub mod status;
 
 use std::future::Future;
@@ -104,7 +105,7 @@ pub async fn serve(
     service: Service,
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> Result<(), tonic::transport::Error> {
-    serve_with_health(listener, service, HealthReporter::new(), shutdown).await
+    serve_with_health(listener, service, None, HealthReporter::new(), shutdown).await
 }
 
 /// As [`serve`], with a [`HealthReporter`] the caller keeps: [`set_health`] on it
@@ -113,6 +114,7 @@ pub async fn serve(
 pub async fn serve_with_health(
     listener: tokio::net::TcpListener,
     service: Service,
+    jobs: Option<crate::jobs::Jobs>,
     reporter: HealthReporter,
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> Result<(), tonic::transport::Error> {
@@ -138,6 +140,11 @@ pub async fn serve_with_health(
         .max_concurrent_streams(MAX_CONCURRENT_STREAMS)
         .http2_keepalive_interval(Some(HTTP2_KEEPALIVE_INTERVAL))
         .add_service(analysis)
+        .add_optional_service(jobs.map(|j| {
+            pb::jobs_service_server::JobsServiceServer::new(jobs::JobsDoor::new(j))
+                .max_decoding_message_size(MAX_DECODING_MESSAGE_SIZE)
+                .max_encoding_message_size(MAX_ENCODING_MESSAGE_SIZE)
+        }))
         .add_service(health)
         .add_optional_service(reflection_v1())
         .add_optional_service(reflection_v1alpha())

@@ -36,6 +36,7 @@ impl TestServer {
         let handle = tokio::spawn(pulso::grpc::serve_with_health(
             listener,
             service.clone(),
+            None,
             health.clone(),
             async move {
                 let _ = rx.await;

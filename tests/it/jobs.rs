@@ -694,3 +694,97 @@ async fn two_replicas_on_postgres_one_killed_mid_job() {
     check_complete(&c, &b.base, &id, &items).await;
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[tokio::test]
+async fn jobs_over_grpc() {
+    use pulso::grpc::pb;
+    use pulso::grpc::pb::jobs_service_client::JobsServiceClient;
+    let dir = temp_dir("grpc");
+    let srv = spawn(args_with(&dir)).await;
+    let mut c = JobsServiceClient::connect(format!("http://{}", srv.grpc_addr))
+        .await
+        .unwrap();
+    let items: Vec<pb::BatchItem> = mixed_items(300)
+        .into_iter()
+        .map(|v| pb::BatchItem {
+            id: Some(pulso::grpc::convert::json_to_value(v["id"].clone())),
+            op: v["op"].as_str().unwrap().to_string(),
+            params: Some(pulso::grpc::convert::json_to_struct(v["params"].clone()).unwrap()),
+        })
+        .collect();
+    let job = c
+        .submit(pb::SubmitJobRequest {
+            requests: items.clone(),
+            idempotency_key: Some("g-1".into()),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(job.created);
+    assert_eq!(job.total, 300);
+    let again = c
+        .submit(pb::SubmitJobRequest {
+            requests: items.clone(),
+            idempotency_key: Some("g-1".into()),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!((again.id.as_str(), again.created), (job.id.as_str(), false));
+    let e = c
+        .submit(pb::SubmitJobRequest {
+            requests: items[..1].to_vec(),
+            idempotency_key: Some("g-1".into()),
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::AlreadyExists);
+
+    // a followed stream delivers every result in order, then ends
+    let mut stream = c
+        .results(pb::JobResultsRequest {
+            id: job.id.clone(),
+            offset: 0,
+            follow: true,
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    let mut n = 0u64;
+    while let Some(r) = stream.message().await.unwrap() {
+        assert_eq!(
+            pulso::grpc::convert::value_to_json(r.id.unwrap(), "/id").unwrap(),
+            json!(n)
+        );
+        assert_eq!(r.ok, r.error.is_none());
+        n += 1;
+    }
+    assert_eq!(n, 300);
+    let done = c
+        .get(pb::GetJobRequest { id: job.id.clone() })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!((done.status.as_str(), done.completed), ("succeeded", 300));
+
+    // the same results as HTTP gives
+    let http = client();
+    let base = format!("http://{}", srv.http_addr);
+    let paged = all_results(&http, &base, &job.id, 1000).await;
+    assert_eq!(paged.len(), 300);
+
+    let e = c
+        .get(pb::GetJobRequest {
+            id: "missing".into(),
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::NotFound);
+    let e = c
+        .cancel(pb::CancelJobRequest { id: String::new() })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::InvalidArgument);
+    srv.shutdown().await;
+    std::fs::remove_dir_all(dir).ok();
+}

@@ -9,6 +9,7 @@ mod http;
 mod jobs;
 mod openapi;
 mod properties;
+mod stream;
 mod validation;
 
 /// Proptest cases: `PROPTEST_CASES` when set (CI bounds the fuzz run with it), else `default`.

@@ -1,0 +1,228 @@
+//! `pulso.v1.JobsService`: the gRPC door of the async jobs, over the same [`Jobs`] as
+//! `/v1/jobs`. `Results` is a server stream fed by a spawned producer through a bounded
+//! channel (it polls the store while a followed job runs).
+
+use std::time::Duration;
+
+use serde_json::Value;
+use tokio::sync::mpsc;
+use tokio_stream::wrappers::ReceiverStream;
+use tonic::{Code, Status};
+
+use super::analysis::{Call, set_request_id};
+use super::convert::{batch_item_to_json, json_to_struct, json_to_value};
+use super::pb;
+use super::pb::jobs_service_server::JobsService;
+use super::status::to_status;
+use crate::api::jobs::{JobView, check_idempotency_key};
+use crate::error::{ApiError, ErrorKind};
+use crate::jobs::Jobs;
+use crate::jobs::store::now_ms;
+
+/// Full method paths (the `method` label of metrics and spans).
+pub mod methods {
+    /// `Submit`.
+    pub const SUBMIT: &str = "/pulso.v1.JobsService/Submit";
+    /// `Get`.
+    pub const GET: &str = "/pulso.v1.JobsService/Get";
+    /// `Results`.
+    pub const RESULTS: &str = "/pulso.v1.JobsService/Results";
+    /// `Cancel`.
+    pub const CANCEL: &str = "/pulso.v1.JobsService/Cancel";
+}
+
+/// Results buffered between the producer and the HTTP/2 stream.
+const RESULTS_BUFFER: usize = 64;
+/// Rows read from the store at a time.
+const PAGE: u64 = 1_000;
+
+/// The JobsService implementation.
+#[derive(Clone)]
+pub struct JobsDoor {
+    jobs: Jobs,
+}
+
+impl JobsDoor {
+    /// Over the process's jobs.
+    pub fn new(jobs: Jobs) -> Self {
+        JobsDoor { jobs }
+    }
+
+    async fn frame<P, R, Fut>(
+        &self,
+        method: &'static str,
+        request: tonic::Request<P>,
+        work: impl FnOnce(Jobs, P) -> Fut,
+    ) -> Result<tonic::Response<R>, Status>
+    where
+        Fut: Future<Output = Result<R, ApiError>>,
+    {
+        let call = Call::begin(method, "jobs", request.metadata());
+        let result = work(self.jobs.clone(), request.into_inner()).await;
+        match result {
+            Ok(r) => {
+                call.finish(Code::Ok, "ok");
+                let mut resp = tonic::Response::new(r);
+                set_request_id(resp.metadata_mut(), call.request_id());
+                Ok(resp)
+            }
+            Err(e) => {
+                let mut status = to_status(&e);
+                call.finish(status.code(), e.kind.code());
+                set_request_id(status.metadata_mut(), call.request_id());
+                Err(status)
+            }
+        }
+    }
+}
+
+fn job_pb(v: JobView, created: bool) -> pb::Job {
+    pb::Job {
+        id: v.id,
+        status: v.status.as_str().to_string(),
+        total: v.total,
+        completed: v.completed,
+        failed_items: v.failed_items,
+        created_at: v.created_at,
+        started_at: v.started_at,
+        finished_at: v.finished_at,
+        expires_at: v.expires_at,
+        eta_seconds: v.eta_seconds,
+        created,
+    }
+}
+
+/// A stored result line (`{"id", "ok", "result" | "error"}`) as its message.
+pub fn stored_result_to_pb(line: &str) -> pb::BatchResult {
+    let v: Value = serde_json::from_str(line).unwrap_or(Value::Null);
+    let error = v.get("error").map(|e| pb::ErrorBody {
+        code: e["code"].as_str().unwrap_or("internal").to_string(),
+        message: e["message"].as_str().unwrap_or("").to_string(),
+        field: e["field"].as_str().map(str::to_string),
+    });
+    pb::BatchResult {
+        id: Some(json_to_value(v.get("id").cloned().unwrap_or(Value::Null))),
+        ok: v["ok"].as_bool().unwrap_or(false),
+        result: v
+            .get("result")
+            .cloned()
+            .and_then(|r| json_to_struct(r).ok()),
+        error,
+    }
+}
+
+fn require_id(id: &str) -> Result<(), ApiError> {
+    if id.is_empty() {
+        return Err(ApiError::new(ErrorKind::InvalidArgument, "give the job id").with_field("/id"));
+    }
+    Ok(())
+}
+
+#[tonic::async_trait]
+impl JobsService for JobsDoor {
+    async fn submit(
+        &self,
+        request: tonic::Request<pb::SubmitJobRequest>,
+    ) -> Result<tonic::Response<pb::Job>, Status> {
+        self.frame(methods::SUBMIT, request, |jobs, msg| async move {
+            if let Some(k) = &msg.idempotency_key {
+                check_idempotency_key(k).map_err(|e| e.with_field("/idempotency_key"))?;
+            }
+            let max = jobs.config().max_items;
+            if msg.requests.len() > max {
+                return Err(ApiError::new(
+                    ErrorKind::ResourceExhausted,
+                    format!("a job holds at most {max} items (configurable: --max-job-items)"),
+                )
+                .with_field("/requests"));
+            }
+            let mut lines = Vec::with_capacity(msg.requests.len());
+            for (i, item) in msg.requests.into_iter().enumerate() {
+                let v = batch_item_to_json(item)
+                    .map_err(|(_, e)| e.under(&format!("/requests/{i}")))?;
+                lines.push(serde_json::to_vec(&v).unwrap_or_default());
+            }
+            if lines.is_empty() {
+                return Err(ApiError::new(
+                    ErrorKind::InvalidArgument,
+                    "a job needs at least one item",
+                )
+                .with_field("/requests"));
+            }
+            let digest = Jobs::digest(&lines.join(&b'\n'));
+            let accepted = jobs.submit("", msg.idempotency_key, digest, lines).await?;
+            Ok(job_pb(
+                JobView::of(&accepted.job, now_ms()),
+                accepted.created,
+            ))
+        })
+        .await
+    }
+
+    async fn get(
+        &self,
+        request: tonic::Request<pb::GetJobRequest>,
+    ) -> Result<tonic::Response<pb::Job>, Status> {
+        self.frame(methods::GET, request, |jobs, msg| async move {
+            require_id(&msg.id)?;
+            let rec = jobs.get("", &msg.id).await?;
+            Ok(job_pb(JobView::of(&rec, now_ms()), false))
+        })
+        .await
+    }
+
+    async fn cancel(
+        &self,
+        request: tonic::Request<pb::CancelJobRequest>,
+    ) -> Result<tonic::Response<pb::Job>, Status> {
+        self.frame(methods::CANCEL, request, |jobs, msg| async move {
+            require_id(&msg.id)?;
+            let rec = jobs.cancel("", &msg.id).await?;
+            Ok(job_pb(JobView::of(&rec, now_ms()), false))
+        })
+        .await
+    }
+
+    type ResultsStream = ReceiverStream<Result<pb::BatchResult, Status>>;
+
+    async fn results(
+        &self,
+        request: tonic::Request<pb::JobResultsRequest>,
+    ) -> Result<tonic::Response<Self::ResultsStream>, Status> {
+        self.frame(methods::RESULTS, request, |jobs, msg| async move {
+            require_id(&msg.id)?;
+            jobs.get("", &msg.id).await?; // NOT_FOUND before the stream starts
+            let (tx, rx) = mpsc::channel(RESULTS_BUFFER);
+            tokio::spawn(async move {
+                let mut offset = msg.offset;
+                loop {
+                    let (job, rows) = match jobs.results("", &msg.id, offset, PAGE).await {
+                        Ok(r) => r,
+                        Err(e) => {
+                            let _ = tx.send(Err(to_status(&e))).await;
+                            return;
+                        }
+                    };
+                    let got = rows.len();
+                    for (idx, body) in rows {
+                        offset = idx + 1;
+                        if tx.send(Ok(stored_result_to_pb(&body))).await.is_err() {
+                            return; // the client went away
+                        }
+                    }
+                    if got == 0 && job.status.is_terminal() {
+                        offset = offset.saturating_add(PAGE);
+                    }
+                    if offset >= job.total || (!msg.follow && got == 0) {
+                        return;
+                    }
+                    if got == 0 {
+                        tokio::time::sleep(Duration::from_millis(100)).await;
+                    }
+                }
+            });
+            Ok(ReceiverStream::new(rx))
+        })
+        .await
+    }
+}
