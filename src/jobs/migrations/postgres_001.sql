@@ -35,3 +35,7 @@ CREATE TABLE IF NOT EXISTS results (
     body   TEXT NOT NULL,
     PRIMARY KEY (job_id, idx)
 );
+-- results and payloads are written once and read whole: store them out of line without
+-- pglz compression (compressing ~40 KB step responses costs more than it saves here)
+ALTER TABLE results ALTER COLUMN body SET STORAGE EXTERNAL;
+ALTER TABLE chunks ALTER COLUMN payload SET STORAGE EXTERNAL;
