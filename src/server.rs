@@ -138,11 +138,22 @@ pub async fn start(args: &ServeArgs) -> std::io::Result<Running> {
 
 /// Runs until SIGTERM or SIGINT, then drains and returns.
 pub async fn run(args: &ServeArgs) -> std::io::Result<()> {
-    let running = start(args).await?;
+    // Listen for the signals before anything else: as PID 1 in a container a signal without
+    // a handler is ignored, so a SIGTERM that came while the job store opened would be lost
+    // (and the container killed after its stop timeout). One that comes before serving
+    // stops the start (nothing is in flight yet) and exits cleanly.
+    let mut stop = Box::pin(stop_signal());
+    let running = tokio::select! {
+        r = start(args) => r?,
+        _ = &mut stop => {
+            tracing::info!("stopped before serving");
+            return Ok(());
+        }
+    };
     let token = running.shutdown_token();
     let service = running.service.clone();
     tokio::spawn(async move {
-        wait_for_signal().await;
+        stop.await;
         tracing::info!("shutting down: readiness off, draining in-flight requests");
         service.set_ready(false);
         token.cancel();
@@ -152,28 +163,34 @@ pub async fn run(args: &ServeArgs) -> std::io::Result<()> {
     Ok(())
 }
 
-async fn wait_for_signal() {
+/// Registers the SIGTERM and SIGINT handlers now; the future ends at the first of them.
+fn stop_signal() -> impl std::future::Future<Output = ()> + Send + 'static {
     #[cfg(unix)]
     {
         use tokio::signal::unix::{SignalKind, signal};
-        match (
+        let handlers = (
             signal(SignalKind::terminate()),
             signal(SignalKind::interrupt()),
-        ) {
-            (Ok(mut term), Ok(mut int)) => {
-                tokio::select! {
-                    _ = term.recv() => {}
-                    _ = int.recv() => {}
+        );
+        async move {
+            match handlers {
+                (Ok(mut term), Ok(mut int)) => {
+                    tokio::select! {
+                        _ = term.recv() => {}
+                        _ = int.recv() => {}
+                    }
                 }
-            }
-            _ => {
-                let _ = tokio::signal::ctrl_c().await;
+                _ => {
+                    let _ = tokio::signal::ctrl_c().await;
+                }
             }
         }
     }
     #[cfg(not(unix))]
     {
-        let _ = tokio::signal::ctrl_c().await;
+        async {
+            let _ = tokio::signal::ctrl_c().await;
+        }
     }
 }
 
