@@ -75,7 +75,12 @@ cleanup() {
     podman rmi -f "$IMAGE" >/dev/null 2>&1
     if [ "${PULSO_SMOKE_DROP_BASE:-0}" = 1 ]; then podman rmi -f "$BASE_IMAGE" >/dev/null 2>&1; fi
   fi
-  rm -rf "$WORK"
+  # an interrupted debootstrap can leave /proc, /sys (or a bind of /dev) mounted in its root
+  if [ -d "$WORK/rootfs" ]; then
+    awk -v r="$WORK/rootfs" 'index($2, r) == 1 { print $2 }' /proc/mounts | sort -r \
+      | while read -r m; do umount -l "$m"; done
+  fi
+  rm -rf --one-file-system "$WORK"
   if [ "$rc" = 0 ]; then say "PASS"; else say "FAILED (exit $rc)"; fi
   exit "$rc"
 }
