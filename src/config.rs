@@ -116,6 +116,60 @@ pub struct ServeArgs {
     pub limits: LimitArgs,
     #[command(flatten)]
     pub jobs: JobArgs,
+    #[command(flatten)]
+    pub access: AccessArgs,
+}
+
+/// API keys and rate limits.
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct AccessArgs {
+    /// A file of API keys, one `label:hex-sha256` per line (`pulso new-key LABEL` makes
+    /// one). When given, every /v1 request and gRPC call needs `Authorization: Bearer KEY`.
+    #[arg(long, env = "PULSO_API_KEYS_FILE")]
+    pub api_keys_file: Option<std::path::PathBuf>,
+    /// With keys on: the label whose key `/metrics` requires (unset: /metrics stays open).
+    #[arg(long, env = "PULSO_METRICS_KEY_LABEL")]
+    pub metrics_key_label: Option<String>,
+    /// Requests per second per caller (key, or client address without keys); 0 = no limit.
+    #[arg(long, env = "PULSO_RATE_LIMIT_RPS", default_value_t = 0.0)]
+    pub rate_limit_rps: f64,
+    /// Burst of requests per caller (default: one second's worth).
+    #[arg(long, env = "PULSO_RATE_LIMIT_BURST", default_value_t = 0.0)]
+    pub rate_limit_burst: f64,
+    /// Batch and job items per second per caller; 0 = no limit.
+    #[arg(long, env = "PULSO_ITEM_RATE_LIMIT", default_value_t = 0.0)]
+    pub item_rate_limit: f64,
+    /// Burst of items per caller (default: one second's worth).
+    #[arg(long, env = "PULSO_ITEM_RATE_BURST", default_value_t = 0.0)]
+    pub item_rate_burst: f64,
+}
+
+impl AccessArgs {
+    /// The access policy (reads the keys file).
+    pub fn access(&self) -> Result<crate::access::Access, String> {
+        let keys = match &self.api_keys_file {
+            Some(p) => Some(crate::access::ApiKeys::load(p)?),
+            None => None,
+        };
+        for (name, v) in [
+            ("rate-limit-rps", self.rate_limit_rps),
+            ("rate-limit-burst", self.rate_limit_burst),
+            ("item-rate-limit", self.item_rate_limit),
+            ("item-rate-burst", self.item_rate_burst),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("--{name} must be a number >= 0 (got {v})"));
+            }
+        }
+        Ok(crate::access::Access::new(crate::access::AccessConfig {
+            keys,
+            metrics_label: self.metrics_key_label.clone(),
+            requests_per_second: self.rate_limit_rps,
+            request_burst: self.rate_limit_burst,
+            items_per_second: self.item_rate_limit,
+            item_burst: self.item_rate_burst,
+        }))
+    }
 }
 
 /// Settings of the async jobs.
@@ -143,6 +197,16 @@ pub struct JobArgs {
     /// Jobs waiting or running before submissions get 429.
     #[arg(long, env = "PULSO_MAX_QUEUED_JOBS", default_value_t = 1_000)]
     pub max_queued_jobs: u64,
+    /// With API keys: jobs one key may have waiting or running.
+    #[arg(long, env = "PULSO_MAX_QUEUED_JOBS_PER_KEY", default_value_t = 100)]
+    pub max_queued_jobs_per_key: u64,
+    /// With API keys: items one key may have waiting or running.
+    #[arg(
+        long,
+        env = "PULSO_MAX_QUEUED_ITEMS_PER_KEY",
+        default_value_t = 250_000
+    )]
+    pub max_queued_items_per_key: u64,
     /// Chunk workers in this process.
     #[arg(long, env = "PULSO_JOB_WORKERS", default_value_t = 2)]
     pub job_workers: usize,
@@ -168,6 +232,8 @@ impl JobArgs {
             max_body_bytes: self.max_job_body_bytes.max(1),
             max_queued_items: self.max_queued_items,
             max_queued_jobs: self.max_queued_jobs,
+            max_queued_jobs_per_key: self.max_queued_jobs_per_key,
+            max_queued_items_per_key: self.max_queued_items_per_key,
             workers: self.job_workers.max(1),
             chunk_items: self.job_chunk_items.clamp(1, 100_000),
             lease: Duration::from_secs(self.job_lease_seconds.max(1)),

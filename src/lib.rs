@@ -10,6 +10,7 @@
 //! [`core`] is pure mathematics; [`api`] holds the transport-neutral requests, responses,
 //! validation and the one dispatch every door calls; [`grpc`] is the gRPC door (tonic).
 
+pub mod access;
 pub mod api;
 pub mod cli;
 pub mod config;

@@ -47,6 +47,12 @@ enum Command {
         #[command(flatten)]
         limits: LimitArgs,
     },
+    /// Print a new random API key and its keys-file line (`LABEL:sha256`); the key is shown
+    /// once, the file stores only its hash.
+    NewKey {
+        /// The key's label (names the caller in logs, metrics and job ownership).
+        label: String,
+    },
     /// Exit 0 when the service's /healthz answers 200 (for container HEALTHCHECK).
     Healthcheck {
         /// URL to probe (default: http://$PULSO_HTTP_ADDR/healthz, 0.0.0.0 read as 127.0.0.1).
@@ -69,7 +75,20 @@ fn main() -> ExitCode {
             limits,
         }) => batch(input, output, limits),
         Some(Command::Healthcheck { url, timeout }) => healthcheck(url, timeout),
+        Some(Command::NewKey { label }) => new_key(&label),
     }
+}
+
+fn new_key(label: &str) -> ExitCode {
+    let key = pulso::access::new_key();
+    let line = format!("{label}:{}", pulso::access::hash_key(&key));
+    if let Err(e) = pulso::access::ApiKeys::parse(&line) {
+        eprintln!("pulso new-key: {e}");
+        return ExitCode::from(2);
+    }
+    println!("key (give it to the client; it is not stored): {key}");
+    println!("keys-file line (append it to PULSO_API_KEYS_FILE): {line}");
+    ExitCode::SUCCESS
 }
 
 fn serve(args: ServeArgs) -> ExitCode {

@@ -69,11 +69,20 @@ pub async fn start(args: &ServeArgs) -> std::io::Result<Running> {
     let jobs = crate::jobs::Jobs::open(jobs_cfg)
         .await
         .map_err(|e| std::io::Error::other(e.to_string()))?;
+    let access = std::sync::Arc::new(
+        args.access
+            .access()
+            .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidInput, e))?,
+    );
+    if access.keys_required() {
+        tracing::info!("API keys required on /v1 and gRPC");
+    }
     let state = AppState {
         service: service.clone(),
         http: std::sync::Arc::new(args.http_settings()),
         metrics: metrics.clone(),
         jobs: Some(jobs.clone()),
+        access: access.clone(),
     };
     let app = router(state);
     let header_timeout = Duration::from_secs(args.header_timeout_seconds.max(1));
@@ -89,12 +98,14 @@ pub async fn start(args: &ServeArgs) -> std::io::Result<Running> {
         let service = service.clone();
         let token = shutdown.clone();
         let jobs_door = jobs.clone();
+        let grpc_access = access.clone();
         tasks.push(tokio::spawn(async move {
             let stop = token.clone();
             let serving = crate::grpc::serve_with_health(
                 grpc_listener,
                 service,
                 Some(jobs_door),
+                grpc_access,
                 tonic_health::server::HealthReporter::new(),
                 async move { stop.cancelled().await },
             );
@@ -199,9 +210,15 @@ async fn serve_http(
     loop {
         tokio::select! {
             accepted = listener.accept() => match accepted {
-                Ok((stream, _peer)) => {
+                Ok((stream, peer)) => {
                     let _ = stream.set_nodelay(true);
-                    let svc = TowerToHyperService::new(app.clone());
+                    let svc = TowerToHyperService::new(tower::ServiceExt::map_request(
+                        app.clone(),
+                        move |mut r: axum::http::Request<hyper::body::Incoming>| {
+                            r.extensions_mut().insert(crate::http::guard::PeerAddr(peer));
+                            r
+                        },
+                    ));
                     let conn = builder.serve_connection_with_upgrades(TokioIo::new(stream), svc).into_owned();
                     let conn = graceful.watch(conn);
                     tokio::spawn(async move {

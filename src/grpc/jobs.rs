@@ -14,6 +14,7 @@ use super::convert::{batch_item_to_json, json_to_struct, json_to_value};
 use super::pb;
 use super::pb::jobs_service_server::JobsService;
 use super::status::to_status;
+use crate::access::Caller;
 use crate::api::jobs::{JobView, check_idempotency_key};
 use crate::error::{ApiError, ErrorKind};
 use crate::jobs::Jobs;
@@ -40,25 +41,31 @@ const PAGE: u64 = 1_000;
 #[derive(Clone)]
 pub struct JobsDoor {
     jobs: Jobs,
+    access: std::sync::Arc<crate::access::Access>,
 }
 
 impl JobsDoor {
-    /// Over the process's jobs.
-    pub fn new(jobs: Jobs) -> Self {
-        JobsDoor { jobs }
+    /// Over the process's jobs, with its access policy (item rate limits).
+    pub fn new(jobs: Jobs, access: std::sync::Arc<crate::access::Access>) -> Self {
+        JobsDoor { jobs, access }
     }
 
     async fn frame<P, R, Fut>(
         &self,
         method: &'static str,
         request: tonic::Request<P>,
-        work: impl FnOnce(Jobs, P) -> Fut,
+        work: impl FnOnce(Jobs, Caller, P) -> Fut,
     ) -> Result<tonic::Response<R>, Status>
     where
         Fut: Future<Output = Result<R, ApiError>>,
     {
         let call = Call::begin(method, "jobs", request.metadata());
-        let result = work(self.jobs.clone(), request.into_inner()).await;
+        let caller = request
+            .extensions()
+            .get::<Caller>()
+            .cloned()
+            .unwrap_or_default();
+        let result = work(self.jobs.clone(), caller, request.into_inner()).await;
         match result {
             Ok(r) => {
                 call.finish(Code::Ok, "ok");
@@ -124,7 +131,8 @@ impl JobsService for JobsDoor {
         &self,
         request: tonic::Request<pb::SubmitJobRequest>,
     ) -> Result<tonic::Response<pb::Job>, Status> {
-        self.frame(methods::SUBMIT, request, |jobs, msg| async move {
+        let access = self.access.clone();
+        self.frame(methods::SUBMIT, request, |jobs, caller, msg| async move {
             if let Some(k) = &msg.idempotency_key {
                 check_idempotency_key(k).map_err(|e| e.with_field("/idempotency_key"))?;
             }
@@ -149,8 +157,11 @@ impl JobsService for JobsDoor {
                 )
                 .with_field("/requests"));
             }
+            access.admit_items(&caller, lines.len() as u64)?;
             let digest = Jobs::digest(&lines.join(&b'\n'));
-            let accepted = jobs.submit("", msg.idempotency_key, digest, lines).await?;
+            let accepted = jobs
+                .submit(&caller.label, msg.idempotency_key, digest, lines)
+                .await?;
             Ok(job_pb(
                 JobView::of(&accepted.job, now_ms()),
                 accepted.created,
@@ -163,9 +174,9 @@ impl JobsService for JobsDoor {
         &self,
         request: tonic::Request<pb::GetJobRequest>,
     ) -> Result<tonic::Response<pb::Job>, Status> {
-        self.frame(methods::GET, request, |jobs, msg| async move {
+        self.frame(methods::GET, request, |jobs, caller, msg| async move {
             require_id(&msg.id)?;
-            let rec = jobs.get("", &msg.id).await?;
+            let rec = jobs.get(&caller.label, &msg.id).await?;
             Ok(job_pb(JobView::of(&rec, now_ms()), false))
         })
         .await
@@ -175,9 +186,9 @@ impl JobsService for JobsDoor {
         &self,
         request: tonic::Request<pb::CancelJobRequest>,
     ) -> Result<tonic::Response<pb::Job>, Status> {
-        self.frame(methods::CANCEL, request, |jobs, msg| async move {
+        self.frame(methods::CANCEL, request, |jobs, caller, msg| async move {
             require_id(&msg.id)?;
-            let rec = jobs.cancel("", &msg.id).await?;
+            let rec = jobs.cancel(&caller.label, &msg.id).await?;
             Ok(job_pb(JobView::of(&rec, now_ms()), false))
         })
         .await
@@ -189,14 +200,15 @@ impl JobsService for JobsDoor {
         &self,
         request: tonic::Request<pb::JobResultsRequest>,
     ) -> Result<tonic::Response<Self::ResultsStream>, Status> {
-        self.frame(methods::RESULTS, request, |jobs, msg| async move {
+        self.frame(methods::RESULTS, request, |jobs, caller, msg| async move {
             require_id(&msg.id)?;
-            jobs.get("", &msg.id).await?; // NOT_FOUND before the stream starts
+            let who = caller.label;
+            jobs.get(&who, &msg.id).await?; // NOT_FOUND before the stream starts
             let (tx, rx) = mpsc::channel(RESULTS_BUFFER);
             tokio::spawn(async move {
                 let mut offset = msg.offset;
                 loop {
-                    let (job, rows) = match jobs.results("", &msg.id, offset, PAGE).await {
+                    let (job, rows) = match jobs.results(&who, &msg.id, offset, PAGE).await {
                         Ok(r) => r,
                         Err(e) => {
                             let _ = tx.send(Err(to_status(&e))).await;

@@ -17,7 +17,7 @@
 //! let service = Service::new(&ServiceConfig::default());
 //! let health = tonic_health::server::HealthReporter::new();
 //! let (tx, rx) = tokio::sync::oneshot::channel::<()>();
-//! let server = tokio::spawn(pulso::grpc::serve_with_health(listener, service.clone(), None, health.clone(), async move {
+//! let server = tokio::spawn(pulso::grpc::serve_with_health(listener, service.clone(), None, Default::default(), health.clone(), async move {
 //!     let _ = rx.await;
 //! }));
 //! // ... draining: NOT_SERVING at once, then stop
@@ -43,6 +43,7 @@ pub mod status;
 use std::future::Future;
 use std::time::Duration;
 
+use tonic::service::interceptor::InterceptedService;
 use tonic::transport::server::TcpIncoming;
 use tonic_health::ServingStatus;
 use tonic_health::server::{HealthReporter, HealthService};
@@ -105,7 +106,15 @@ pub async fn serve(
     service: Service,
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> Result<(), tonic::transport::Error> {
-    serve_with_health(listener, service, None, HealthReporter::new(), shutdown).await
+    serve_with_health(
+        listener,
+        service,
+        None,
+        Default::default(),
+        HealthReporter::new(),
+        shutdown,
+    )
+    .await
 }
 
 /// As [`serve`], with a [`HealthReporter`] the caller keeps: [`set_health`] on it
@@ -115,6 +124,7 @@ pub async fn serve_with_health(
     listener: tokio::net::TcpListener,
     service: Service,
     jobs: Option<crate::jobs::Jobs>,
+    access: std::sync::Arc<crate::access::Access>,
     reporter: HealthReporter,
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> Result<(), tonic::transport::Error> {
@@ -125,10 +135,12 @@ pub async fn serve_with_health(
     let health = tonic_health::pb::health_server::HealthServer::new(
         HealthService::from_health_reporter(reporter.clone()),
     );
-    let analysis =
+    let analysis = InterceptedService::new(
         pb::analysis_service_server::AnalysisServiceServer::new(analysis::Analysis::new(service))
             .max_decoding_message_size(MAX_DECODING_MESSAGE_SIZE)
-            .max_encoding_message_size(MAX_ENCODING_MESSAGE_SIZE);
+            .max_encoding_message_size(MAX_ENCODING_MESSAGE_SIZE),
+        guard(access.clone()),
+    );
     let incoming = TcpIncoming::from(listener).with_nodelay(Some(true));
     // once shutdown begins, health answers NOT_SERVING while in-flight calls drain
     let draining = reporter;
@@ -141,9 +153,15 @@ pub async fn serve_with_health(
         .http2_keepalive_interval(Some(HTTP2_KEEPALIVE_INTERVAL))
         .add_service(analysis)
         .add_optional_service(jobs.map(|j| {
-            pb::jobs_service_server::JobsServiceServer::new(jobs::JobsDoor::new(j))
+            InterceptedService::new(
+                pb::jobs_service_server::JobsServiceServer::new(jobs::JobsDoor::new(
+                    j,
+                    access.clone(),
+                ))
                 .max_decoding_message_size(MAX_DECODING_MESSAGE_SIZE)
-                .max_encoding_message_size(MAX_ENCODING_MESSAGE_SIZE)
+                .max_encoding_message_size(MAX_ENCODING_MESSAGE_SIZE),
+                guard(access.clone()),
+            )
         }))
         .add_service(health)
         .add_optional_service(reflection_v1())
@@ -152,6 +170,35 @@ pub async fn serve_with_health(
         .await;
     watcher.abort();
     result
+}
+
+/// The access interceptor of the analysis and job services (health and reflection stay
+/// open, like `/healthz` and `/openapi.json`): the `authorization` metadata
+/// (`Bearer <key>`) when keys are on, the per-caller request rate limit; the caller goes
+/// into the request extensions. Refusals are UNAUTHENTICATED / RESOURCE_EXHAUSTED.
+fn guard(
+    access: std::sync::Arc<crate::access::Access>,
+) -> impl FnMut(tonic::Request<()>) -> Result<tonic::Request<()>, tonic::Status> + Clone {
+    move |mut req: tonic::Request<()>| {
+        let authz = req
+            .metadata()
+            .get("authorization")
+            .and_then(|v| v.to_str().ok());
+        let peer = req.remote_addr().map(|a| a.ip());
+        let caller = access.authenticate(authz, peer).map_err(|e| {
+            metrics::counter!("pulso_unauthenticated_total", "door" => "grpc").increment(1);
+            status::to_status(&e)
+        })?;
+        access
+            .admit_request(&caller)
+            .map_err(|e| status::to_status(&e))?;
+        if access.keys_required() {
+            metrics::counter!("pulso_requests_by_key_total", "door" => "grpc", "key" => caller.label.clone())
+                .increment(1);
+        }
+        req.extensions_mut().insert(caller);
+        Ok(req)
+    }
 }
 
 /// Updates the health status on every change of `service.is_ready()` (the service flag

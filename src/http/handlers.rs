@@ -43,10 +43,13 @@ pub async fn batch(
 ) -> Result<Response, ProblemResponse> {
     tracing::Span::current().record("op", "batch");
     if media_type(req.headers()).is_some_and(|mt| is_ndjson(&mt)) {
-        return Ok(super::stream::batch_ndjson(app, req).await);
+        let caller = super::guard::caller_of(req.extensions());
+        return Ok(super::stream::batch_ndjson(app, caller, req).await);
     }
+    let caller = super::guard::caller_of(req.extensions());
     let JsonBody(body) = JsonBody::from_request(req, &app).await?;
     let req: BatchRequest = decode_slice(&body)?;
+    app.access.admit_items(&caller, req.requests.len() as u64)?;
     let results = app.service.batch(req.requests).await?;
     Ok(json_response(&BatchResponse { results }))
 }

@@ -3,6 +3,7 @@
 //! health and readiness, and the OpenAPI document.
 
 pub mod extract;
+pub mod guard;
 pub mod handlers;
 pub mod jobs;
 pub mod observe;
@@ -56,6 +57,8 @@ pub struct AppState {
     pub metrics: PrometheusHandle,
     /// The async jobs (None: the job routes answer 503).
     pub jobs: Option<crate::jobs::Jobs>,
+    /// API keys and rate limits.
+    pub access: Arc<crate::access::Access>,
 }
 
 /// The request-id header.
@@ -91,9 +94,10 @@ pub fn router(state: AppState) -> Router {
                 .layer(SetRequestIdLayer::new(REQUEST_ID, MakeRequestUuid))
                 .layer(PropagateRequestIdLayer::new(REQUEST_ID))
                 .layer(axum::middleware::from_fn_with_state(
-                    state,
+                    state.clone(),
                     observe::observe,
                 ))
+                .layer(axum::middleware::from_fn_with_state(state, guard::guard))
                 .layer(CatchPanicLayer::custom(panic_response)),
         )
 }

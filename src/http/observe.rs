@@ -99,6 +99,7 @@ pub async fn observe(State(_app): State<AppState>, req: Request, next: Next) -> 
         request_id = %request_id,
         trace_id = %trace_id,
         op = tracing::field::Empty,
+        key = tracing::field::Empty,
         c2d_method = tracing::field::Empty,
         order = tracing::field::Empty,
         outcome = tracing::field::Empty,

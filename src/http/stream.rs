@@ -18,6 +18,7 @@ use futures_util::stream::FuturesOrdered;
 use tokio::sync::mpsc;
 
 use super::AppState;
+use crate::access::{Access, Caller};
 use crate::api::batch::{BatchResult, is_blank};
 use crate::error::{ErrorBody, ErrorKind};
 use crate::service::Service;
@@ -82,7 +83,28 @@ fn take_lines(
     }
 }
 
-async fn compute(service: Service, group: Vec<Option<Vec<u8>>>) -> Bytes {
+/// Waits for the caller's item budget (a stream slows to its rate limit), then computes.
+async fn compute(
+    service: Service,
+    access: std::sync::Arc<Access>,
+    caller: Caller,
+    group: Vec<Option<Vec<u8>>>,
+) -> Bytes {
+    loop {
+        match access.admit_items(&caller, group.len() as u64) {
+            Ok(()) => break,
+            Err(e) => match e.retry_after {
+                Some(s) => tokio::time::sleep(Duration::from_secs(s.min(5))).await,
+                None => {
+                    let lines: Vec<Bytes> = group
+                        .iter()
+                        .map(|_| error_line(e.kind, e.message.clone()))
+                        .collect();
+                    return Bytes::from(lines.concat());
+                }
+            },
+        }
+    }
     let mut lines = Vec::with_capacity(group.len());
     let mut too_long = Vec::new();
     for (i, l) in group.into_iter().enumerate() {
@@ -109,11 +131,12 @@ async fn compute(service: Service, group: Vec<Option<Vec<u8>>>) -> Bytes {
 }
 
 /// The streaming batch.
-pub async fn batch_ndjson(app: AppState, req: axum::extract::Request) -> Response {
+pub async fn batch_ndjson(app: AppState, caller: Caller, req: axum::extract::Request) -> Response {
     let max_line = app.http.max_body_bytes;
     let timeout: Duration = app.http.body_timeout;
     let (tx, rx) = mpsc::channel::<Result<Bytes, std::io::Error>>(PIPELINE * 2);
     let service = app.service.clone();
+    let access = app.access.clone();
     let mut body = req.into_body().into_data_stream();
     tokio::spawn(async move {
         let mut buf = BytesMut::new();
@@ -126,7 +149,12 @@ pub async fn batch_ndjson(app: AppState, req: axum::extract::Request) -> Respons
             while pending.len() >= GROUP || (done && !pending.is_empty()) {
                 let take = pending.len().min(GROUP);
                 let group: Vec<_> = pending.drain(..take).collect();
-                inflight.push_back(compute(service.clone(), group));
+                inflight.push_back(compute(
+                    service.clone(),
+                    access.clone(),
+                    caller.clone(),
+                    group,
+                ));
                 if inflight.len() >= PIPELINE {
                     break;
                 }
@@ -164,7 +192,12 @@ pub async fn batch_ndjson(app: AppState, req: axum::extract::Request) -> Respons
                     take_lines(&mut buf, max_line, &mut pending, &mut skipping);
                     if !pending.is_empty() && pending.len() < GROUP && inflight.is_empty() {
                         let group: Vec<_> = std::mem::take(&mut pending);
-                        inflight.push_back(compute(service.clone(), group));
+                        inflight.push_back(compute(
+                            service.clone(),
+                            access.clone(),
+                            caller.clone(),
+                            group,
+                        ));
                     }
                 }
                 Ok(Some(Err(e))) => {

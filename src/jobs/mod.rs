@@ -69,6 +69,10 @@ pub struct JobsConfig {
     pub max_queued_items: u64,
     /// Jobs waiting or running before submissions get 429.
     pub max_queued_jobs: u64,
+    /// Jobs one owner (API key) may have waiting or running.
+    pub max_queued_jobs_per_key: u64,
+    /// Items one owner (API key) may have waiting or running.
+    pub max_queued_items_per_key: u64,
     /// Concurrent chunk workers in this process.
     pub workers: usize,
     /// Items per chunk.
@@ -90,6 +94,8 @@ impl Default for JobsConfig {
             max_body_bytes: 256 * 1024 * 1024,
             max_queued_items: 1_000_000,
             max_queued_jobs: 1_000,
+            max_queued_jobs_per_key: 100,
+            max_queued_items_per_key: 250_000,
             workers: 2,
             chunk_items: 256,
             lease: Duration::from_secs(15),
@@ -208,6 +214,23 @@ impl Jobs {
                 ),
             )
             .retry_after(5));
+        }
+        if !owner.is_empty() {
+            let mine = self.store().owner_depth(owner).await.map_err(store_error)?;
+            if mine.jobs >= cfg.max_queued_jobs_per_key
+                || mine.items + items.len() as u64 > cfg.max_queued_items_per_key
+            {
+                metrics::counter!("pulso_jobs_rejected_total", "reason" => "key_queue_full")
+                    .increment(1);
+                return Err(ApiError::new(
+                    ErrorKind::ResourceExhausted,
+                    format!(
+                        "this key has {} jobs ({} items) waiting; its limits are {} jobs and {} items; retry when some finish",
+                        mine.jobs, mine.items, cfg.max_queued_jobs_per_key, cfg.max_queued_items_per_key
+                    ),
+                )
+                .retry_after(5));
+            }
         }
         let total = items.len() as u64;
         let mut chunks = Vec::with_capacity(items.len().div_ceil(cfg.chunk_items.max(1)));

@@ -422,6 +422,22 @@ impl JobStore for PgStore {
         }))
     }
 
+    fn owner_depth<'a>(&'a self, owner: &'a str) -> StoreFuture<'a, QueueDepth> {
+        Box::pin(self.with(async move |client| {
+            let r = client
+                .query_one(
+                    "SELECT COUNT(*), COALESCE(SUM(total - completed), 0)::bigint FROM jobs \
+                     WHERE owner = $1 AND status IN ('queued', 'running')",
+                    &[&owner],
+                )
+                .await?;
+            Ok(QueueDepth {
+                jobs: r.try_get::<_, i64>(0)? as u64,
+                items: r.try_get::<_, i64>(1)?.max(0) as u64,
+            })
+        }))
+    }
+
     fn count_by_status(&self) -> StoreFuture<'_, Vec<(JobStatus, u64)>> {
         Box::pin(self.with(async move |client| {
             let rows = client

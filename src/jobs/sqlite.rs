@@ -409,6 +409,22 @@ impl JobStore for SqliteStore {
         })
     }
 
+    fn owner_depth<'a>(&'a self, owner: &'a str) -> StoreFuture<'a, QueueDepth> {
+        let owner = owner.to_string();
+        self.run(move |conn| {
+            let (jobs, items): (i64, i64) = conn.query_row(
+                "SELECT COUNT(*), COALESCE(SUM(total - completed), 0) FROM jobs \
+                 WHERE owner = ?1 AND status IN ('queued', 'running')",
+                params![owner],
+                |r| Ok((r.get(0)?, r.get(1)?)),
+            )?;
+            Ok(QueueDepth {
+                jobs: jobs as u64,
+                items: items.max(0) as u64,
+            })
+        })
+    }
+
     fn count_by_status(&self) -> StoreFuture<'_, Vec<(JobStatus, u64)>> {
         self.run(|conn| {
             let mut q = conn.prepare_cached("SELECT status, COUNT(*) FROM jobs GROUP BY status")?;

@@ -255,6 +255,9 @@ pub trait JobStore: Send + Sync {
     /// Jobs and items waiting or running.
     fn queue_depth(&self) -> StoreFuture<'_, QueueDepth>;
 
+    /// Jobs and items waiting or running of one owner.
+    fn owner_depth<'a>(&'a self, owner: &'a str) -> StoreFuture<'a, QueueDepth>;
+
     /// Jobs per status (for the gauge).
     fn count_by_status(&self) -> StoreFuture<'_, Vec<(JobStatus, u64)>>;
 }

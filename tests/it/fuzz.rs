@@ -161,6 +161,7 @@ fn mutated_bodies_through_the_router_never_5xx() {
         http: std::sync::Arc::new(HttpSettings::default()),
         metrics: pulso::telemetry::metrics_handle(),
         jobs: None,
+        access: Default::default(),
     };
     let app = router(state);
     let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {

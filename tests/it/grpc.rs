@@ -37,6 +37,7 @@ impl TestServer {
             listener,
             service.clone(),
             None,
+            Default::default(),
             health.clone(),
             async move {
                 let _ = rx.await;

@@ -9,6 +9,7 @@ mod http;
 mod jobs;
 mod openapi;
 mod properties;
+mod security;
 mod stream;
 mod validation;
 
