@@ -8,6 +8,7 @@ use crate::api::analyze::{AnalyzeRequest, AnalyzeResponse};
 use crate::api::batch::{BatchRequest, BatchResponse};
 use crate::api::c2d::{C2dRequest, C2dResponse};
 use crate::api::feedback::{FeedbackRequest, FeedbackResponse};
+use crate::api::jobs::JobView;
 use crate::api::frequency::{FrequencyRequest, FrequencyResponse};
 use crate::api::margins::{MarginsRequest, MarginsResponse};
 use crate::api::step::{StepRequest, StepResponse};
@@ -96,6 +97,61 @@ op_path!(
 #[allow(dead_code)]
 fn echo() {}
 
+#[utoipa::path(
+    post,
+    path = "/v1/jobs",
+    summary = "Store a job of batch items (JSON {\"requests\": [...]} or NDJSON lines); it runs in the background on any replica",
+    params(("Idempotency-Key" = Option<String>, Header, description = "The same key and body return the same job; another body is a 409")),
+    request_body(content = BatchRequest, content_type = "application/json"),
+    responses(
+        (status = 202, description = "Accepted (Location: /v1/jobs/{id})", body = JobView),
+        (status = 200, description = "The job an idempotency key already names", body = JobView),
+        (status = 409, description = "The idempotency key names a job with another body", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "More items or bytes than a job holds", body = Problem, content_type = "application/problem+json"),
+        (status = 429, description = "The queue is full (Retry-After)", body = Problem, content_type = "application/problem+json")
+    ),
+    tag = "jobs"
+)]
+#[allow(dead_code)]
+fn jobs_submit() {}
+
+#[utoipa::path(
+    get,
+    path = "/v1/jobs/{id}",
+    summary = "A job's status, counters, timestamps and ETA",
+    params(("id" = String, Path, description = "The job id")),
+    responses((status = 200, description = "The job", body = JobView), (status = 404, description = "Unknown, expired or not yours", body = Problem, content_type = "application/problem+json")),
+    tag = "jobs"
+)]
+#[allow(dead_code)]
+fn jobs_get() {}
+
+#[utoipa::path(
+    delete,
+    path = "/v1/jobs/{id}",
+    summary = "Cancel a job: items not started are not run (a finished job is left as it is)",
+    params(("id" = String, Path, description = "The job id")),
+    responses((status = 200, description = "The job after the request", body = JobView), (status = 404, description = "Unknown, expired or not yours", body = Problem, content_type = "application/problem+json")),
+    tag = "jobs"
+)]
+#[allow(dead_code)]
+fn jobs_cancel() {}
+
+#[utoipa::path(
+    get,
+    path = "/v1/jobs/{id}/results",
+    summary = "Results in input order: a JSON page {id, status, total, completed, offset, limit, next_offset, results}, or with Accept: application/x-ndjson every result from offset on as it becomes available, until the job is over",
+    params(
+        ("id" = String, Path, description = "The job id"),
+        ("offset" = Option<u64>, Query, description = "First item index (default 0)"),
+        ("limit" = Option<u64>, Query, description = "Items per page (default 1000, at most 10000; a page also stops at 16 MiB)")
+    ),
+    responses((status = 200, description = "A page of results (while the job runs: the consecutive run from offset)"), (status = 404, description = "Unknown, expired or not yours", body = Problem, content_type = "application/problem+json")),
+    tag = "jobs"
+)]
+#[allow(dead_code)]
+fn jobs_results() {}
+
 #[utoipa::path(get, path = "/healthz", responses((status = 200, description = "Alive")), tag = "service")]
 #[allow(dead_code)]
 fn healthz() {}
@@ -117,9 +173,10 @@ fn metrics() {}
         license(name = "MIT OR Apache-2.0")
     ),
     paths(
-        c2d, feedback, margins, step, analyze, frequency, batch, echo, healthz, readyz, metrics
+        c2d, feedback, margins, step, analyze, frequency, batch, echo, jobs_submit, jobs_get,
+        jobs_cancel, jobs_results, healthz, readyz, metrics
     ),
-    components(schemas(Problem))
+    components(schemas(Problem, JobView))
 )]
 pub struct ApiDoc;
 
