@@ -93,10 +93,11 @@ fn new_key(label: &str) -> ExitCode {
 
 fn serve(args: ServeArgs) -> ExitCode {
     pulso::telemetry::init_tracing(args.log_format);
-    let rt = match tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-    {
+    let mut builder = tokio::runtime::Builder::new_multi_thread();
+    if args.io_threads > 0 {
+        builder.worker_threads(args.io_threads);
+    }
+    let rt = match builder.enable_all().build() {
         Ok(rt) => rt,
         Err(e) => {
             eprintln!("pulso: cannot start the runtime: {e}");

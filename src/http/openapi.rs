@@ -8,8 +8,8 @@ use crate::api::analyze::{AnalyzeRequest, AnalyzeResponse};
 use crate::api::batch::{BatchRequest, BatchResponse};
 use crate::api::c2d::{C2dRequest, C2dResponse};
 use crate::api::feedback::{FeedbackRequest, FeedbackResponse};
-use crate::api::jobs::JobView;
 use crate::api::frequency::{FrequencyRequest, FrequencyResponse};
+use crate::api::jobs::JobView;
 use crate::api::margins::{MarginsRequest, MarginsResponse};
 use crate::api::step::{StepRequest, StepResponse};
 
@@ -173,8 +173,21 @@ fn metrics() {}
         license(name = "MIT OR Apache-2.0")
     ),
     paths(
-        c2d, feedback, margins, step, analyze, frequency, batch, echo, jobs_submit, jobs_get,
-        jobs_cancel, jobs_results, healthz, readyz, metrics
+        c2d,
+        feedback,
+        margins,
+        step,
+        analyze,
+        frequency,
+        batch,
+        echo,
+        jobs_submit,
+        jobs_get,
+        jobs_cancel,
+        jobs_results,
+        healthz,
+        readyz,
+        metrics
     ),
     components(schemas(Problem, JobView))
 )]
