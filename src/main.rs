@@ -92,7 +92,6 @@ fn new_key(label: &str) -> ExitCode {
 }
 
 fn serve(args: ServeArgs) -> ExitCode {
-    pulso::telemetry::init_tracing(args.log_format);
     let mut builder = tokio::runtime::Builder::new_multi_thread();
     if args.io_threads > 0 {
         builder.worker_threads(args.io_threads);
@@ -104,7 +103,11 @@ fn serve(args: ServeArgs) -> ExitCode {
             return ExitCode::from(1);
         }
     };
-    match rt.block_on(pulso::server::run(&args)) {
+    let result = rt.block_on(async {
+        let _tracing = pulso::telemetry::init_tracing(args.log_format);
+        pulso::server::run(&args).await
+    });
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("pulso: {e}");

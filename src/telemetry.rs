@@ -1,5 +1,6 @@
-//! Tracing (`RUST_LOG` filter; `PULSO_LOG_FORMAT=json` for JSON lines) and the process-wide
-//! Prometheus recorder.
+//! Tracing (`RUST_LOG` filter; `PULSO_LOG_FORMAT=json` for JSON lines; with the `otel`
+//! feature, OTLP/gRPC export of the spans when `OTEL_EXPORTER_OTLP_ENDPOINT` is set) and
+//! the process-wide Prometheus recorder.
 
 use std::sync::OnceLock;
 
@@ -8,20 +9,95 @@ use tracing_subscriber::EnvFilter;
 
 use crate::config::LogFormat;
 
-/// Installs the tracing subscriber (once; later calls do nothing).
-pub fn init_tracing(format: LogFormat) {
+/// Flushes the exported spans when dropped (at the end of `serve`).
+#[must_use = "dropping the guard ends the span export"]
+pub struct TracingGuard {
+    #[cfg(feature = "otel")]
+    provider: Option<opentelemetry_sdk::trace::SdkTracerProvider>,
+}
+
+impl Drop for TracingGuard {
+    fn drop(&mut self) {
+        #[cfg(feature = "otel")]
+        if let Some(p) = self.provider.take() {
+            let _ = p.shutdown();
+        }
+    }
+}
+
+/// Installs the tracing subscriber (once; later calls do nothing). Call it inside the
+/// Tokio runtime: the OTLP exporter's channel lives there.
+pub fn init_tracing(format: LogFormat) -> TracingGuard {
+    use tracing_subscriber::Layer;
+    use tracing_subscriber::layer::SubscriberExt;
+    use tracing_subscriber::util::SubscriberInitExt;
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
-    let builder = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr);
-    let _ = match format {
-        LogFormat::Json => builder
+    let fmt_layer = match format {
+        LogFormat::Json => tracing_subscriber::fmt::layer()
             .json()
             .flatten_event(true)
             .with_current_span(true)
-            .try_init(),
-        LogFormat::Text => builder.try_init(),
+            .with_writer(std::io::stderr)
+            .boxed(),
+        LogFormat::Text => tracing_subscriber::fmt::layer()
+            .with_writer(std::io::stderr)
+            .boxed(),
     };
+    let registry = tracing_subscriber::registry().with(filter).with(fmt_layer);
+    #[cfg(feature = "otel")]
+    {
+        let (layer, provider) = otel::layer();
+        let _ = registry.with(layer).try_init();
+        TracingGuard { provider }
+    }
+    #[cfg(not(feature = "otel"))]
+    {
+        let _ = registry.try_init();
+        TracingGuard {}
+    }
+}
+
+#[cfg(feature = "otel")]
+mod otel {
+    use opentelemetry::trace::TracerProvider as _;
+    use opentelemetry_sdk::trace::SdkTracerProvider;
+
+    /// The OTLP layer when `OTEL_EXPORTER_OTLP_ENDPOINT` is set (the exporter reads it and
+    /// the other standard `OTEL_*` variables), else nothing.
+    pub fn layer<S>() -> (
+        Option<tracing_opentelemetry::OpenTelemetryLayer<S, opentelemetry_sdk::trace::Tracer>>,
+        Option<SdkTracerProvider>,
+    )
+    where
+        S: tracing::Subscriber + for<'a> tracing_subscriber::registry::LookupSpan<'a>,
+    {
+        if std::env::var_os("OTEL_EXPORTER_OTLP_ENDPOINT").is_none() {
+            return (None, None);
+        }
+        let exporter = match opentelemetry_otlp::SpanExporter::builder()
+            .with_tonic()
+            .build()
+        {
+            Ok(e) => e,
+            Err(e) => {
+                eprintln!("pulso: OTLP export is off: {e}");
+                return (None, None);
+            }
+        };
+        let provider = SdkTracerProvider::builder()
+            .with_batch_exporter(exporter)
+            .with_resource(
+                opentelemetry_sdk::Resource::builder()
+                    .with_service_name("pulso")
+                    .build(),
+            )
+            .build();
+        let tracer = provider.tracer("pulso");
+        (
+            Some(tracing_opentelemetry::layer().with_tracer(tracer)),
+            Some(provider),
+        )
+    }
 }
 
 /// Latency buckets (seconds): 25 µs to 30 s.
