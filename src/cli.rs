@@ -18,7 +18,7 @@ use crate::error::{ErrorBody, ErrorKind};
 pub const MAX_LINE_BYTES: usize = 16 * 1024 * 1024;
 
 /// Lines computed together (bounds memory: one block of requests and results at a time).
-pub const BLOCK_LINES: usize = 4096;
+pub const BLOCK_LINES: usize = 1024;
 
 /// Counts of a batch run.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -129,7 +129,6 @@ pub fn run_batch_with(
     });
     let mut summary = Summary::default();
     let mut block: Vec<Line> = Vec::with_capacity(BLOCK_LINES);
-    let mut out = Vec::with_capacity(1 << 20);
     loop {
         block.clear();
         let mut eof = false;
@@ -143,23 +142,33 @@ pub fn run_batch_with(
                 Some(l) => block.push(l),
             }
         }
-        let results: Vec<BatchResult> = block
+        // compute and encode in parallel (encoding a long response costs as much as
+        // computing it); write in input order
+        let results: Vec<(bool, Vec<u8>)> = block
             .par_iter()
-            .map(|l| match l {
-                Line::Text(t) => run_line(t, limits),
-                Line::TooLong => too_long_result(),
+            .map(|l| {
+                let r: BatchResult = match l {
+                    Line::Text(t) => run_line(t, limits),
+                    Line::TooLong => too_long_result(),
+                };
+                let mut line = Vec::with_capacity(256);
+                if serde_json::to_writer(&mut line, &r).is_err() {
+                    line.clear();
+                    line.extend_from_slice(
+                        br#"{"id":null,"ok":false,"error":{"code":"internal","message":"the result could not be encoded"}}"#,
+                    );
+                }
+                line.push(b'\n');
+                (r.ok, line)
             })
             .collect();
-        out.clear();
-        for r in &results {
+        for (ok, line) in &results {
             summary.items += 1;
-            if !r.ok {
+            if !ok {
                 summary.failed += 1;
             }
-            serde_json::to_writer(&mut out, r)?;
-            out.push(b'\n');
+            output.write_all(line)?;
         }
-        output.write_all(&out)?;
         if let Some(b) = &bar {
             b.set_position(summary.items);
         }
