@@ -17,6 +17,7 @@ pub mod core;
 pub mod error;
 pub mod grpc;
 pub mod http;
+pub mod plot;
 pub mod server;
 pub mod service;
 pub mod telemetry;

@@ -1,0 +1,445 @@
+//! The step plot: y(t) of every system (discrete ones as stairs with their samples), and
+//! for each the steady-state line, the settling band, the rise-time, settling-time and peak
+//! markers; their values in a box. Every number comes from the `step` operation.
+
+use plotters::backend::SVGBackend;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, VPos};
+
+use super::geom::{
+    self, Axis, Frame, LegendEntry, Shape, band, extent, footer, footer_height, legend,
+    legend_height, marker, padded, polyline, text, title, user_or,
+};
+use super::style::{self, GRID_BOLD, GRID_LIGHT, INK, Meta, Styles, TRACE_COLORS, num, tick};
+use super::{PlotOptions, Source, run_step, sources};
+use crate::api::Limits;
+use crate::api::step::{StepRequest, StepResponse};
+use crate::error::ApiError;
+
+/// Most samples drawn with a marker each (beyond, the stairs alone).
+const MAX_SAMPLE_MARKERS: usize = 150;
+
+/// The response's value at time `t` (linear between samples; a discrete response holds
+/// its sample).
+fn value_at(r: &StepResponse, t: f64, discrete: bool) -> Option<f64> {
+    let i = r.t.partition_point(|x| *x <= t);
+    if i == 0 {
+        return r.y.first().copied();
+    }
+    let (t0, y0) = (r.t[i - 1], r.y[i - 1]);
+    if discrete || i >= r.t.len() {
+        return Some(y0);
+    }
+    let (t1, y1) = (r.t[i], r.y[i]);
+    if t1 > t0 {
+        Some(y0 + (y1 - y0) * (t - t0) / (t1 - t0))
+    } else {
+        Some(y0)
+    }
+}
+
+/// The first time the response reaches `level` (sgn·(y − level) ≥ 0), interpolated between
+/// samples (continuous) or at the sample (discrete).
+fn first_reach(r: &StepResponse, level: f64, sgn: f64, discrete: bool) -> Option<f64> {
+    let k = r.y.iter().position(|y| sgn * (y - level) >= 0.0)?;
+    if discrete || k == 0 {
+        return Some(r.t[k]);
+    }
+    let (t0, y0, t1, y1) = (r.t[k - 1], r.y[k - 1], r.t[k], r.y[k]);
+    if y1 != y0 {
+        Some(t0 + (level - y0) / (y1 - y0) * (t1 - t0))
+    } else {
+        Some(t1)
+    }
+}
+
+/// The stairs of a discrete response: each sample held to the next instant.
+fn stairs(r: &StepResponse) -> Vec<(f64, f64)> {
+    let mut out = Vec::with_capacity(2 * r.t.len());
+    for k in 0..r.t.len() {
+        out.push((r.t[k], r.y[k]));
+        if let Some(&tn) = r.t.get(k + 1) {
+            out.push((tn, r.y[k]));
+        }
+    }
+    out
+}
+
+/// One line of the values box.
+fn values_line(r: &StepResponse) -> String {
+    if !r.stable {
+        return "unstable: no step information".into();
+    }
+    let i = &r.info;
+    let mut parts = Vec::new();
+    let s = |v: Option<f64>| v.map_or("—".to_string(), num);
+    parts.push(format!("Tr {} s", s(i.rise_time)));
+    parts.push(format!("Ts {} s", s(i.settling_time)));
+    if let (Some(p), Some(t)) = (i.peak, i.peak_time) {
+        parts.push(format!("peak {} at {} s", num(p), num(t)));
+    }
+    if let Some(o) = i.overshoot {
+        parts.push(format!("OS {} %", num(o)));
+    }
+    parts.push(format!("y∞ {}", s(i.steady_state)));
+    parts.join(" · ")
+}
+
+fn describe(src: &Source, r: &StepResponse, tol: f64) -> String {
+    if !r.stable {
+        return format!(
+            "{}: unstable (poles not strictly stable), no step information",
+            src.label
+        );
+    }
+    let i = &r.info;
+    let s = |v: Option<f64>| v.map_or("none".to_string(), num);
+    format!(
+        "{}: rise time {} s, settling time {} s (±{} %), peak {} at {} s, overshoot {} %, steady state {}",
+        src.label,
+        s(i.rise_time),
+        s(i.settling_time),
+        num(100.0 * tol),
+        s(i.peak),
+        s(i.peak_time),
+        s(i.overshoot),
+        s(i.steady_state)
+    )
+}
+
+/// Renders the step plot of a validated request.
+pub(crate) fn render(
+    r: &StepRequest,
+    o: &PlotOptions,
+    limits: &Limits,
+) -> Result<String, ApiError> {
+    let srcs = sources(&r.system, o, limits)?;
+    let mut runs: Vec<StepResponse> = Vec::with_capacity(srcs.len());
+    runs.push(run_step(r.clone(), &srcs[0], limits)?);
+    let t_end = runs[0].t.last().copied().filter(|t| *t > 0.0);
+    for s in &srcs[1..] {
+        let both_continuous = !srcs[0].discrete() && !s.discrete();
+        let req = StepRequest {
+            system: s.spec.clone(),
+            t_final: r.t_final.or(t_end),
+            dt: r.dt.filter(|_| both_continuous),
+            n_points: r.n_points.filter(|_| both_continuous),
+            settling_tolerance: r.settling_tolerance,
+            rise_time_limits: r.rise_time_limits.clone(),
+            amplitude: r.amplitude,
+        };
+        runs.push(run_step(req, s, limits)?);
+    }
+    let tol = r.settling_tolerance.unwrap_or(0.02);
+    let (r_lo, r_hi) = match r.rise_time_limits.as_deref() {
+        Some([a, b]) => (*a, *b),
+        _ => (0.1, 0.9),
+    };
+
+    let w = o.width.unwrap_or(super::DEFAULT_WIDTH);
+    let h = o.height.unwrap_or(super::DEFAULT_HEIGHT);
+    let title_text = o.title.clone().unwrap_or_else(|| "Step response".into());
+
+    // ranges
+    let t_max = runs
+        .iter()
+        .filter_map(|r| r.t.last().copied())
+        .fold(0.0f64, f64::max);
+    let x_auto = if t_max > 0.0 {
+        (0.0, t_max)
+    } else {
+        (0.0, 1.0)
+    };
+    let mut ys: Vec<f64> = vec![0.0];
+    for run in &runs {
+        ys.extend(run.y.iter().copied());
+        if run.stable
+            && let Some(yf) = run.info.steady_state
+        {
+            ys.push(yf + tol * yf.abs());
+            ys.push(yf - tol * yf.abs());
+        }
+    }
+    let (ylo, yhi) = extent(ys).unwrap_or((0.0, 1.0));
+    let y_auto = padded(ylo, yhi, 0.07);
+    let (x0, x1) = user_or(&o.x_range, x_auto);
+    let (y0, y1) = user_or(&o.y_range, y_auto);
+
+    let mut styles = Styles::new();
+    let colors: Vec<RGBColor> = (0..srcs.len()).map(|i| styles.trace(i)).collect();
+    let entries: Vec<LegendEntry> = srcs
+        .iter()
+        .enumerate()
+        .map(|(i, s)| LegendEntry {
+            color: colors[i],
+            width: style::trace_width(i),
+            shape: s.discrete().then(|| geom::trace_shape(i)),
+            label: s.label.clone(),
+        })
+        .collect();
+
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
+        root.fill(&style::BACKGROUND).map_err(geom::draw_err)?;
+        title(&root, &mut styles, w, &title_text)?;
+        let top = geom::TITLE_BAND;
+        legend(&root, &mut styles, w, top, &entries)?;
+        let chart_top = top + legend_height(entries.len());
+        let area = root.margin(chart_top, footer_height(runs.len()), 0, 0);
+        let mut chart = ChartBuilder::on(&area)
+            .margin(10)
+            .margin_right(28)
+            .x_label_area_size(48)
+            .y_label_area_size(72)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(geom::draw_err)?;
+        let xf = |v: &f64| tick(*v);
+        let yf = |v: &f64| tick(*v);
+        chart
+            .configure_mesh()
+            .x_desc("time t (s)")
+            .y_desc("output y(t)")
+            .axis_desc_style(style::label_font())
+            .label_style(style::tick_font())
+            .bold_line_style(GRID_BOLD)
+            .light_line_style(GRID_LIGHT)
+            .max_light_lines(4)
+            .axis_style(INK)
+            .x_labels(10)
+            .y_labels(8)
+            .x_label_formatter(&xf)
+            .y_label_formatter(&yf)
+            .draw()
+            .map_err(geom::draw_err)?;
+        let f = Frame::new(
+            Axis::linear(x0, x1),
+            Axis::linear(y0, y1),
+            &chart.plotting_area().get_pixel_range(),
+        );
+
+        // bands and steady-state lines first, under the traces
+        for (i, run) in runs.iter().enumerate() {
+            let Some(yf) = run.info.steady_state.filter(|_| run.stable) else {
+                continue;
+            };
+            let base = TRACE_COLORS[i % TRACE_COLORS.len()];
+            let bc = styles.role(
+                format!("settling-band settling-band-{i}"),
+                base,
+                Some("4 3"),
+            );
+            let beta = tol * yf.abs();
+            band(&root, &f, (x0, yf - beta), (x1, yf + beta), bc, 0.12)?;
+            for y in [yf - beta, yf + beta] {
+                polyline(&root, &f, [(x0, y), (x1, y)], bc, 1)?;
+            }
+            let sc = styles.role(
+                format!("steady-state steady-state-{i}"),
+                style::lighten(base, 0.25),
+                Some("7 4"),
+            );
+            polyline(&root, &f, [(x0, yf), (x1, yf)], sc, 1)?;
+            if i == 0 {
+                // right end, just outside the band
+                let p = f.px(x1, yf);
+                let off = beta_px(&f, beta) + 3.0;
+                let (y, v) = if yf >= 0.0 {
+                    (p.1 - off, VPos::Bottom)
+                } else {
+                    (p.1 + off, VPos::Top)
+                };
+                text(
+                    &root,
+                    (p.0 - 4.0, y),
+                    &format!("y∞ = {} (±{} %)", num(yf), num(100.0 * tol)),
+                    style::note_font(sc),
+                    HPos::Right,
+                    v,
+                )?;
+            }
+        }
+
+        // traces
+        for (i, (run, s)) in runs.iter().zip(&srcs).enumerate() {
+            let pts: Vec<(f64, f64)> = if s.discrete() {
+                stairs(run)
+            } else {
+                run.t.iter().copied().zip(run.y.iter().copied()).collect()
+            };
+            polyline(&root, &f, pts, colors[i], style::trace_width(i))?;
+            if s.discrete() {
+                let visible: Vec<(f64, f64)> = run
+                    .t
+                    .iter()
+                    .copied()
+                    .zip(run.y.iter().copied())
+                    .filter(|(t, y)| f.contains(*t, *y))
+                    .collect();
+                if visible.len() <= MAX_SAMPLE_MARKERS {
+                    let mc = styles.role(
+                        format!("samples samples-{i}"),
+                        TRACE_COLORS[i % TRACE_COLORS.len()],
+                        None,
+                    );
+                    for (t, y) in visible {
+                        marker(&root, &f, f.px(t, y), geom::trace_shape(i), 3, mc, 2)?;
+                    }
+                }
+            }
+        }
+
+        // markers: rise time, settling time, peak
+        for (i, (run, s)) in runs.iter().zip(&srcs).enumerate() {
+            if !run.stable {
+                continue;
+            }
+            let Some(yf) = run.info.steady_state else {
+                continue;
+            };
+            let base = TRACE_COLORS[i % TRACE_COLORS.len()];
+            let main = i == 0;
+            let sgn = if yf < 0.0 { -1.0 } else { 1.0 };
+            if let Some(tr) = run.info.rise_time
+                && yf != 0.0
+            {
+                let rc = styles.role(format!("rise-time rise-time-{i}"), base, Some("2 2"));
+                let (ylo, yhi) = (r_lo * yf, r_hi * yf);
+                if let Some(thi) = first_reach(run, yhi, sgn, s.discrete()) {
+                    let tlo = thi - tr;
+                    polyline(&root, &f, [(tlo, ylo), (thi, ylo), (thi, yhi)], rc, 1)?;
+                    let mc = styles.role(format!("rise-time-mark rise-time-{i}"), base, None);
+                    marker(&root, &f, f.px(tlo, ylo), Shape::Circle, 4, mc, 2)?;
+                    marker(&root, &f, f.px(thi, yhi), Shape::Circle, 4, mc, 2)?;
+                    if main {
+                        let p = f.px(thi, ylo);
+                        let v = if yf >= 0.0 { VPos::Top } else { VPos::Bottom };
+                        let dy = if yf >= 0.0 { 4.0 } else { -4.0 };
+                        text(
+                            &root,
+                            (p.0 + 6.0, p.1 + dy),
+                            &format!("Tr = {} s", num(tr)),
+                            style::note_font(mc),
+                            HPos::Left,
+                            v,
+                        )?;
+                    }
+                }
+            }
+            if let Some(ts) = run.info.settling_time
+                && let Some(yts) = value_at(run, ts, s.discrete())
+            {
+                let tc = styles.role(
+                    format!("settling-time settling-time-{i}"),
+                    base,
+                    Some("5 3"),
+                );
+                polyline(&root, &f, [(ts, y0.max(0.0f64.min(y1))), (ts, yts)], tc, 1)?;
+                let mc = styles.role(format!("settling-time-mark settling-time-{i}"), base, None);
+                marker(&root, &f, f.px(ts, yts), Shape::Diamond, 4, mc, 2)?;
+                if main {
+                    let p = f.px(ts, 0.5 * yts);
+                    text(
+                        &root,
+                        (p.0 + 5.0, p.1),
+                        &format!("Ts = {} s", num(ts)),
+                        style::note_font(mc),
+                        HPos::Left,
+                        VPos::Center,
+                    )?;
+                }
+            }
+            if let (Some(pk), Some(tp)) = (run.info.peak, run.info.peak_time) {
+                let sign = value_at(run, tp, s.discrete())
+                    .map_or(1.0, |v| if v < 0.0 { -1.0 } else { 1.0 });
+                let yp = sign * pk;
+                let pc = styles.role(format!("peak peak-{i}"), base, None);
+                let p = f.px(tp, yp);
+                marker(&root, &f, p, Shape::Triangle, 5, pc, 1)?;
+                if main && let Some(os) = run.info.overshoot.filter(|v| *v > 0.0) {
+                    geom::label_near(
+                        &root,
+                        &f,
+                        (p.0, p.1 - 4.0),
+                        &format!(
+                            "peak {} at {} s ({} % overshoot)",
+                            num(yp),
+                            num(tp),
+                            num(os)
+                        ),
+                        style::note_font(pc),
+                    )?;
+                }
+            }
+        }
+
+        // the values, under the chart
+        let rows: Vec<_> = runs
+            .iter()
+            .enumerate()
+            .map(|(i, r)| (colors[i], style::trace_width(i), values_line(r)))
+            .collect();
+        footer(&root, &mut styles, h, &rows)?;
+        root.present().map_err(geom::draw_err)?;
+    }
+    let desc = format!(
+        "Step response y(t) for t from 0 to {} s. {}.",
+        num(x1),
+        srcs.iter()
+            .zip(&runs)
+            .map(|(s, r)| describe(s, r, tol))
+            .collect::<Vec<_>>()
+            .join("; ")
+    );
+    Ok(style::decorate(
+        &svg,
+        &styles,
+        &Meta {
+            kind: "step",
+            title: &title_text,
+            desc: &desc,
+        },
+    ))
+}
+
+/// The settling band's half height in pixels.
+fn beta_px(f: &Frame, beta: f64) -> f64 {
+    (f.height() * beta / (f.y.hi - f.y.lo)).abs()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::api::conventions;
+    use crate::api::step::StepInfoOut;
+
+    fn resp(t: Vec<f64>, y: Vec<f64>) -> StepResponse {
+        StepResponse {
+            t,
+            y,
+            info: StepInfoOut {
+                rise_time: None,
+                settling_time: None,
+                settling_min: None,
+                settling_max: None,
+                overshoot: None,
+                undershoot: None,
+                peak: None,
+                peak_time: None,
+                steady_state: None,
+            },
+            stable: true,
+            conventions: conventions::step(false),
+        }
+    }
+
+    #[test]
+    fn interpolation_and_stairs() {
+        let r = resp(vec![0.0, 1.0, 2.0], vec![0.0, 1.0, 3.0]);
+        assert_eq!(value_at(&r, 1.5, false), Some(2.0));
+        assert_eq!(value_at(&r, 1.5, true), Some(1.0));
+        assert_eq!(first_reach(&r, 2.0, 1.0, false), Some(1.5));
+        assert_eq!(first_reach(&r, 2.0, 1.0, true), Some(2.0));
+        assert_eq!(stairs(&r).len(), 5);
+    }
+}
