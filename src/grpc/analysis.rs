@@ -71,6 +71,8 @@ pub mod methods {
     pub const BATCH: &str = path!("Batch");
     /// `BatchStream`.
     pub const BATCH_STREAM: &str = path!("BatchStream");
+    /// `Plot`.
+    pub const PLOT: &str = path!("Plot");
 }
 
 /// The AnalysisService implementation over the shared [`Service`].
@@ -353,6 +355,21 @@ impl AnalysisService for Analysis {
                     .zip(failed)
                     .map(|(r, f)| f.unwrap_or_else(|| batch_result_to_pb(r)))
                     .collect(),
+            })
+        })
+        .await
+    }
+
+    async fn plot(
+        &self,
+        request: tonic::Request<pb::PlotRequest>,
+    ) -> Result<tonic::Response<pb::PlotResponse>, Status> {
+        self.unary(methods::PLOT, "plot", request, |svc, msg| async move {
+            let req = crate::plot::PlotRequest::try_from(msg)?;
+            let svg = crate::plot::render_on(&svc, req).await?;
+            Ok(pb::PlotResponse {
+                svg: svg.into_bytes(),
+                content_type: crate::plot::SVG_CONTENT_TYPE.to_string(),
             })
         })
         .await

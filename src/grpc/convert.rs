@@ -30,8 +30,9 @@ use crate::api::frequency::{FrequencyRequest, FrequencyResponse};
 use crate::api::margins::{GainMarginOut, MarginOut, MarginsRequest, MarginsResponse};
 use crate::api::step::{StepInfoOut, StepRequest, StepResponse};
 use crate::api::system::{Complex, ScalarOrRows, SystemOut, SystemSpec, VecOrRows};
-use crate::api::{Response, WarningOut};
+use crate::api::{Request, Response, WarningOut};
 use crate::error::{ApiError, ErrorBody, ErrorKind, pointer_token};
+use crate::plot::{C2dOverlay, PlotKind, PlotOptions, PlotRequest, kind_names};
 
 /// Largest integer magnitude that an f64 holds exactly (2^53).
 const EXACT_INT: f64 = 9_007_199_254_740_992.0;
@@ -362,6 +363,52 @@ impl From<FrequencyResponse> for pb::FrequencyResponse {
             bandwidth: finite(r.bandwidth),
             conventions: conventions_pb(r.conventions),
         }
+    }
+}
+
+impl From<pb::PlotOptions> for PlotOptions {
+    fn from(p: pb::PlotOptions) -> Self {
+        PlotOptions {
+            width: p.width,
+            height: p.height,
+            title: p.title,
+            c2d: p.c2d.map(|c| C2dOverlay {
+                ts: c.ts,
+                method: c.method,
+                prewarp_frequency: c.prewarp_frequency,
+            }),
+            overlay: present(p.overlay.into_iter().map(SystemSpec::from).collect()),
+            labels: present(p.labels),
+            x_range: present(p.x_range),
+            y_range: present(p.y_range),
+            margins: p.margins,
+        }
+    }
+}
+
+impl TryFrom<pb::PlotRequest> for PlotRequest {
+    type Error = ApiError;
+    /// Error pointers are the HTTP body's (`/system/expr`, `/plot/width`): the body of
+    /// `POST /v1/plot/{kind}` is the analysis request with `plot` added.
+    fn try_from(r: pb::PlotRequest) -> Result<Self, ApiError> {
+        use pb::plot_request::Request as R;
+        let kind = PlotKind::from_name(&r.kind).ok_or_else(|| {
+            ApiError::invalid(
+                "/kind",
+                format!("unknown plot kind '{}'; kinds: {}", r.kind, kind_names()),
+            )
+        })?;
+        let request = match r.request {
+            Some(R::Step(s)) => Request::Step(s.try_into()?),
+            Some(R::Frequency(f)) => Request::Frequency(f.try_into()?),
+            Some(R::Analyze(a)) => Request::Analyze(a.try_into()?),
+            None => {
+                let name = kind.op().name();
+                return Err(missing(&format!("/{name}"), name));
+            }
+        };
+        let options = r.plot.map(PlotOptions::from).unwrap_or_default();
+        PlotRequest::new(kind, request, options)
     }
 }
 

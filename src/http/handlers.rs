@@ -1,17 +1,19 @@
 //! Thin handlers: translate the HTTP request into an `api::Request`, call the shared
 //! service, translate the answer back.
 
-use axum::extract::State;
-use axum::http::{HeaderValue, StatusCode, Uri, header};
+use axum::extract::rejection::PathRejection;
+use axum::extract::{Path, State};
+use axum::http::{HeaderName, HeaderValue, StatusCode, Uri, header};
 use axum::response::{IntoResponse, Response};
 use serde_json::json;
 
 use super::extract::JsonBody;
-use super::problem::ProblemResponse;
+use super::problem::{Outcome, ProblemResponse};
 use super::{AppState, json_response};
 use crate::api::batch::{BatchRequest, BatchResponse};
 use crate::api::{Op, Request, decode_slice};
 use crate::error::{ApiError, ErrorKind};
+use crate::plot::{self, PlotKind, PlotRequest, kind_names};
 
 /// `POST /v1/{op}`.
 pub async fn operation(
@@ -31,6 +33,48 @@ pub async fn operation(
     }
     let resp = app.service.run(req).await?;
     Ok(super::json_response_sized(&resp, resp.json_size_hint()))
+}
+
+/// `POST /v1/plot/{kind}`: the body is the analysis request of the kind (`step`;
+/// `frequency` for `bode` and `nyquist`; `analyze` for `pzmap`) with an optional `plot`
+/// object; the answer an SVG picture, rendered on the compute pool.
+pub async fn plot(
+    State(app): State<AppState>,
+    kind: Result<Path<String>, PathRejection>,
+    JsonBody(body): JsonBody,
+) -> Result<Response, ProblemResponse> {
+    let name = kind.map(|Path(k)| k).unwrap_or_default();
+    let kind = PlotKind::from_name(&name).ok_or_else(|| {
+        ApiError::new(
+            ErrorKind::NotFound,
+            format!("no plot kind '{name}'; the kinds are {}", kind_names()),
+        )
+    })?;
+    let span = tracing::Span::current();
+    span.record("op", kind.label());
+    let req = PlotRequest::from_slice(kind, &body)?;
+    if let (_, Some(n)) = req.request.summary() {
+        span.record("order", n);
+    }
+    let svg = plot::render_on(&app.service, req).await?;
+    let mut resp = (
+        StatusCode::OK,
+        [
+            (
+                header::CONTENT_TYPE,
+                HeaderValue::from_static(plot::SVG_CONTENT_TYPE),
+            ),
+            (header::CACHE_CONTROL, HeaderValue::from_static("no-store")),
+        ],
+        svg,
+    )
+        .into_response();
+    resp.headers_mut().insert(
+        HeaderName::from_static("x-content-type-options"),
+        HeaderValue::from_static("nosniff"),
+    );
+    resp.extensions_mut().insert(Outcome("ok"));
+    Ok(resp)
 }
 
 /// `POST /v1/batch` with a JSON body `{"requests": [...]}`.

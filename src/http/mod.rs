@@ -1,11 +1,13 @@
 //! The HTTP/JSON door (axum 0.8): a small router of thin handlers over [`Service`], problem
 //! details for every error, request ids, an access span per request, Prometheus metrics,
-//! health and readiness, and the OpenAPI document.
+//! health and readiness, the OpenAPI document, SVG plots (`/v1/plot/{kind}`) and the
+//! playground page (`/`, `/static/{file}`).
 
 pub mod extract;
 pub mod handlers;
 pub mod observe;
 pub mod openapi;
+pub mod playground;
 pub mod problem;
 
 use std::sync::Arc;
@@ -70,7 +72,10 @@ pub fn router(state: AppState) -> Router {
             ),
         );
     }
-    r.route("/v1/batch", post(handlers::batch))
+    r.route("/v1/plot/{kind}", post(handlers::plot))
+        .route("/", get(playground::index))
+        .route("/static/{file}", get(playground::static_file))
+        .route("/v1/batch", post(handlers::batch))
         .route("/v1/echo", post(handlers::echo))
         .route("/healthz", get(handlers::healthz))
         .route("/readyz", get(handlers::readyz))

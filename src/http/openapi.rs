@@ -11,6 +11,8 @@ use crate::api::feedback::{FeedbackRequest, FeedbackResponse};
 use crate::api::frequency::{FrequencyRequest, FrequencyResponse};
 use crate::api::margins::{MarginsRequest, MarginsResponse};
 use crate::api::step::{StepRequest, StepResponse};
+use crate::api::system::SystemSpec;
+use crate::plot::{C2dOverlay, PlotOptions};
 
 macro_rules! op_path {
     ($name:ident, $path:literal, $req:ty, $resp:ty, $summary:literal) => {
@@ -85,6 +87,48 @@ op_path!(
     "Many requests of any operation; results in input order (NDJSON streaming with Content-Type: application/x-ndjson)"
 );
 
+/// The body of `POST /v1/plot/{kind}`: the analysis request the kind draws (`step`: a
+/// step request; `bode`, `nyquist`: a frequency request; `pzmap`: an analyze request),
+/// every member of it accepted and validated as by that operation, plus `plot`.
+#[derive(utoipa::ToSchema)]
+#[allow(dead_code)]
+struct PlotBody {
+    /// The system, as in the analysis request.
+    system: SystemSpec,
+    /// How to draw (every member optional).
+    plot: Option<PlotOptions>,
+}
+
+#[utoipa::path(
+    post,
+    path = "/v1/plot/{kind}",
+    summary = "An SVG picture (800x500 by default) of a step response, Bode or Nyquist diagram, or pole-zero map, drawn from the analysis operations' results",
+    description = "The body is the request of the analysis operation the kind draws (step: /v1/step; bode, nyquist: /v1/frequency; pzmap: /v1/analyze), validated exactly as there (the same problem details and field pointers), plus an optional `plot` object (size, title, a `c2d` overlay of the discretised system, further `overlay` systems, labels, axis ranges). Elements carry classes (`trace-0`, `settling-band`, `unit-circle`, `pole`, ...) and the root a `<title>` and `<desc>`.",
+    params(("kind" = String, Path, description = "`step`, `bode`, `nyquist` or `pzmap`")),
+    request_body(content = PlotBody, content_type = "application/json"),
+    responses(
+        (status = 200, description = "The picture", body = String, content_type = "image/svg+xml"),
+        (status = 400, description = "Invalid input; `field` is the JSON pointer of the offending member (the analysis operation's, or /plot/...)", body = Problem, content_type = "application/problem+json"),
+        (status = 404, description = "Unknown plot kind", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body larger than the limit", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Body is not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Valid input whose result cannot be computed", body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "At the concurrency limit or draining (see Retry-After)", body = Problem, content_type = "application/problem+json"),
+        (status = 504, description = "The rendering exceeded the compute timeout", body = Problem, content_type = "application/problem+json"),
+    ),
+    tag = "plots"
+)]
+#[allow(dead_code)]
+fn plot() {}
+
+#[utoipa::path(get, path = "/", summary = "The playground: a page that calls this API from the browser (query: expr, ts, method, run, only)", responses((status = 200, description = "HTML", content_type = "text/html")), tag = "playground")]
+#[allow(dead_code)]
+fn playground() {}
+
+#[utoipa::path(get, path = "/static/{file}", summary = "The playground's script and style sheet (embedded in the binary)", params(("file" = String, Path, description = "`playground.js` or `playground.css`")), responses((status = 200, description = "The file"), (status = 404, description = "No such file", body = Problem, content_type = "application/problem+json")), tag = "playground")]
+#[allow(dead_code)]
+fn static_file() {}
+
 #[utoipa::path(
     post,
     path = "/v1/echo",
@@ -117,9 +161,22 @@ fn metrics() {}
         license(name = "MIT OR Apache-2.0")
     ),
     paths(
-        c2d, feedback, margins, step, analyze, frequency, batch, echo, healthz, readyz, metrics
+        c2d,
+        feedback,
+        margins,
+        step,
+        analyze,
+        frequency,
+        batch,
+        plot,
+        echo,
+        healthz,
+        readyz,
+        metrics,
+        playground,
+        static_file
     ),
-    components(schemas(Problem))
+    components(schemas(Problem, PlotOptions, C2dOverlay))
 )]
 pub struct ApiDoc;
 

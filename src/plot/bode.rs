@@ -301,14 +301,14 @@ pub(crate) fn render(
                     let nc = styles.role("nyquist-frequency", (70, 70, 70), Some("8 3 2 3"));
                     vline(&root, &fm, wn, nc, 2)?;
                     vline(&root, &fp, wn, nc, 2)?;
-                    let p = fm.px(wn, y1);
+                    let p = fm.px(wn, y0);
                     text(
                         &root,
-                        (p.0 - 4.0, p.1 + 4.0),
+                        (p.0 - 4.0, p.1 - 4.0),
                         &format!("π/T = {}", num(wn)),
                         style::note_font(nc),
                         HPos::Right,
-                        VPos::Top,
+                        VPos::Bottom,
                     )?;
                 }
             }

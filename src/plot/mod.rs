@@ -44,6 +44,7 @@ use crate::api::{Limits, Op, Request, Response, decode_slice, decode_value, exec
 use crate::core::system::Tf;
 use crate::core::system::display::display;
 use crate::error::{ApiError, ErrorKind};
+use crate::service::Service;
 
 /// The media type of every plot.
 pub const SVG_CONTENT_TYPE: &str = "image/svg+xml";
@@ -203,6 +204,27 @@ impl PlotRequest {
             Some(p) => decode_value::<PlotOptions>(p).map_err(|e| e.under("/plot"))?,
         };
         let request = Request::from_value(kind.op(), v)?;
+        PlotRequest::new(kind, request, options)
+    }
+
+    /// A plot request from its parts (the gRPC door): the request must be the kind's
+    /// operation; the options are checked.
+    pub fn new(
+        kind: PlotKind,
+        request: Request,
+        options: PlotOptions,
+    ) -> Result<PlotRequest, ApiError> {
+        if request.op() != kind.op() {
+            return Err(ApiError::invalid(
+                format!("/{}", kind.op().name()),
+                format!(
+                    "a {} plot draws a {} request, not a {} one",
+                    kind.name(),
+                    kind.op().name(),
+                    request.op().name()
+                ),
+            ));
+        }
         validate_options(kind, &options)?;
         Ok(PlotRequest {
             kind,
@@ -210,6 +232,15 @@ impl PlotRequest {
             options,
         })
     }
+}
+
+/// Renders a plot on the service's compute pool (within its concurrency limit and compute
+/// timeout; the metrics name it `plot_step`, `plot_bode`, ...).
+pub async fn render_on(service: &Service, req: PlotRequest) -> Result<String, ApiError> {
+    let limits = service.limits().clone();
+    service
+        .compute(req.kind.label(), move || render(&req, &limits))
+        .await
 }
 
 fn check_text(s: &str, ptr: &str) -> Result<(), ApiError> {

@@ -1,4 +1,4 @@
-//! The one integration-test binary (one link on 2 cores): fixtures, validation, properties, CLI, gRPC.
+//! The one integration-test binary (one link on 2 cores): fixtures, validation, properties, CLI, gRPC, plots.
 
 mod cli;
 mod compare;
@@ -7,6 +7,7 @@ mod fuzz;
 mod grpc;
 mod http;
 mod openapi;
+mod plot;
 mod properties;
 mod validation;
 

@@ -1,0 +1,352 @@
+// pulso playground: a form over the public API. No framework, no build step.
+// Query parameters: expr, ts, method (fill the form), run=0 (do not run on load),
+// only=step|bode|nyquist|pzmap (show that plot alone, 800x500, for screenshots).
+"use strict";
+
+(function () {
+  const $ = (id) => document.getElementById(id);
+  const PLOTS = ["step", "bode", "pzmap", "nyquist"];
+  const params = new URLSearchParams(window.location.search);
+  const only = PLOTS.includes(params.get("only")) ? params.get("only") : null;
+
+  // ---- the API ----
+
+  class Problem extends Error {
+    constructor(path, status, body) {
+      const detail = body && body.detail ? body.detail : "HTTP " + status;
+      super(detail);
+      this.path = path;
+      this.status = status;
+      this.body = body || { detail: detail, status: status, title: "Error" };
+    }
+  }
+
+  async function post(path, body) {
+    let r;
+    try {
+      r = await fetch(path, {
+        method: "POST",
+        headers: { "Content-Type": "application/json" },
+        body: JSON.stringify(body),
+      });
+    } catch (e) {
+      throw new Problem(path, 0, { title: "Network error", detail: String(e), status: 0 });
+    }
+    const ct = r.headers.get("Content-Type") || "";
+    if (!r.ok) {
+      let p = null;
+      if (ct.includes("json")) {
+        try { p = await r.json(); } catch (_) { p = null; }
+      }
+      throw new Problem(path, r.status, p);
+    }
+    return ct.startsWith("image/svg+xml") ? r.text() : r.json();
+  }
+
+  // ---- formatting ----
+
+  function num(v) {
+    if (v === null || v === undefined) return null;
+    if (!isFinite(v)) return String(v);
+    if (v === 0) return "0";
+    const a = Math.abs(v);
+    if (a >= 1e6 || a < 1e-4) return v.toExponential(3).replace(/\.?0+e/, "e");
+    return String(Number(v.toPrecision(4)));
+  }
+
+  function complex(c) {
+    const re = num(c.re);
+    if (!c.im) return re;
+    const im = num(Math.abs(c.im));
+    return re + (c.im < 0 ? " − " : " + ") + im + "j";
+  }
+
+  function roots(list) {
+    if (!list || list.length === 0) return "none";
+    return list.map(complex).join(", ");
+  }
+
+  function text(el, s) {
+    el.textContent = s;
+  }
+
+  // ---- errors next to their input ----
+
+  const ERROR_BOXES = ["expr-error", "ts-error", "method-error", "form-error"];
+
+  function clearErrors() {
+    for (const id of ERROR_BOXES) {
+      const b = $(id);
+      b.hidden = true;
+      b.textContent = "";
+    }
+    for (const id of ["expr", "ts", "method"]) $(id).removeAttribute("aria-invalid");
+  }
+
+  // where a problem's field pointer belongs in the form
+  function boxFor(field) {
+    if (!field) return ["form-error", null];
+    if (field.startsWith("/system/expr") || field === "/system") return ["expr-error", "expr"];
+    if (field.startsWith("/system/ts")) return ["expr-error", "expr"];
+    if (field.startsWith("/system")) return ["expr-error", "expr"];
+    if (field === "/ts") return ["ts-error", "ts"];
+    if (field === "/method" || field === "/prewarp_frequency") return ["method-error", "method"];
+    return ["form-error", null];
+  }
+
+  function showProblem(p) {
+    const body = p.body || {};
+    const [boxId, inputId] = boxFor(body.field);
+    const box = $(boxId);
+    box.textContent = "";
+    const head = document.createElement("p");
+    head.className = "problem-title";
+    const strong = document.createElement("strong");
+    strong.textContent = (body.title || "Error") + (body.status ? " (" + body.status + ")" : "");
+    head.appendChild(strong);
+    head.appendChild(document.createTextNode(" " + (body.detail || p.message)));
+    box.appendChild(head);
+    const meta = document.createElement("p");
+    meta.className = "problem-meta";
+    const parts = [];
+    if (body.code) parts.push("code " + body.code);
+    if (body.field) parts.push("field " + body.field);
+    // the parser's column is the last "at column N" of the detail
+    const cols = [...(body.detail || "").matchAll(/at column (\d+)/g)];
+    const column = cols.length ? parseInt(cols[cols.length - 1][1], 10) : null;
+    if (column !== null) parts.push("column " + column);
+    meta.textContent = parts.join(" · ");
+    box.appendChild(meta);
+    if (column !== null && inputId === "expr") {
+      // the expression with a caret under the column
+      const src = $("expr").value;
+      const pre = document.createElement("pre");
+      pre.className = "caret";
+      pre.textContent = src + "\n" + " ".repeat(Math.max(0, column - 1)) + "^";
+      box.appendChild(pre);
+      const input = $("expr");
+      input.focus();
+      const at = Math.min(src.length, Math.max(0, column - 1));
+      try { input.setSelectionRange(at, Math.min(src.length, at + 1)); } catch (_) { /* not focusable */ }
+    }
+    if (inputId) $(inputId).setAttribute("aria-invalid", "true");
+    box.hidden = false;
+  }
+
+  // ---- the tables ----
+
+  function fillTable(id, rows) {
+    const tbody = $(id).querySelector("tbody");
+    tbody.textContent = "";
+    for (const [label, a, b] of rows) {
+      const tr = document.createElement("tr");
+      const th = document.createElement("th");
+      th.scope = "row";
+      th.textContent = label;
+      tr.appendChild(th);
+      for (const v of [a, b]) {
+        const td = document.createElement("td");
+        td.textContent = v;
+        tr.appendChild(td);
+      }
+      tbody.appendChild(tr);
+    }
+  }
+
+  function stepRows(c, d) {
+    const f = (r, k, unit, none) => {
+      if (r instanceof Problem) return "error: " + r.message;
+      if (!r) return "…";
+      if (!r.stable) return "unstable";
+      const v = num(r.info[k]);
+      return v === null ? none : v + unit;
+    };
+    return [
+      ["rise time", f(c, "rise_time", " s", "—"), f(d, "rise_time", " s", "—")],
+      ["settling time (2 %)", f(c, "settling_time", " s", "—"), f(d, "settling_time", " s", "—")],
+      ["overshoot", f(c, "overshoot", " %", "—"), f(d, "overshoot", " %", "—")],
+      ["peak", f(c, "peak", "", "—"), f(d, "peak", "", "—")],
+      ["peak time", f(c, "peak_time", " s", "—"), f(d, "peak_time", " s", "—")],
+      ["steady state", f(c, "steady_state", "", "—"), f(d, "steady_state", "", "—")],
+    ];
+  }
+
+  function marginRows(c, d) {
+    const f = (r, k, unit) => {
+      if (r instanceof Problem) return "error: " + r.message;
+      if (!r) return "…";
+      const v = num(r[k]);
+      return v === null ? "∞" : v + unit;
+    };
+    const st = (r) => (r instanceof Problem || !r ? "—" : r.stable ? "stable" : "unstable");
+    const dms = (r) => {
+      if (r instanceof Problem || !r) return "—";
+      const v = num(r.delay_margin_samples);
+      return v === null ? (r.delay_margin === null ? "∞" : "—") : v;
+    };
+    return [
+      ["gain margin", f(c, "gain_margin_db", " dB"), f(d, "gain_margin_db", " dB")],
+      ["phase crossover", f(c, "phase_crossover_frequency", " rad/s"), f(d, "phase_crossover_frequency", " rad/s")],
+      ["phase margin", f(c, "phase_margin", "°"), f(d, "phase_margin", "°")],
+      ["gain crossover", f(c, "gain_crossover_frequency", " rad/s"), f(d, "gain_crossover_frequency", " rad/s")],
+      ["delay margin", f(c, "delay_margin", " s"), f(d, "delay_margin", " s")],
+      ["delay margin (samples)", "—", dms(d)],
+      ["closed loop", st(c), st(d)],
+    ];
+  }
+
+  // ---- plots ----
+
+  function showPlot(kind, svgOrProblem) {
+    const fig = $("fig-" + kind);
+    const holder = fig.querySelector(".svg");
+    holder.textContent = "";
+    if (svgOrProblem instanceof Problem) {
+      const p = document.createElement("p");
+      p.className = "problem plot-problem";
+      const b = svgOrProblem.body || {};
+      p.textContent = "The " + kind + " plot failed: " + (b.detail || svgOrProblem.message) +
+        (b.field ? " (field " + b.field + ")" : "");
+      holder.appendChild(p);
+      fig.dataset.state = "error";
+      return;
+    }
+    // the service's own SVG (text is escaped there; no scripts): inline, so CSS and
+    // screen readers see its classes, title and description
+    holder.innerHTML = svgOrProblem;
+    fig.dataset.state = "done";
+  }
+
+  // ---- the run ----
+
+  let generation = 0;
+
+  function readForm() {
+    return {
+      expr: $("expr").value.trim(),
+      tsText: $("ts").value.trim(),
+      method: $("method").value,
+    };
+  }
+
+  function syncUrl(f) {
+    const q = new URLSearchParams();
+    q.set("expr", f.expr);
+    q.set("ts", f.tsText);
+    q.set("method", f.method);
+    if (only) q.set("only", only);
+    history.replaceState(null, "", "?" + q.toString());
+  }
+
+  async function run() {
+    const gen = ++generation;
+    clearErrors();
+    const f = readForm();
+    syncUrl(f);
+    document.body.dataset.state = "running";
+    text($("status"), "Asking the service…");
+    // the sample time goes to the service as typed: it answers for a bad one
+    const tsNum = Number(f.tsText);
+    const ts = f.tsText !== "" && isFinite(tsNum) ? tsNum : f.tsText;
+    const cont = { expr: f.expr };
+    let d;
+    try {
+      d = await post("/v1/c2d", { system: cont, ts: ts, method: f.method });
+    } catch (e) {
+      if (gen !== generation) return;
+      if (!(e instanceof Problem)) throw e;
+      showProblem(e);
+      $("result").hidden = true;
+      document.body.dataset.state = "error";
+      text($("status"), "The service rejected the input: " + (e.body.detail || e.message));
+      return;
+    }
+    if (gen !== generation) return;
+    const sys = d.system;
+    text($("display"), sys.display);
+    text($("method-name"), "(" + d.method + ", T = " + num(sys.ts) + " s)");
+    text($("poles"), roots(sys.poles));
+    text($("zeros"), roots(sys.zeros));
+    text($("display-c"), f.expr);
+    text($("delay"), sys.delay ? sys.delay + " sample" + (sys.delay === 1 ? "" : "s") + " (z^-" + sys.delay + ")" : "none");
+    const wl = $("warnings");
+    wl.textContent = "";
+    for (const w of d.warnings || []) {
+      const li = document.createElement("li");
+      li.textContent = w.message;
+      wl.appendChild(li);
+    }
+    fillTable("step-info", stepRows(null, null));
+    fillTable("margins", marginRows(null, null));
+    for (const k of PLOTS) {
+      $("fig-" + k).querySelector(".svg").textContent = "";
+      $("fig-" + k).dataset.state = "running";
+    }
+    $("result").hidden = false;
+
+    const size = only ? { width: 800, height: 500 } : {};
+    const overlay = { c2d: { ts: ts, method: f.method }, ...size };
+    const settle = (p) => p.then((v) => v, (e) => (e instanceof Problem ? e : new Problem("?", 0, { detail: String(e) })));
+    const jobs = {
+      stepC: settle(post("/v1/step", { system: cont })),
+      stepD: settle(post("/v1/step", { system: sys })),
+      marC: settle(post("/v1/margins", { system: cont })),
+      marD: settle(post("/v1/margins", { system: sys })),
+      anaC: settle(post("/v1/analyze", { system: cont })),
+    };
+    jobs.anaC.then((a) => {
+      if (gen === generation) text($("display-c"), a instanceof Problem ? f.expr : a.system.display);
+    });
+    const plotBodies = {
+      step: { system: cont, plot: { ...overlay, title: "Step response" } },
+      bode: { system: cont, plot: { ...overlay, title: "Bode diagram" } },
+      pzmap: { system: sys, plot: { ...size, title: "Pole-zero map of G(z)" } },
+      nyquist: { system: cont, plot: { ...overlay, title: "Nyquist diagram" } },
+    };
+    const wanted = only ? [only] : PLOTS;
+    const plotDone = wanted.map((k) =>
+      settle(post("/v1/plot/" + k, plotBodies[k])).then((v) => {
+        if (gen === generation) showPlot(k, v);
+      }));
+    const [sc, sd, mc, md] = await Promise.all([jobs.stepC, jobs.stepD, jobs.marC, jobs.marD]);
+    if (gen !== generation) return;
+    fillTable("step-info", stepRows(sc, sd));
+    fillTable("margins", marginRows(mc, md));
+    await Promise.all(plotDone);
+    if (gen !== generation) return;
+    document.body.dataset.state = "done";
+    text($("status"), "Done: " + sys.display);
+  }
+
+  // ---- start ----
+
+  function start() {
+    if (params.has("expr")) $("expr").value = params.get("expr");
+    if (params.has("ts")) $("ts").value = params.get("ts");
+    if (params.has("method")) {
+      const m = params.get("method");
+      const sel = $("method");
+      if (![...sel.options].some((o) => o.value === m)) {
+        const o = document.createElement("option");
+        o.value = m;
+        o.textContent = m;
+        sel.appendChild(o);
+      }
+      sel.value = m;
+    }
+    if (only) {
+      document.body.classList.add("only", "only-" + only);
+    }
+    $("form").addEventListener("submit", (ev) => {
+      ev.preventDefault();
+      run();
+    });
+    if (params.get("run") !== "0") run();
+  }
+
+  if (document.readyState === "loading") {
+    document.addEventListener("DOMContentLoaded", start);
+  } else {
+    start();
+  }
+})();
