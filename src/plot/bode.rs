@@ -23,6 +23,9 @@ use crate::error::ApiError;
 /// Lowest magnitude shown below the highest (dB): zeros on the axis would stretch it.
 const MAX_DB_SPAN: f64 = 240.0;
 
+/// Widest phase range shown (deg): a delay's phase falls without bound.
+const MAX_PHASE_SPAN: f64 = 1080.0;
+
 /// Most crossovers marked per system (a delay makes infinitely many).
 const MAX_MARKS: usize = 12;
 
@@ -149,6 +152,8 @@ pub(crate) fn render(
     let mlo = mlo.max(mhi - MAX_DB_SPAN);
     let (y0, y1) = user_or(&o.y_range, padded(mlo, mhi, 0.08));
     let (plo, phi) = extent(phases).unwrap_or((-180.0, 0.0));
+    // a delay's phase falls without bound: show the top MAX_PHASE_SPAN degrees
+    let plo = plo.max(phi - MAX_PHASE_SPAN);
     let (p0, p1) = padded(plo, phi, 0.08);
 
     let mut styles = Styles::new();

@@ -1,0 +1,158 @@
+#!/usr/bin/env bash
+# Browser test of the playground: headless Chromium opens the page served by the release
+# binary (on a free loopback port, stopped by PID), with the form filled from the URL
+# (/?expr=...&ts=1&method=pulse&run=1, so no WebDriver is needed), and the DOM it dumps
+# must show
+#   * for 5*exp(-1.3*s)/(s+3)^2, T = 1, pulse: the display string of the expected answer
+#     of the lecture-notes case in tests/fixtures/public.jsonl (the fixture's expected
+#     system, shown through /v1/analyze), the step information and margins tables, and
+#     the four plots (inline SVG with their classes);
+#   * for an invalid expression: the service's problem detail next to the input, with its
+#     field pointer and column.
+# Then it writes the README screenshots to docs/ (two of the playground, one per plot
+# kind) and prints the size and render time of each plot kind.
+#
+# Usage: scripts/browser-test.sh            (PULSO_BIN=path/to/pulso, default the release build)
+# Needs: chromium (installed with apt-get when missing), python3, curl.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT=$PWD
+BIN=${PULSO_BIN:-${CARGO_TARGET_DIR:-$ROOT/target}/release/pulso}
+DOCS=${PULSO_DOCS_DIR:-$ROOT/docs}
+CASES=$ROOT/tests/fixtures/public.jsonl
+EXPR='5*exp(-1.3*s)/(s+3)^2'
+BAD_EXPR='5*exp(-1.3*s)/(s+3^2'
+
+if [ ! -x "$BIN" ]; then
+  echo "browser-test: no binary at $BIN (cargo build --release, or set PULSO_BIN)" >&2
+  exit 1
+fi
+if ! command -v chromium >/dev/null 2>&1; then
+  echo "browser-test: installing chromium"
+  apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver >/dev/null
+fi
+mkdir -p "$DOCS"
+
+TMP=$(mktemp -d)
+SERVER_PID=
+cleanup() {
+  if [ -n "$SERVER_PID" ]; then
+    kill "$SERVER_PID" 2>/dev/null || true
+    wait "$SERVER_PID" 2>/dev/null || true
+  fi
+  rm -rf "$TMP"
+}
+trap cleanup EXIT
+
+free_port() { python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1]); s.close()'; }
+HTTP_PORT=$(free_port)
+GRPC_PORT=$(free_port)
+BASE="http://127.0.0.1:$HTTP_PORT"
+RUST_LOG=warn "$BIN" serve --http-addr "127.0.0.1:$HTTP_PORT" --grpc-addr "127.0.0.1:$GRPC_PORT" &
+SERVER_PID=$!
+for _ in $(seq 1 100); do
+  if "$BIN" healthcheck --url "$BASE/healthz" >/dev/null 2>&1; then break; fi
+  sleep 0.1
+done
+"$BIN" healthcheck --url "$BASE/healthz" >/dev/null
+
+fail() { echo "browser-test: FAIL: $*" >&2; exit 1; }
+urlencode() { python3 -c 'import sys, urllib.parse; print(urllib.parse.quote(sys.argv[1], safe=""))' "$1"; }
+
+# the expected display string: the fixture's expected system, displayed by the service
+EXPECTED=$(python3 - "$CASES" "$EXPR" "$BASE" <<'EOF'
+import json, sys, urllib.request
+cases, expr, base = sys.argv[1:4]
+for line in open(cases):
+    c = json.loads(line)
+    r = c.get("request", {})
+    if c.get("op") == "c2d" and r.get("system", {}).get("expr") == expr \
+            and r.get("ts") == 1 and r.get("method") == "pulse":
+        e = c["expect"]["system"]
+        body = {"system": {k: e[k] for k in ("num", "den", "ts", "delay") if k in e}}
+        req = urllib.request.Request(base + "/v1/analyze", data=json.dumps(body).encode(),
+                                     headers={"Content-Type": "application/json"})
+        print(json.load(urllib.request.urlopen(req, timeout=30))["system"]["display"])
+        break
+else:
+    sys.exit("no fixture case for " + expr)
+EOF
+)
+echo "browser-test: expected display (${CASES##*/}): $EXPECTED"
+
+N=0
+chrome() {
+  N=$((N + 1))
+  timeout 120 chromium --headless --no-sandbox --disable-gpu --hide-scrollbars \
+    --no-first-run --no-default-browser-check --user-data-dir="$TMP/profile-$N" \
+    --virtual-time-budget=10000 "$@" 2>>"$TMP/chromium.log"
+}
+
+GOOD="$BASE/?expr=$(urlencode "$EXPR")&ts=1&method=pulse&run=1"
+BAD="$BASE/?expr=$(urlencode "$BAD_EXPR")&ts=1&method=pulse&run=1"
+
+# 1. the answer and the plots
+chrome --dump-dom "$GOOD" >"$TMP/good.html" || fail "chromium could not load $GOOD (see its log below)"$'\n'"$(tail -n 20 "$TMP/chromium.log")"
+grep -q '<body data-state="done"' "$TMP/good.html" || fail "the page did not finish: $(grep -o '<body[^>]*>' "$TMP/good.html")"
+grep -qF "<code id=\"display\">$EXPECTED</code>" "$TMP/good.html" \
+  || fail "the DOM does not show the expected display string '$EXPECTED'; it shows: $(grep -o '<code id="display">[^<]*' "$TMP/good.html")"
+for kind in step bode pzmap nyquist; do
+  grep -q "class=\"pulso-plot pulso-$kind\"" "$TMP/good.html" || fail "no $kind plot in the DOM"
+done
+for cls in settling-band rise-time peak gain-margin phase-crossover unit-circle critical-point; do
+  grep -q "class=\"[^\"]*\\b$cls\\b" "$TMP/good.html" || fail "no element of class $cls in the plots"
+done
+grep -q '<th scope="row">rise time</th><td>[0-9.]* s</td><td>[0-9.]* s</td>' "$TMP/good.html" \
+  || fail "the step information table is missing: $(grep -o '<table id="step-info">.\{0,300\}' "$TMP/good.html")"
+grep -q '<th scope="row">gain margin</th><td>[0-9.]* dB</td>' "$TMP/good.html" || fail "the margins table is missing"
+echo "browser-test: ok: the playground shows $EXPECTED, step information, margins and 4 plots"
+
+# 2. an invalid expression: the problem next to the input, with its column
+chrome --dump-dom "$BAD" >"$TMP/bad.html" || fail "chromium could not load $BAD"
+grep -q '<body data-state="error"' "$TMP/bad.html" || fail "the invalid expression did not end in the error state"
+ERR=$(python3 - "$TMP/bad.html" <<'EOF'
+import re, sys, html
+dom = open(sys.argv[1]).read()
+m = re.search(r'<div id="expr-error"([^>]*)>(.*?)</div>', dom, re.S)
+if not m or "hidden" in m.group(1):
+    sys.exit("the error box next to the expression is empty or hidden")
+print(html.unescape(re.sub(r"<[^>]+>", " ", m.group(2))))
+EOF
+) || fail "$ERR"
+for want in "field /system/expr" "column 21" "invalid_argument" "expected ')'"; do
+  grep -qF "$want" <<<"$ERR" || fail "the error box lacks '$want': $ERR"
+done
+echo "browser-test: ok: the invalid expression shows: $(tr -s ' \n' ' ' <<<"$ERR" | cut -c1-160)"
+
+# 3. screenshots for the README
+chrome --window-size=1400,1880 --screenshot="$DOCS/playground.png" "$GOOD" >/dev/null
+chrome --window-size=1400,560 --screenshot="$DOCS/playground-error.png" "$BAD" >/dev/null
+for kind in step bode nyquist pzmap; do
+  chrome --window-size=800,500 --screenshot="$DOCS/plot-$kind.png" "$GOOD&only=$kind" >/dev/null
+done
+for f in playground playground-error plot-step plot-bode plot-nyquist plot-pzmap; do
+  [ -s "$DOCS/$f.png" ] || fail "no screenshot $DOCS/$f.png"
+done
+echo "browser-test: screenshots: $(cd "$DOCS" && ls -1 playground*.png plot-*.png | tr '\n' ' ')"
+
+# 4. what a plot costs (release build, through HTTP on loopback; best of 5)
+echo "browser-test: plot sizes and times (800x500, G(s) = $EXPR with its pulse c2d, T = 1 s):"
+body_of() {
+  case $1 in
+    pzmap) echo '{"system": {"expr": "z^(-1)*0.4286*(z+0.02134)/(z-0.04979)^2", "ts": 1}}' ;;
+    *) echo "{\"system\": {\"expr\": \"$EXPR\"}, \"plot\": {\"c2d\": {\"ts\": 1, \"method\": \"pulse\"}}}" ;;
+  esac
+}
+for kind in step bode nyquist pzmap; do
+  best=
+  for _ in 1 2 3 4 5; do
+    out=$(curl -s -o "$TMP/$kind.svg" -w '%{http_code} %{time_total}' -H 'Content-Type: application/json' \
+      --data "$(body_of "$kind")" "$BASE/v1/plot/$kind")
+    [ "${out%% *}" = 200 ] || fail "POST /v1/plot/$kind answered ${out%% *}"
+    t=${out#* }
+    best=$(python3 -c "import sys; a=float(sys.argv[1]); print(a if sys.argv[2]=='' else min(a, float(sys.argv[2])))" "$t" "$best")
+  done
+  printf '  %-8s %7d bytes  %6.1f ms\n' "$kind" "$(wc -c <"$TMP/$kind.svg")" "$(python3 -c "print(float('$best')*1e3)")"
+done
+echo "browser-test: passed"
