@@ -2,12 +2,12 @@
 //! service, translate the answer back.
 
 use axum::extract::rejection::PathRejection;
-use axum::extract::{Path, State};
+use axum::extract::{FromRequest, Path, State};
 use axum::http::{HeaderName, HeaderValue, StatusCode, Uri, header};
 use axum::response::{IntoResponse, Response};
 use serde_json::json;
 
-use super::extract::JsonBody;
+use super::extract::{JsonBody, is_ndjson, media_type};
 use super::problem::{Outcome, ProblemResponse};
 use super::{AppState, json_response};
 use crate::api::batch::{BatchRequest, BatchResponse};
@@ -77,12 +77,17 @@ pub async fn plot(
     Ok(resp)
 }
 
-/// `POST /v1/batch` with a JSON body `{"requests": [...]}`.
+/// `POST /v1/batch`: a JSON body `{"requests": [...]}` answers `{"results": [...]}`; an
+/// NDJSON body (`application/x-ndjson`) streams one result line per input line.
 pub async fn batch(
     State(app): State<AppState>,
-    JsonBody(body): JsonBody,
+    req: axum::extract::Request,
 ) -> Result<Response, ProblemResponse> {
     tracing::Span::current().record("op", "batch");
+    if media_type(req.headers()).is_some_and(|mt| is_ndjson(&mt)) {
+        return Ok(super::stream::batch_ndjson(app, req).await);
+    }
+    let JsonBody(body) = JsonBody::from_request(req, &app).await?;
     let req: BatchRequest = decode_slice(&body)?;
     let results = app.service.batch(req.requests).await?;
     Ok(json_response(&BatchResponse { results }))

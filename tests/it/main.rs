@@ -6,9 +6,11 @@ mod fixtures;
 mod fuzz;
 mod grpc;
 mod http;
+mod jobs;
 mod openapi;
 mod plot;
 mod properties;
+mod stream;
 mod validation;
 
 /// Proptest cases: `PROPTEST_CASES` when set (CI bounds the fuzz run with it), else `default`.
