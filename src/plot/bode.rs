@@ -180,6 +180,10 @@ pub(crate) fn render(
         .collect();
     let refc = styles.role("reference", (110, 110, 110), Some("6 3"));
 
+    let want_footer = if show_margins { srcs.len() } else { 0 };
+    let (show_legend, show_footer) = geom::fit(h, srcs.len(), want_footer, 166)?;
+    let entries = if show_legend { entries } else { Vec::new() };
+    let footer_rows = if show_footer { want_footer } else { 0 };
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
@@ -187,11 +191,7 @@ pub(crate) fn render(
         title(&root, &mut styles, w, &title_text)?;
         legend(&root, &mut styles, w, geom::TITLE_BAND, &entries)?;
         let chart_top = geom::TITLE_BAND + legend_height(entries.len());
-        let foot = if show_margins {
-            geom::footer_height(runs.len())
-        } else {
-            0
-        };
+        let foot = geom::footer_height(footer_rows);
         let area = root.margin(chart_top, foot, 0, 0);
         let avail = (h as i32 - chart_top - foot).max(100);
         let (upper, lower) = area.split_vertically(avail * 47 / 100);
@@ -421,7 +421,7 @@ pub(crate) fn render(
         }
 
         // the margins, under the chart
-        if show_margins {
+        if footer_rows > 0 {
             let rows: Vec<_> = runs
                 .iter()
                 .enumerate()

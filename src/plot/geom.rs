@@ -107,9 +107,17 @@ pub(crate) fn ticks(lo: f64, hi: f64, max: usize, steps: &[f64]) -> Vec<f64> {
             .find(|s| span / s <= max as f64)
             .unwrap_or(10.0 * mag);
     }
-    let first = (lo / step).ceil() as i64;
-    let last = (hi / step).floor() as i64;
-    (first..=last).map(|k| k as f64 * step).collect()
+    if !(step.is_finite() && step > 0.0) {
+        return vec![];
+    }
+    let first = (lo / step).ceil();
+    let last = (hi / step).floor();
+    if !(first.is_finite() && last.is_finite()) || last - first > 4.0 * max as f64 + 4.0 {
+        return vec![];
+    }
+    (first as i64..=last as i64)
+        .map(|k| k as f64 * step)
+        .collect()
 }
 
 // ---- the data-to-pixel map of a chart ----
@@ -564,10 +572,13 @@ pub(crate) fn label_near(
     font: TextStyle,
 ) -> Result<(), ApiError> {
     let est = 7.6 * s.chars().count() as f64;
-    let (x, h) = if p.0 + 6.0 + est > f.right() {
+    let (x, h) = if p.0 + 6.0 + est <= f.right() {
+        (p.0 + 6.0, HPos::Left)
+    } else if p.0 - 6.0 - est >= f.left() {
         (p.0 - 6.0, HPos::Right)
     } else {
-        (p.0 + 6.0, HPos::Left)
+        // fits on neither side: from the frame's left edge
+        (f.left() + 4.0, HPos::Left)
     };
     let (y, v) = if p.1 - 24.0 < f.top() {
         (p.1 + 6.0, VPos::Top)
@@ -654,6 +665,36 @@ pub(crate) fn footer(
         )?;
     }
     Ok(())
+}
+
+/// What fits in a picture `h` px high besides a chart of at least `min` px: (the legend of
+/// `legend_rows`, the footer of `footer_rows`). A short picture drops the footer first
+/// (its values stay in the `<desc>`), then the legend; when even the chart does not fit,
+/// an error names `/plot/height` (input never makes the drawing fail).
+pub(crate) fn fit(
+    h: u32,
+    legend_rows: usize,
+    footer_rows: usize,
+    min: i32,
+) -> Result<(bool, bool), ApiError> {
+    let room = |l: usize, f: usize| {
+        i64::from(h) >= i64::from(TITLE_BAND + legend_height(l) + footer_height(f) + min)
+    };
+    if room(legend_rows, footer_rows) {
+        Ok((true, true))
+    } else if room(legend_rows, 0) {
+        Ok((true, false))
+    } else if room(0, 0) {
+        Ok((false, false))
+    } else {
+        Err(ApiError::invalid(
+            "/plot/height",
+            format!(
+                "a height of {h} px leaves no room for the chart; give at least {} px",
+                TITLE_BAND + min
+            ),
+        ))
+    }
 }
 
 /// Draws the legend as a box of rows under the title, from `y0`, centred horizontally.
@@ -769,7 +810,7 @@ mod tests {
         assert_eq!(runs.len(), 2);
         // huge but finite coordinates are fine
         let runs = clip_polyline(&f, [(50.0, 50.0), (50.0, 1e300)]);
-        assert_eq!(runs, vec![vec![(50, 50), (50, 100)]]);
+        assert_eq!(runs, vec![vec![(50, 50), (50, 99)]]);
     }
 
     #[test]

@@ -633,6 +633,76 @@ mod tests {
         assert_eq!(e.field.as_deref(), Some("/plot/overlay/1/expr"), "{e:?}");
     }
 
+    /// Every kind at the extreme sizes with the most overlays: a picture or an error
+    /// naming a field, never a panic.
+    #[test]
+    fn extreme_sizes_and_overlays_never_panic() {
+        let limits = Limits::default();
+        let many: Vec<Value> = (0..5)
+            .map(|i| json!({"expr": format!("{}/(s+{})", i + 1, i + 2)}))
+            .collect();
+        for (w, h) in [
+            (300, 200),
+            (300, 4000),
+            (4000, 200),
+            (800, 260),
+            (4000, 4000),
+        ] {
+            for n in [0usize, 1, 5] {
+                for kind in PlotKind::ALL {
+                    let mut plot = json!({"width": w, "height": h, "overlay": many[..n]});
+                    if kind != PlotKind::Pzmap {
+                        plot["c2d"] = json!({"ts": 0.5});
+                    }
+                    let body = json!({"system": {"expr": "5*exp(-1.3*s)/(s+3)^2"}, "plot": plot});
+                    let req = PlotRequest::from_value(kind, body).unwrap();
+                    match render(&req, &limits) {
+                        Ok(svg) => {
+                            roxmltree::Document::parse(&svg).unwrap();
+                        }
+                        Err(e) => assert_eq!(e.field.as_deref(), Some("/plot/height"), "{e:?}"),
+                    }
+                }
+            }
+        }
+        // odd data: an unstable step, a pure gain, a pure delay, poles at 0, tiny ranges
+        for (kind, body) in [
+            (
+                PlotKind::Step,
+                json!({"system": {"expr": "1/(s-3)"}, "t_final": 30}),
+            ),
+            (PlotKind::Step, json!({"system": {"expr": "2"}})),
+            (PlotKind::Step, json!({"system": {"expr": "exp(-2*s)"}})),
+            (
+                PlotKind::Step,
+                json!({"system": {"expr": "1/(s+1)"}, "plot": {"y_range": [0, 1e-300]}}),
+            ),
+            (PlotKind::Bode, json!({"system": {"expr": "1/s^3"}})),
+            (PlotKind::Bode, json!({"system": {"expr": "s^2+1"}})),
+            (
+                PlotKind::Bode,
+                json!({"system": {"expr": "z^(-3)", "ts": 0.1}}),
+            ),
+            (PlotKind::Nyquist, json!({"system": {"expr": "1/s^2"}})),
+            (PlotKind::Nyquist, json!({"system": {"expr": "3"}})),
+            (PlotKind::Pzmap, json!({"system": {"expr": "1/s^4"}})),
+            (PlotKind::Pzmap, json!({"system": {"expr": "2"}})),
+            (
+                PlotKind::Pzmap,
+                json!({"system": {"expr": "z^(-2)", "ts": 1}}),
+            ),
+            (PlotKind::Pzmap, json!({"system": {"expr": "1/(s+1e6)"}})),
+        ] {
+            let req = PlotRequest::from_value(kind, body.clone()).unwrap();
+            match render(&req, &limits) {
+                Ok(svg) => {
+                    roxmltree::Document::parse(&svg).unwrap();
+                }
+                Err(e) => assert!(e.field.is_some(), "{body}: {e:?}"),
+            }
+        }
+    }
+
     /// Writes sample pictures to `$PULSO_PLOT_DIR` (for looking at them):
     /// `PULSO_PLOT_DIR=/tmp/plots cargo test --lib write_samples -- --ignored`.
     #[test]
@@ -653,6 +723,16 @@ mod tests {
                 "step-zoh",
                 PlotKind::Step,
                 json!({"system": {"expr": "4/(s^2+1.2*s+4)"}, "plot": {"c2d": {"ts": 0.3, "method": "zoh"}}}),
+            ),
+            (
+                "step-small",
+                PlotKind::Step,
+                json!({"system": g, "plot": {"c2d": {"ts": 1, "method": "pulse"}, "width": 300, "height": 200}}),
+            ),
+            (
+                "bode-small",
+                PlotKind::Bode,
+                json!({"system": loop3, "plot": {"width": 300, "height": 200}}),
             ),
             (
                 "step-discrete",

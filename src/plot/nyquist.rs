@@ -113,6 +113,8 @@ pub(crate) fn render(
         })
         .collect();
 
+    let (show_legend, _) = geom::fit(h, srcs.len(), 0, 160)?;
+    let entries = if show_legend { entries } else { Vec::new() };
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();

@@ -178,6 +178,9 @@ pub(crate) fn render(
         })
         .collect();
 
+    let (show_legend, show_footer) = geom::fit(h, srcs.len(), srcs.len(), 160)?;
+    let entries = if show_legend { entries } else { Vec::new() };
+    let footer_rows = if show_footer { runs.len() } else { 0 };
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
@@ -186,7 +189,7 @@ pub(crate) fn render(
         let top = geom::TITLE_BAND;
         legend(&root, &mut styles, w, top, &entries)?;
         let chart_top = top + legend_height(entries.len());
-        let area = root.margin(chart_top, footer_height(runs.len()), 0, 0);
+        let area = root.margin(chart_top, footer_height(footer_rows), 0, 0);
         let mut chart = ChartBuilder::on(&area)
             .margin(10)
             .margin_right(28)
@@ -379,7 +382,9 @@ pub(crate) fn render(
             .enumerate()
             .map(|(i, r)| (colors[i], style::trace_width(i), values_line(r)))
             .collect();
-        footer(&root, &mut styles, h, &rows)?;
+        if show_footer {
+            footer(&root, &mut styles, h, &rows)?;
+        }
         root.present().map_err(geom::draw_err)?;
     }
     let desc = format!(
