@@ -10,6 +10,7 @@ mod jobs;
 mod openapi;
 mod plot;
 mod properties;
+mod security;
 mod stream;
 mod validation;
 
