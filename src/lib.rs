@@ -19,6 +19,7 @@ pub mod error;
 pub mod grpc;
 pub mod http;
 pub mod jobs;
+pub mod plot;
 pub mod server;
 pub mod service;
 pub mod telemetry;

@@ -1,4 +1,4 @@
-//! The one integration-test binary (one link on 2 cores): fixtures, validation, properties, CLI, gRPC.
+//! The one integration-test binary (one link on 2 cores): fixtures, validation, properties, CLI, gRPC, plots.
 
 mod cli;
 mod compare;
@@ -8,6 +8,7 @@ mod grpc;
 mod http;
 mod jobs;
 mod openapi;
+mod plot;
 mod properties;
 mod security;
 mod stream;
