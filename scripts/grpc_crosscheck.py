@@ -12,7 +12,8 @@ a non-finite proto number ("Infinity", "NaN") equal to JSON null (serde_json wri
 non-finite numbers as null). Errors must agree too: the gRPC status code that the HTTP
 problem's "code" maps to, the message, and (when grpcio-status is installed) the
 BadRequest field pointer against the problem's "field". Then every case once more through
-Batch and POST /v1/batch, and the gRPC health (grpc.health.v1.Health/Check) and reflection
+Batch and POST /v1/batch, a few plots through Plot and POST /v1/plot/{kind} (the same SVG
+bytes, or the same error), and the gRPC health (grpc.health.v1.Health/Check) and reflection
 (list services) from Python.
 
 Without --http only the gRPC half runs (every call must succeed or fail cleanly, health must
@@ -49,6 +50,20 @@ OPS = {
     "analyze": ("Analyze", "AnalyzeRequest"),
     "frequency": ("Frequency", "FrequencyRequest"),
 }
+
+# plot kind -> the PlotRequest oneof member holding its analysis request
+PLOT_FIELDS = {"step": "step", "bode": "frequency", "nyquist": "frequency", "pzmap": "analyze"}
+
+# Plot vs POST /v1/plot/{kind}: (kind, HTTP body); the last one is an error (its pointer)
+PLOT_CASES = [
+    ("step", {"system": {"expr": "5*exp(-1.3*s)/(s+3)^2"}, "t_final": 8,
+              "plot": {"c2d": {"ts": 1, "method": "pulse"}, "width": 640, "height": 400}}),
+    ("bode", {"system": {"num": [25], "den": [1, 10, 10, 10]}, "plot": {"c2d": {"ts": 0.2}}}),
+    ("nyquist", {"system": {"expr": "2/(s*(s+1))"}, "n_points": 300}),
+    ("pzmap", {"system": {"expr": "(z-0.5)/((z-0.2)*(z^2-z+0.5))", "ts": 0.1},
+               "plot": {"title": "G(z)"}}),
+    ("step", {"system": {"expr": "1/(s+"}, "plot": {"width": 640}}),
+]
 
 # the contract's error codes (HTTP problem "code") -> gRPC status code names
 ERROR_CODES = {
@@ -256,6 +271,21 @@ class GrpcDoor:
             return "error", self.error(e)
         return "ok", self.json_format.MessageToDict(resp, preserving_proto_field_name=True)
 
+    def plot(self, kind, body):
+        """('ok', SVG text) or ('error', {code, message, field}) of Plot for the HTTP body of
+        POST /v1/plot/{kind} (the analysis request with "plot")."""
+        b = dict(body)
+        plot = b.pop("plot", None)
+        msg = {"kind": kind, PLOT_FIELDS[kind]: grpc_body(b)}
+        if plot is not None:
+            msg["plot"] = plot
+        req = self.json_format.ParseDict(msg, self.pb.PlotRequest())
+        try:
+            resp = self.stub.Plot(req, timeout=self.timeout)
+        except self.grpc.RpcError as e:
+            return "error", self.error(e)
+        return "ok", resp.svg.decode("utf-8")
+
     def batch(self, lines):
         """Batch of the JSON lines (params travel as a Struct: the JSON as it is)."""
         req = self.json_format.ParseDict(
@@ -441,6 +471,29 @@ def main():
                             failures.append("Batch vs /v1/batch:\n    " + "\n    ".join(diffs[:20]))
             except (ParseError, g.grpc.RpcError) as e:
                 failures.append(f"Batch: {e!r}")
+
+        # Plot: the bytes of POST /v1/plot/{kind}, errors with the same code and pointer
+        if h is not None:
+            for kind, body in PLOT_CASES:
+                gk, gv = g.plot(kind, body)
+                status, doc, text = h.post(f"/v1/plot/{kind}", body)
+                if gk == "ok" and status == 200:
+                    if gv != text:
+                        failures.append(f"Plot {kind}: the SVG differs from POST /v1/plot/{kind}")
+                    else:
+                        agreed += 1
+                elif gk == "error" and isinstance(doc, dict) and "code" in doc:
+                    hv = {"code": ERROR_CODES.get(doc.get("code"), str(doc.get("code")).upper()),
+                          "message": doc.get("detail"), "field": doc.get("field")}
+                    diffs = []
+                    compare_errors(gv, hv, diffs, g.rpc_status is not None)
+                    if diffs:
+                        failures.append(f"Plot {kind} error:\n    " + "\n    ".join(diffs))
+                    else:
+                        agreed += 1
+                else:
+                    failures.append(f"Plot {kind}: gRPC {gk} ({gv if gk == 'error' else 'svg'}), "
+                                    f"HTTP {status}: {text[:160]}")
 
     for f in failures:
         print("MISMATCH " + f)

@@ -1,12 +1,15 @@
 //! The HTTP/JSON door (axum 0.8): a small router of thin handlers over [`Service`], problem
 //! details for every error, request ids, an access span per request, Prometheus metrics,
-//! health and readiness, and the OpenAPI document.
+//! health and readiness, the OpenAPI document, SVG plots (`/v1/plot/{kind}`) and the
+//! playground page (`/`, `/static/{file}`).
 
 pub mod extract;
+pub mod guard;
 pub mod handlers;
 pub mod jobs;
 pub mod observe;
 pub mod openapi;
+pub mod playground;
 pub mod problem;
 pub mod stream;
 
@@ -56,6 +59,8 @@ pub struct AppState {
     pub metrics: PrometheusHandle,
     /// The async jobs (None: the job routes answer 503).
     pub jobs: Option<crate::jobs::Jobs>,
+    /// API keys and rate limits.
+    pub access: Arc<crate::access::Access>,
 }
 
 /// The request-id header.
@@ -74,7 +79,10 @@ pub fn router(state: AppState) -> Router {
             ),
         );
     }
-    r.route("/v1/batch", post(handlers::batch))
+    r.route("/v1/plot/{kind}", post(handlers::plot))
+        .route("/", get(playground::index))
+        .route("/static/{file}", get(playground::static_file))
+        .route("/v1/batch", post(handlers::batch))
         .route("/v1/echo", post(handlers::echo))
         .route("/v1/jobs", post(jobs::submit))
         .route("/v1/jobs/{id}", get(jobs::get).delete(jobs::cancel))
@@ -91,9 +99,10 @@ pub fn router(state: AppState) -> Router {
                 .layer(SetRequestIdLayer::new(REQUEST_ID, MakeRequestUuid))
                 .layer(PropagateRequestIdLayer::new(REQUEST_ID))
                 .layer(axum::middleware::from_fn_with_state(
-                    state,
+                    state.clone(),
                     observe::observe,
                 ))
+                .layer(axum::middleware::from_fn_with_state(state, guard::guard))
                 .layer(CatchPanicLayer::custom(panic_response)),
         )
 }

@@ -9,8 +9,11 @@ use crate::api::batch::{BatchRequest, BatchResponse};
 use crate::api::c2d::{C2dRequest, C2dResponse};
 use crate::api::feedback::{FeedbackRequest, FeedbackResponse};
 use crate::api::frequency::{FrequencyRequest, FrequencyResponse};
+use crate::api::jobs::JobView;
 use crate::api::margins::{MarginsRequest, MarginsResponse};
 use crate::api::step::{StepRequest, StepResponse};
+use crate::api::system::SystemSpec;
+use crate::plot::{C2dOverlay, PlotOptions};
 
 macro_rules! op_path {
     ($name:ident, $path:literal, $req:ty, $resp:ty, $summary:literal) => {
@@ -85,6 +88,48 @@ op_path!(
     "Many requests of any operation; results in input order (NDJSON streaming with Content-Type: application/x-ndjson)"
 );
 
+/// The body of `POST /v1/plot/{kind}`: the analysis request the kind draws (`step`: a
+/// step request; `bode`, `nyquist`: a frequency request; `pzmap`: an analyze request),
+/// every member of it accepted and validated as by that operation, plus `plot`.
+#[derive(utoipa::ToSchema)]
+#[allow(dead_code)]
+struct PlotBody {
+    /// The system, as in the analysis request.
+    system: SystemSpec,
+    /// How to draw (every member optional).
+    plot: Option<PlotOptions>,
+}
+
+#[utoipa::path(
+    post,
+    path = "/v1/plot/{kind}",
+    summary = "An SVG picture (800x500 by default) of a step response, Bode or Nyquist diagram, or pole-zero map, drawn from the analysis operations' results",
+    description = "The body is the request of the analysis operation the kind draws (step: /v1/step; bode, nyquist: /v1/frequency; pzmap: /v1/analyze), validated exactly as there (the same problem details and field pointers), plus an optional `plot` object (size, title, a `c2d` overlay of the discretised system, further `overlay` systems, labels, axis ranges). Elements carry classes (`trace-0`, `settling-band`, `unit-circle`, `pole`, ...) and the root a `<title>` and `<desc>`.",
+    params(("kind" = String, Path, description = "`step`, `bode`, `nyquist` or `pzmap`")),
+    request_body(content = PlotBody, content_type = "application/json"),
+    responses(
+        (status = 200, description = "The picture", body = String, content_type = "image/svg+xml"),
+        (status = 400, description = "Invalid input; `field` is the JSON pointer of the offending member (the analysis operation's, or /plot/...)", body = Problem, content_type = "application/problem+json"),
+        (status = 404, description = "Unknown plot kind", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body larger than the limit", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Body is not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Valid input whose result cannot be computed", body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "At the concurrency limit or draining (see Retry-After)", body = Problem, content_type = "application/problem+json"),
+        (status = 504, description = "The rendering exceeded the compute timeout", body = Problem, content_type = "application/problem+json"),
+    ),
+    tag = "plots"
+)]
+#[allow(dead_code)]
+fn plot() {}
+
+#[utoipa::path(get, path = "/", summary = "The playground: a page that calls this API from the browser (query: expr, ts, method, run, only)", responses((status = 200, description = "HTML", content_type = "text/html")), tag = "playground")]
+#[allow(dead_code)]
+fn playground() {}
+
+#[utoipa::path(get, path = "/static/{file}", summary = "The playground's script and style sheet (embedded in the binary)", params(("file" = String, Path, description = "`playground.js` or `playground.css`")), responses((status = 200, description = "The file"), (status = 404, description = "No such file", body = Problem, content_type = "application/problem+json")), tag = "playground")]
+#[allow(dead_code)]
+fn static_file() {}
+
 #[utoipa::path(
     post,
     path = "/v1/echo",
@@ -95,6 +140,61 @@ op_path!(
 )]
 #[allow(dead_code)]
 fn echo() {}
+
+#[utoipa::path(
+    post,
+    path = "/v1/jobs",
+    summary = "Store a job of batch items (JSON {\"requests\": [...]} or NDJSON lines); it runs in the background on any replica",
+    params(("Idempotency-Key" = Option<String>, Header, description = "The same key and body return the same job; another body is a 409")),
+    request_body(content = BatchRequest, content_type = "application/json"),
+    responses(
+        (status = 202, description = "Accepted (Location: /v1/jobs/{id})", body = JobView),
+        (status = 200, description = "The job an idempotency key already names", body = JobView),
+        (status = 409, description = "The idempotency key names a job with another body", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "More items or bytes than a job holds", body = Problem, content_type = "application/problem+json"),
+        (status = 429, description = "The queue is full (Retry-After)", body = Problem, content_type = "application/problem+json")
+    ),
+    tag = "jobs"
+)]
+#[allow(dead_code)]
+fn jobs_submit() {}
+
+#[utoipa::path(
+    get,
+    path = "/v1/jobs/{id}",
+    summary = "A job's status, counters, timestamps and ETA",
+    params(("id" = String, Path, description = "The job id")),
+    responses((status = 200, description = "The job", body = JobView), (status = 404, description = "Unknown, expired or not yours", body = Problem, content_type = "application/problem+json")),
+    tag = "jobs"
+)]
+#[allow(dead_code)]
+fn jobs_get() {}
+
+#[utoipa::path(
+    delete,
+    path = "/v1/jobs/{id}",
+    summary = "Cancel a job: items not started are not run (a finished job is left as it is)",
+    params(("id" = String, Path, description = "The job id")),
+    responses((status = 200, description = "The job after the request", body = JobView), (status = 404, description = "Unknown, expired or not yours", body = Problem, content_type = "application/problem+json")),
+    tag = "jobs"
+)]
+#[allow(dead_code)]
+fn jobs_cancel() {}
+
+#[utoipa::path(
+    get,
+    path = "/v1/jobs/{id}/results",
+    summary = "Results in input order: a JSON page {id, status, total, completed, offset, limit, next_offset, results}, or with Accept: application/x-ndjson every result from offset on as it becomes available, until the job is over",
+    params(
+        ("id" = String, Path, description = "The job id"),
+        ("offset" = Option<u64>, Query, description = "First item index (default 0)"),
+        ("limit" = Option<u64>, Query, description = "Items per page (default 1000, at most 10000; a page also stops at 16 MiB)")
+    ),
+    responses((status = 200, description = "A page of results (while the job runs: the consecutive run from offset)"), (status = 404, description = "Unknown, expired or not yours", body = Problem, content_type = "application/problem+json")),
+    tag = "jobs"
+)]
+#[allow(dead_code)]
+fn jobs_results() {}
 
 #[utoipa::path(get, path = "/healthz", responses((status = 200, description = "Alive")), tag = "service")]
 #[allow(dead_code)]
@@ -117,9 +217,26 @@ fn metrics() {}
         license(name = "MIT OR Apache-2.0")
     ),
     paths(
-        c2d, feedback, margins, step, analyze, frequency, batch, echo, healthz, readyz, metrics
+        c2d,
+        feedback,
+        margins,
+        step,
+        analyze,
+        frequency,
+        batch,
+        plot,
+        echo,
+        jobs_submit,
+        jobs_get,
+        jobs_cancel,
+        jobs_results,
+        healthz,
+        readyz,
+        metrics,
+        playground,
+        static_file
     ),
-    components(schemas(Problem))
+    components(schemas(Problem, JobView, PlotOptions, C2dOverlay))
 )]
 pub struct ApiDoc;
 
