@@ -12,6 +12,7 @@
 
 pub mod analysis;
 pub mod budget;
+pub mod compare;
 pub mod discretize;
 pub mod error;
 pub mod freqresp;
