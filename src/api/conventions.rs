@@ -183,3 +183,59 @@ pub fn frequency() -> Conventions {
         ("units", "rad/s"),
     ])
 }
+
+const COMPARE: [(&str, &str); 6] = [
+    (
+        "equivalence",
+        "same timebase, sample time, delay, order, gain (unless up_to_gain) and every pole and zero matched",
+    ),
+    (
+        "discrete_delay",
+        "z^-N and poles/zeros exactly at z=0 counted together as one net delay in samples",
+    ),
+    (
+        "cancellation",
+        "minreal: a zero within cancel_tolerance*max(1,|p|) of a pole cancels (default 1e-6)",
+    ),
+    (
+        "root_match",
+        "optimal assignment (Hungarian); |q-p| <= abs+rel|p| or componentwise backward error |P(q)|/sum|c_k||q|^k <= rel",
+    ),
+    ("gain", "zpk gain k (leading num coefficient, monic den): |k_c-k_r| <= abs+rel|k_r|"),
+    (
+        "max_relative_difference",
+        "max over a 128-point log grid covering both systems' poles and zeros (discrete: to pi/T) of |G_c-G_r|/max(|G_r|, 1e-3 max|G_r|)",
+    ),
+];
+
+/// compare conventions.
+pub fn compare() -> Conventions {
+    let mut c = map(&COMPARE);
+    c.insert(
+        "candidate_ts".into(),
+        "an expression in z without ts takes the reference's ts".into(),
+    );
+    c
+}
+
+/// grade conventions.
+pub fn grade() -> Conventions {
+    let mut c = map(&COMPARE);
+    c.insert(
+        "answer_ts".into(),
+        "a system answer in z without ts (an expression, or a bare string) takes the reference's ts".into(),
+    );
+    c.insert(
+        "numbers".into(),
+        "|a-e| <= abs + rel|e|; null (infinite/undefined) must be null; booleans and strings equal".into(),
+    );
+    c.insert(
+        "lists".into(),
+        "same length; roots and per-pole objects matched by optimal assignment; real/imag relative to the magnitude".into(),
+    );
+    c.insert(
+        "score".into(),
+        "fraction of the answered fields that are correct".into(),
+    );
+    c
+}

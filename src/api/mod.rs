@@ -5,9 +5,11 @@
 pub mod analyze;
 pub mod batch;
 pub mod c2d;
+pub mod compare;
 pub mod conventions;
 pub mod feedback;
 pub mod frequency;
+pub mod grade;
 pub mod limits;
 pub mod margins;
 pub mod step;
@@ -71,17 +73,23 @@ pub enum Op {
     Step,
     /// frequency
     Frequency,
+    /// compare: a candidate system against a reference
+    Compare,
+    /// grade: a student's answer to an analysis problem
+    Grade,
 }
 
 impl Op {
     /// Every operation, in documentation order.
-    pub const ALL: [Op; 6] = [
+    pub const ALL: [Op; 8] = [
         Op::C2d,
         Op::Feedback,
         Op::Margins,
         Op::Step,
         Op::Analyze,
         Op::Frequency,
+        Op::Compare,
+        Op::Grade,
     ];
 
     /// The operation's name (batch `op`, URL segment).
@@ -93,6 +101,8 @@ impl Op {
             Op::Margins => "margins",
             Op::Step => "step",
             Op::Frequency => "frequency",
+            Op::Compare => "compare",
+            Op::Grade => "grade",
         }
     }
 
@@ -119,6 +129,10 @@ pub enum Request {
     Step(step::StepRequest),
     /// frequency
     Frequency(frequency::FrequencyRequest),
+    /// compare
+    Compare(compare::CompareRequest),
+    /// grade
+    Grade(grade::GradeRequest),
 }
 
 /// A response of any operation (serialises as the operation's own object).
@@ -137,6 +151,10 @@ pub enum Response {
     Step(step::StepResponse),
     /// frequency
     Frequency(frequency::FrequencyResponse),
+    /// compare
+    Compare(compare::CompareResponse),
+    /// grade
+    Grade(grade::GradeResponse),
 }
 
 impl Request {
@@ -149,6 +167,8 @@ impl Request {
             Request::Margins(_) => Op::Margins,
             Request::Step(_) => Op::Step,
             Request::Frequency(_) => Op::Frequency,
+            Request::Compare(_) => Op::Compare,
+            Request::Grade(_) => Op::Grade,
         }
     }
 
@@ -163,6 +183,8 @@ impl Request {
             Op::Margins => serde_json::from_slice(body).map(Request::Margins),
             Op::Step => serde_json::from_slice(body).map(Request::Step),
             Op::Frequency => serde_json::from_slice(body).map(Request::Frequency),
+            Op::Compare => serde_json::from_slice(body).map(Request::Compare),
+            Op::Grade => serde_json::from_slice(body).map(Request::Grade),
         };
         if let Ok(r) = fast {
             return Ok(r);
@@ -175,6 +197,8 @@ impl Request {
             Op::Margins => Request::Margins(decode_from(&mut de)?),
             Op::Step => Request::Step(decode_from(&mut de)?),
             Op::Frequency => Request::Frequency(decode_from(&mut de)?),
+            Op::Compare => Request::Compare(decode_from(&mut de)?),
+            Op::Grade => Request::Grade(decode_from(&mut de)?),
         };
         de.end().map_err(json_error)?;
         Ok(r)
@@ -189,6 +213,8 @@ impl Request {
             Op::Margins => Request::Margins(decode_value(v)?),
             Op::Step => Request::Step(decode_value(v)?),
             Op::Frequency => Request::Frequency(decode_value(v)?),
+            Op::Compare => Request::Compare(decode_value(v)?),
+            Op::Grade => Request::Grade(decode_value(v)?),
         })
     }
 
@@ -257,6 +283,27 @@ impl Request {
                     .unwrap_or(400);
                 small(&r.system, 10) && points <= 1000
             }
+            Request::Compare(r) => small(&r.reference, 10) && small(&r.candidate, 10),
+            Request::Grade(r) => {
+                // the problem is light, and so is every system of the answer
+                let problem = grade::problem_op(&r.op)
+                    .ok()
+                    .filter(|op| matches!(op, Op::C2d | Op::Feedback | Op::Margins | Op::Analyze))
+                    .and_then(|op| Request::from_value(op, r.params.clone()).ok());
+                let answer_small = r.answer.as_object().is_some_and(|o| {
+                    o.len() <= 16
+                        && o.values().all(|v| match v {
+                            serde_json::Value::Object(_) => {
+                                serde_json::from_value::<SystemSpec>(v.clone())
+                                    .map_or(true, |s| small(&s, 10))
+                            }
+                            serde_json::Value::String(e) => e.len() <= 80,
+                            serde_json::Value::Array(a) => a.len() <= 64,
+                            _ => true,
+                        })
+                });
+                answer_small && problem.is_some_and(|p| p.is_light())
+            }
         }
     }
 
@@ -279,6 +326,8 @@ impl Request {
             Request::Margins(r) => (None, order(&r.system)),
             Request::Step(r) => (None, order(&r.system)),
             Request::Frequency(r) => (None, order(&r.system)),
+            Request::Compare(r) => (None, order(&r.reference)),
+            Request::Grade(_) => (None, None),
         }
     }
 }
@@ -290,6 +339,8 @@ impl Response {
             Response::Step(r) => r.t.len() + r.y.len(),
             Response::Frequency(r) => 6 * r.frequencies.len(),
             Response::Analyze(r) => r.impulse_samples.as_ref().map_or(0, |v| v.len()),
+            Response::Compare(_) => 64,
+            Response::Grade(r) => 64 * r.fields.len(),
             _ => 0,
         };
         1024 + 24 * numbers
@@ -310,6 +361,8 @@ fn dispatch(req: &Request, limits: &Limits) -> Result<Response, ApiError> {
         Request::Margins(r) => margins::run(r, limits).map(Response::Margins),
         Request::Step(r) => step::run(r, limits).map(Response::Step),
         Request::Frequency(r) => frequency::run(r, limits).map(Response::Frequency),
+        Request::Compare(r) => compare::run(r, limits).map(Response::Compare),
+        Request::Grade(r) => grade::run(r, limits).map(Response::Grade),
     }
 }
 

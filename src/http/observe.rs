@@ -26,6 +26,8 @@ pub fn route_label(path: &str) -> &'static str {
                 Op::Step => "/v1/step",
                 Op::Analyze => "/v1/analyze",
                 Op::Frequency => "/v1/frequency",
+                Op::Compare => "/v1/compare",
+                Op::Grade => "/v1/grade",
             };
         }
     }

@@ -1,0 +1,830 @@
+//! `grade`: a problem (`op` and `params` of an analysis operation) and a student's `answer`
+//! in that operation's response shape (any subset of its fields). pulso computes the
+//! reference answer and grades every answered field:
+//!
+//! * a system (`system`, `open_loop`) through `compare` (any input form; a bare string is
+//!   read as an expression, and an expression in z without `ts` takes the reference's);
+//! * a number: `|a - e| <= abs + rel |e|`; `null` (infinite or undefined) must be `null`;
+//!   booleans and strings must be equal;
+//! * a list: same length; lists of roots (`{re, im}`) and of per-pole objects (`modes`,
+//!   partial-fraction `terms`, matched on pole and power) are matched by an optimal
+//!   assignment, other lists element by element; the `real` and `imag` parts of a
+//!   frequency response are compared relative to the magnitude at that frequency; the
+//!   `direct` polynomial ignores leading zeros;
+//! * an object (`info`, `all`, `partial_fractions`): each of its answered members is a
+//!   field of its own (`/info/rise_time`);
+//! * step `samples`: `[[t, y], ...]`, each `t` looked up on the reference's time grid
+//!   (within `1e-9 max(1, t_final)`).
+//!
+//! Tolerances: `tolerance.rel` (default 1e-3) and `tolerance.abs` (default 0), overridden
+//! per field by `tolerance.fields`, keyed by a field's JSON pointer (`/info/peak_time`) or
+//! by a member name (`peak_time`, `samples`; the innermost name that has an entry wins,
+//! and `poles`/`pole`, `zeros`/`zero` name each other). The score is the fraction of the
+//! answered fields that are correct. A field whose answer cannot be read (an expression
+//! that does not parse) is `invalid`, with the error and its pointer, and counts as wrong.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value};
+
+use super::compare::{
+    CompareResponse, Tolerance, ToleranceOut, build_candidate, cancel_of, compare_systems,
+    tolerance_of,
+};
+use super::conventions::{self, Conventions};
+use super::system::{SystemSpec, build_system};
+use super::{Limits, Op, Request, decode_value};
+use crate::core::C64;
+use crate::core::compare::{assignment, match_roots};
+use crate::core::system::display::format_sig;
+use crate::error::{ApiError, ErrorBody, ErrorKind, pointer_token};
+
+/// The operations `grade` can take as its problem.
+pub const GRADABLE: [Op; 6] = [
+    Op::C2d,
+    Op::Feedback,
+    Op::Margins,
+    Op::Step,
+    Op::Analyze,
+    Op::Frequency,
+];
+
+/// Grading tolerances: defaults and per-field overrides.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct GradeTolerance {
+    /// Relative tolerance (>= 0; default 1e-3).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rel: Option<f64>,
+    /// Absolute tolerance (>= 0; default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub abs: Option<f64>,
+    /// Per-field tolerances keyed by JSON pointer (`/info/overshoot`) or member name
+    /// (`overshoot`); absent members take `rel` / `abs` above.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fields: Option<BTreeMap<String, Tolerance>>,
+}
+
+/// `POST /v1/grade` body.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct GradeRequest {
+    /// The problem's operation: c2d, feedback, margins, step, analyze or frequency.
+    pub op: String,
+    /// The problem: that operation's request body.
+    #[schema(value_type = Object)]
+    pub params: Value,
+    /// The student's answer: any subset of the fields of that operation's response (step
+    /// answers may also give `samples: [[t, y], ...]`).
+    #[schema(value_type = Object)]
+    pub answer: Value,
+    /// Tolerances (default rel 1e-3, abs 0), with per-field overrides.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tolerance: Option<GradeTolerance>,
+    /// For system fields: cancel pole-zero pairs before comparing (default true).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cancel: Option<bool>,
+    /// For system fields: the cancellation tolerance (default 1e-6).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cancel_tolerance: Option<f64>,
+    /// For system fields: compare up to a constant gain (default false).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub up_to_gain: Option<bool>,
+}
+
+/// The verdict on one answered field.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
+pub struct FieldGrade {
+    /// The field's JSON pointer within the answer (`/system`, `/info/rise_time`).
+    pub field: String,
+    /// Whether the answer is right within the tolerance.
+    pub correct: bool,
+    /// `correct`, `incorrect`, or `invalid` (the answer could not be read; see `error`).
+    pub verdict: String,
+    /// A sentence: what is wrong, or how close it is.
+    pub message: String,
+    /// The reference value (for a system, the full system object).
+    #[schema(value_type = Object)]
+    pub reference: Value,
+    /// The tolerance applied.
+    pub tolerance: ToleranceOut,
+    /// Numbers and lists: the largest |a - e|/|e| (over non-zero e); systems: the
+    /// comparison's max_relative_difference; null when not defined.
+    pub relative_error: Option<f64>,
+    /// Systems: the full comparison.
+    pub comparison: Option<Box<CompareResponse>>,
+    /// `invalid` fields: why the answer could not be read (pointer within the grade body,
+    /// e.g. `/answer/system/expr`).
+    pub error: Option<ErrorBody>,
+}
+
+/// `grade` response.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
+pub struct GradeResponse {
+    /// The problem's operation.
+    pub op: String,
+    /// correct / total (1.0 = every answered field right).
+    pub score: f64,
+    /// Fields right.
+    pub correct: u32,
+    /// Fields graded.
+    pub total: u32,
+    /// One verdict per answered field, in answer order (objects' members in name order).
+    pub fields: Vec<FieldGrade>,
+    /// The conventions applied.
+    #[schema(value_type = std::collections::BTreeMap<String, String>)]
+    pub conventions: Conventions,
+}
+
+/// A system object as the service returns it.
+fn is_system(v: &Value) -> bool {
+    v.get("num").is_some() && v.get("den").is_some() && v.get("display").is_some()
+}
+
+fn as_complex(v: &Value) -> Option<C64> {
+    let o = v.as_object()?;
+    if o.keys().any(|k| k != "re" && k != "im") {
+        return None;
+    }
+    let num = |x: &Value| if x.is_boolean() { None } else { x.as_f64() };
+    let re = num(o.get("re")?)?;
+    let im = match o.get("im") {
+        None => 0.0,
+        Some(x) => num(x)?,
+    };
+    Some(C64::new(re, im))
+}
+
+fn is_complex(v: &Value) -> bool {
+    v.is_object() && v.get("re").is_some() && as_complex(v).is_some()
+}
+
+fn num_of(v: &Value) -> Option<f64> {
+    if v.is_boolean() { None } else { v.as_f64() }
+}
+
+fn sig(x: f64) -> String {
+    format_sig(x, 6)
+}
+
+fn cz(z: C64) -> String {
+    crate::core::compare::format_complex(z)
+}
+
+fn short(v: &Value) -> String {
+    let s = v.to_string();
+    if s.len() > 60 {
+        format!("{}...", &s[..s.floor_char_boundary(57)])
+    } else {
+        s
+    }
+}
+
+/// The grader of one request.
+struct Grader<'a> {
+    op: Op,
+    base: ToleranceOut,
+    fields: BTreeMap<String, ToleranceOut>,
+    cancel: Option<f64>,
+    up_to_gain: bool,
+    limits: &'a Limits,
+    reference: &'a Value,
+}
+
+/// The tolerance checks of one leaf.
+struct Check {
+    worst: Option<f64>,
+}
+
+impl Check {
+    fn number(&mut self, a: &Value, e: f64, scale: f64, t: ToleranceOut) -> Result<(), String> {
+        let Some(x) = num_of(a) else {
+            return Err(if a.is_null() {
+                format!(
+                    "null (infinite or undefined) instead of {}",
+                    sig(e)
+                )
+            } else {
+                format!("expected a number like {}, got {}", sig(e), short(a))
+            });
+        };
+        let err = (x - e).abs();
+        if scale != 0.0 {
+            let r = err / scale;
+            self.worst = Some(self.worst.map_or(r, |w: f64| w.max(r)));
+        }
+        let lim = t.abs + t.rel * scale;
+        if err <= lim {
+            Ok(())
+        } else {
+            Err(format!(
+                "{} instead of {} (|difference| {} > tolerance {})",
+                sig(x),
+                sig(e),
+                format_sig(err, 3),
+                format_sig(lim, 3)
+            ))
+        }
+    }
+
+    fn root(&mut self, a: C64, e: C64, t: ToleranceOut) -> Result<(), String> {
+        let d = (a - e).norm();
+        let s = e.norm();
+        if s != 0.0 {
+            let r = d / s;
+            self.worst = Some(self.worst.map_or(r, |w: f64| w.max(r)));
+        }
+        let lim = t.abs + t.rel * s;
+        if d <= lim {
+            Ok(())
+        } else {
+            Err(format!(
+                "{} instead of {} (distance {} > tolerance {})",
+                cz(a),
+                cz(e),
+                format_sig(d, 3),
+                format_sig(lim, 3)
+            ))
+        }
+    }
+}
+
+impl Grader<'_> {
+    /// The tolerance of the value at `ptr` whose member names (outermost first) are `names`.
+    fn tol(&self, ptr: &str, names: &[&str]) -> ToleranceOut {
+        if let Some(t) = self.fields.get(ptr) {
+            return *t;
+        }
+        for n in names.iter().rev() {
+            if let Some(t) = self.fields.get(*n) {
+                return *t;
+            }
+            let alias = match n.strip_suffix('s') {
+                Some(s) => s.to_string(),
+                None => format!("{n}s"),
+            };
+            if matches!(alias.as_str(), "pole" | "poles" | "zero" | "zeros")
+                && let Some(t) = self.fields.get(&alias)
+            {
+                return *t;
+            }
+        }
+        self.base
+    }
+
+    /// Grades every member of an answered object found at `ptr` (reference `reference`).
+    fn members(
+        &self,
+        answer: &Map<String, Value>,
+        reference: &Value,
+        ptr: &str,
+        names: &mut Vec<String>,
+        out: &mut Vec<FieldGrade>,
+    ) -> Result<(), ApiError> {
+        for (k, a) in answer {
+            let p = format!("{ptr}/{}", pointer_token(k));
+            if ptr.is_empty() && k == "samples" && self.op == Op::Step {
+                out.push(self.samples(a));
+                continue;
+            }
+            let Some(e) = reference.get(k) else {
+                let known: Vec<&str> = reference
+                    .as_object()
+                    .map(|o| o.keys().map(String::as_str).collect())
+                    .unwrap_or_default();
+                return Err(ApiError::invalid(
+                    format!("/answer{p}"),
+                    format!(
+                        "'{k}' is not a field of the {} response{}; its fields: {}",
+                        self.op.name(),
+                        if ptr.is_empty() {
+                            String::new()
+                        } else {
+                            format!(" at {ptr}")
+                        },
+                        known.join(", ")
+                    ),
+                ));
+            };
+            names.push(k.clone());
+            if is_system(e) {
+                out.push(self.system(&p, a, e, names)?);
+            } else if let (Value::Object(ao), true) = (a, e.is_object() && !is_complex(e)) {
+                self.members(ao, e, &p, names, out)?;
+            } else {
+                out.push(self.plain(&p, a, e, names));
+            }
+            names.pop();
+        }
+        Ok(())
+    }
+
+    fn plain(&self, ptr: &str, a: &Value, e: &Value, names: &[String]) -> FieldGrade {
+        let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+        let tol = self.tol(ptr, &refs);
+        let mut check = Check { worst: None };
+        let r = self.value(a, e, ptr, &mut refs.clone(), &mut check);
+        let (correct, message) = match r {
+            Ok(()) => (
+                true,
+                match check.worst {
+                    Some(w) if w > 0.0 => {
+                        format!("correct (relative error {})", format_sig(w, 2))
+                    }
+                    _ => "correct".to_string(),
+                },
+            ),
+            Err(m) => (false, m),
+        };
+        FieldGrade {
+            field: ptr.to_string(),
+            correct,
+            verdict: if correct { "correct" } else { "incorrect" }.into(),
+            message,
+            reference: e.clone(),
+            tolerance: tol,
+            relative_error: check.worst,
+            comparison: None,
+            error: None,
+        }
+    }
+
+    /// Compares an answered value with the reference value (both found at `ptr`).
+    fn value<'n>(
+        &self,
+        a: &Value,
+        e: &'n Value,
+        ptr: &str,
+        names: &mut Vec<&'n str>,
+        check: &mut Check,
+    ) -> Result<(), String> {
+        match e {
+            Value::Null => {
+                if a.is_null() {
+                    Ok(())
+                } else {
+                    Err(format!(
+                        "the reference is null (infinite or undefined), the answer {}",
+                        short(a)
+                    ))
+                }
+            }
+            Value::Bool(b) => match a.as_bool() {
+                Some(x) if x == *b => Ok(()),
+                _ => Err(format!("{} instead of {b}", short(a))),
+            },
+            Value::String(s) => match a.as_str() {
+                Some(x) if x == s => Ok(()),
+                _ => Err(format!("{} instead of \"{s}\"", short(a))),
+            },
+            Value::Number(n) => {
+                let e = n.as_f64().unwrap_or(f64::NAN);
+                check.number(a, e, e.abs(), self.tol(ptr, names))
+            }
+            Value::Array(ev) => self.list(a, ev, ptr, names, check),
+            Value::Object(eo) => {
+                if let Some(ez) = as_complex(e) {
+                    let Some(az) = as_complex(a) else {
+                        return Err(format!(
+                            "expected a complex number {{\"re\", \"im\"}}, got {}",
+                            short(a)
+                        ));
+                    };
+                    return check.root(az, ez, self.tol(ptr, names));
+                }
+                let Some(ao) = a.as_object() else {
+                    return Err(format!("expected an object, got {}", short(a)));
+                };
+                for (k, av) in ao {
+                    let Some((ek, ev)) = eo.get_key_value(k) else {
+                        return Err(format!("'{k}' is not a member here"));
+                    };
+                    names.push(ek.as_str());
+                    let r = self.value(av, ev, &format!("{ptr}/{}", pointer_token(k)), names, check);
+                    names.pop();
+                    r.map_err(|m| format!("{k}: {m}"))?;
+                }
+                Ok(())
+            }
+        }
+    }
+
+    fn list<'n>(
+        &self,
+        a: &Value,
+        ev: &'n [Value],
+        ptr: &str,
+        names: &mut Vec<&'n str>,
+        check: &mut Check,
+    ) -> Result<(), String> {
+        let Some(av) = a.as_array() else {
+            return Err(format!(
+                "expected a list of {} values, got {}",
+                ev.len(),
+                short(a)
+            ));
+        };
+        let last = names.last().copied().unwrap_or("");
+        let (av, ev): (&[Value], &[Value]) = if last == "direct" {
+            let strip = |v: &'n [Value]| -> usize {
+                v.iter()
+                    .position(|x| num_of(x) != Some(0.0))
+                    .unwrap_or(v.len())
+            };
+            let ia = av
+                .iter()
+                .position(|x| num_of(x) != Some(0.0))
+                .unwrap_or(av.len());
+            (&av[ia..], &ev[strip(ev)..])
+        } else {
+            (av, ev)
+        };
+        if av.len() != ev.len() {
+            return Err(format!("{} values instead of {}", av.len(), ev.len()));
+        }
+        if ev.is_empty() {
+            return Ok(());
+        }
+        if ev.iter().all(is_complex) {
+            let mut az = Vec::with_capacity(av.len());
+            for (i, x) in av.iter().enumerate() {
+                az.push(as_complex(x).ok_or_else(|| {
+                    format!("[{i}]: expected a complex number {{\"re\", \"im\"}}, got {}", short(x))
+                })?);
+            }
+            let ez: Vec<C64> = ev.iter().filter_map(as_complex).collect();
+            let t = self.tol(ptr, names);
+            for (i, j) in match_roots(&ez, &az).into_iter().enumerate() {
+                let j = j.ok_or("a root has no partner")?;
+                check.root(az[j], ez[i], t)?;
+            }
+            return Ok(());
+        }
+        let pole_of = |x: &Value| x.get("pole").and_then(as_complex);
+        if ev.iter().all(|x| pole_of(x).is_some()) {
+            return self.pole_objects(av, ev, ptr, names, check);
+        }
+        // the real and imaginary parts of a frequency response: relative to |G|
+        let parts = if names.len() == 1 && (last == "real" || last == "imag") {
+            match (self.reference.get("real"), self.reference.get("imag")) {
+                (Some(Value::Array(re)), Some(Value::Array(im))) if re.len() == ev.len() => Some(
+                    re.iter()
+                        .zip(im)
+                        .map(|(x, y)| {
+                            num_of(x).unwrap_or(f64::NAN).hypot(num_of(y).unwrap_or(f64::NAN))
+                        })
+                        .collect::<Vec<f64>>(),
+                ),
+                _ => None,
+            }
+        } else {
+            None
+        };
+        for (i, (x, y)) in av.iter().zip(ev).enumerate() {
+            let p = format!("{ptr}/{i}");
+            let r = match (&parts, num_of(y)) {
+                (Some(mag), Some(e)) => check.number(x, e, mag[i], self.tol(&p, names)),
+                _ => self.value(x, y, &p, names, check),
+            };
+            r.map_err(|m| format!("[{i}]: {m}"))?;
+        }
+        Ok(())
+    }
+
+    /// Lists of objects with a `pole` (modes, partial-fraction terms): matched by pole (and
+    /// `power`, when present) before their members are compared.
+    fn pole_objects<'n>(
+        &self,
+        av: &[Value],
+        ev: &'n [Value],
+        ptr: &str,
+        names: &mut Vec<&'n str>,
+        check: &mut Check,
+    ) -> Result<(), String> {
+        let mut ap = Vec::with_capacity(av.len());
+        for (i, x) in av.iter().enumerate() {
+            let p = x.get("pole").and_then(as_complex).ok_or_else(|| {
+                format!(
+                    "[{i}]: expected an object with a pole {{\"re\", \"im\"}}, got {}",
+                    short(x)
+                )
+            })?;
+            ap.push((p, x.get("power").and_then(num_of)));
+        }
+        let ep: Vec<(C64, Option<f64>)> = ev
+            .iter()
+            .map(|x| {
+                (
+                    x.get("pole").and_then(as_complex).unwrap_or_default(),
+                    x.get("power").and_then(num_of),
+                )
+            })
+            .collect();
+        let far = ep
+            .iter()
+            .chain(&ap)
+            .map(|(z, _)| z.norm())
+            .fold(1.0, f64::max)
+            * 1e6;
+        let cost: Vec<Vec<f64>> = ep
+            .iter()
+            .map(|(e, ek)| {
+                ap.iter()
+                    .map(|(a, ak)| {
+                        let d = (a - e).norm();
+                        if ek.is_some() && ak.is_some() && ek != ak {
+                            d + far
+                        } else {
+                            d
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        for (i, j) in assignment(&cost).into_iter().enumerate() {
+            let j = j.ok_or("an entry has no partner")?;
+            let p = format!("{ptr}/{i}");
+            self.value(&av[j], &ev[i], &p, names, check)
+                .map_err(|m| format!("the entry for pole {}: {m}", cz(ep[i].0)))?;
+        }
+        Ok(())
+    }
+
+    /// A system field: through `compare`.
+    fn system(
+        &self,
+        ptr: &str,
+        a: &Value,
+        e: &Value,
+        names: &[String],
+    ) -> Result<FieldGrade, ApiError> {
+        let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+        let tol = self.tol(ptr, &refs);
+        let at = format!("/answer{ptr}");
+        let invalid = |err: ApiError| FieldGrade {
+            field: ptr.to_string(),
+            correct: false,
+            verdict: "invalid".into(),
+            message: format!("the answer cannot be read: {}", err.message),
+            reference: e.clone(),
+            tolerance: tol,
+            relative_error: None,
+            comparison: None,
+            error: Some(err.body()),
+        };
+        let spec = match a {
+            Value::String(s) => Ok(SystemSpec {
+                expr: Some(s.clone()),
+                ..Default::default()
+            }),
+            other => decode_value::<SystemSpec>(other.clone()).map_err(|err| err.under(&at)),
+        };
+        let spec = match spec {
+            Ok(s) => s,
+            Err(err) => return Ok(invalid(err)),
+        };
+        let internal = |err: ApiError| {
+            ApiError::new(
+                ErrorKind::Internal,
+                format!("the reference system at {ptr} could not be read back: {err}"),
+            )
+        };
+        let rspec: SystemSpec = decode_value(e.clone()).map_err(internal)?;
+        let reference = build_system(&rspec, ptr, self.limits).map_err(internal)?;
+        let candidate = match build_candidate(&spec, &at, reference.timebase(), self.limits) {
+            Ok(c) => c,
+            Err(err) => return Ok(invalid(err)),
+        };
+        let cmp = match compare_systems(
+            &reference,
+            &candidate,
+            tol,
+            self.cancel,
+            self.up_to_gain,
+            &at,
+        ) {
+            Ok(c) => c,
+            Err(err) => return Ok(invalid(err)),
+        };
+        let message = if cmp.equivalent {
+            match cmp.max_relative_difference {
+                Some(d) => format!(
+                    "equivalent (largest relative difference of the frequency responses {})",
+                    format_sig(d, 2)
+                ),
+                None => "equivalent".into(),
+            }
+        } else {
+            cmp.findings
+                .iter()
+                .map(|f| f.message.as_str())
+                .collect::<Vec<_>>()
+                .join("; ")
+        };
+        Ok(FieldGrade {
+            field: ptr.to_string(),
+            correct: cmp.equivalent,
+            verdict: if cmp.equivalent {
+                "correct"
+            } else {
+                "incorrect"
+            }
+            .into(),
+            message,
+            reference: e.clone(),
+            tolerance: tol,
+            relative_error: cmp.max_relative_difference,
+            comparison: Some(Box::new(cmp)),
+            error: None,
+        })
+    }
+
+    /// Step `samples`: `[[t, y], ...]` looked up on the reference's grid.
+    fn samples(&self, a: &Value) -> FieldGrade {
+        let ptr = "/samples";
+        let tol = self.tol(ptr, &["samples"]);
+        let floats = |k: &str| -> Vec<f64> {
+            self.reference
+                .get(k)
+                .and_then(Value::as_array)
+                .map(|v| v.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect())
+                .unwrap_or_default()
+        };
+        let (t, y) = (floats("t"), floats("y"));
+        let span = t.last().copied().unwrap_or(1.0).max(1.0);
+        let mut check = Check { worst: None };
+        let mut reference = Vec::new();
+        let mut problem: Option<String> = None;
+        let mut invalid: Option<ApiError> = None;
+        match a.as_array() {
+            None => {
+                invalid = Some(ApiError::invalid(
+                    "/answer/samples",
+                    "samples is a list of [t, y] pairs",
+                ))
+            }
+            Some(list) => {
+                for (i, s) in list.iter().enumerate() {
+                    let pair = s
+                        .as_array()
+                        .filter(|p| p.len() == 2)
+                        .and_then(|p| Some((num_of(&p[0])?, &p[1])));
+                    let Some((ts, ya)) = pair else {
+                        invalid = Some(ApiError::invalid(
+                            format!("/answer/samples/{i}"),
+                            "each sample is a pair [t, y] of numbers",
+                        ));
+                        break;
+                    };
+                    let k = t.partition_point(|&x| x < ts);
+                    let near = [k.checked_sub(1), Some(k)]
+                        .into_iter()
+                        .flatten()
+                        .filter(|&j| j < t.len())
+                        .min_by(|&p, &q| (t[p] - ts).abs().total_cmp(&(t[q] - ts).abs()));
+                    match near {
+                        Some(j) if (t[j] - ts).abs() <= 1e-9 * span => {
+                            reference.push(Value::from(vec![t[j], y[j]]));
+                            if problem.is_none()
+                                && let Err(m) = check.number(ya, y[j], y[j].abs(), tol)
+                            {
+                                problem = Some(format!("y(t = {}): {m}", sig(ts)));
+                            }
+                        }
+                        other => {
+                            reference.push(Value::Null);
+                            if problem.is_none() {
+                                problem = Some(format!(
+                                    "t = {} is not on the reference's time grid{}; give t_final and dt (or n_points) in params so that it is",
+                                    sig(ts),
+                                    other.map_or(String::new(), |j| format!(
+                                        " (nearest {})",
+                                        sig(t[j])
+                                    ))
+                                ));
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        if let Some(err) = invalid {
+            return FieldGrade {
+                field: ptr.into(),
+                correct: false,
+                verdict: "invalid".into(),
+                message: format!("the answer cannot be read: {}", err.message),
+                reference: Value::Array(reference),
+                tolerance: tol,
+                relative_error: None,
+                comparison: None,
+                error: Some(err.body()),
+            };
+        }
+        let correct = problem.is_none();
+        FieldGrade {
+            field: ptr.into(),
+            correct,
+            verdict: if correct { "correct" } else { "incorrect" }.into(),
+            message: problem.unwrap_or_else(|| match check.worst {
+                Some(w) if w > 0.0 => format!("correct (relative error {})", format_sig(w, 2)),
+                _ => "correct".into(),
+            }),
+            reference: Value::Array(reference),
+            tolerance: tol,
+            relative_error: check.worst,
+            comparison: None,
+            error: None,
+        }
+    }
+}
+
+/// The problem's operation, or the error naming `/op`.
+pub fn problem_op(name: &str) -> Result<Op, ApiError> {
+    let names: Vec<&str> = GRADABLE.iter().map(|o| o.name()).collect();
+    Op::from_name(name)
+        .filter(|o| GRADABLE.contains(o))
+        .ok_or_else(|| {
+            ApiError::invalid(
+                "/op",
+                format!(
+                    "grade takes an analysis problem; op '{name}' is not one of: {}",
+                    names.join(", ")
+                ),
+            )
+        })
+}
+
+/// Runs a grade request.
+pub fn run(req: &GradeRequest, limits: &Limits) -> Result<GradeResponse, ApiError> {
+    let op = problem_op(&req.op)?;
+    let Value::Object(answer) = &req.answer else {
+        return Err(ApiError::invalid(
+            "/answer",
+            format!(
+                "the answer is an object with fields of the {} response",
+                op.name()
+            ),
+        ));
+    };
+    if answer.is_empty() {
+        return Err(ApiError::invalid(
+            "/answer",
+            "the answer has no field to grade",
+        ));
+    }
+    let t = req.tolerance.as_ref();
+    let base = tolerance_of(
+        t.map(|t| Tolerance {
+            rel: t.rel,
+            abs: t.abs,
+        })
+        .as_ref(),
+        ToleranceOut::default(),
+        "/tolerance",
+    )?;
+    let mut fields = BTreeMap::new();
+    if let Some(map) = t.and_then(|t| t.fields.as_ref()) {
+        for (k, v) in map {
+            let ptr = format!("/tolerance/fields/{}", pointer_token(k));
+            fields.insert(k.clone(), tolerance_of(Some(v), base, &ptr)?);
+        }
+    }
+    let cancel = cancel_of(req.cancel, req.cancel_tolerance)?;
+    let problem = Request::from_value(op, req.params.clone()).map_err(|e| e.under("/params"))?;
+    let reference = super::dispatch(&problem, limits).map_err(|e| e.under("/params"))?;
+    let reference = serde_json::to_value(&reference).map_err(|e| {
+        ApiError::new(
+            ErrorKind::Internal,
+            format!("the reference answer could not be serialised: {e}"),
+        )
+    })?;
+    let g = Grader {
+        op,
+        base,
+        fields,
+        cancel,
+        up_to_gain: req.up_to_gain.unwrap_or(false),
+        limits,
+        reference: &reference,
+    };
+    let mut out = Vec::new();
+    g.members(answer, &reference, "", &mut Vec::new(), &mut out)?;
+    if out.is_empty() {
+        return Err(ApiError::invalid(
+            "/answer",
+            "the answer has no field to grade",
+        ));
+    }
+    let correct = out.iter().filter(|f| f.correct).count() as u32;
+    let total = out.len() as u32;
+    Ok(GradeResponse {
+        op: op.name().to_string(),
+        score: correct as f64 / total as f64,
+        correct,
+        total,
+        fields: out,
+        conventions: conventions::grade(),
+    })
+}
