@@ -67,6 +67,10 @@ pub mod methods {
     pub const ANALYZE: &str = path!("Analyze");
     /// `Frequency`.
     pub const FREQUENCY: &str = path!("Frequency");
+    /// `Compare`.
+    pub const COMPARE: &str = path!("Compare");
+    /// `Grade`.
+    pub const GRADE: &str = path!("Grade");
     /// `Batch`.
     pub const BATCH: &str = path!("Batch");
     /// `BatchStream`.
@@ -318,6 +322,44 @@ impl AnalysisService for Analysis {
                 match svc.run(Request::Frequency(req)).await? {
                     Response::Frequency(r) => Ok(r.into()),
                     _ => Err(mismatch(Op::Frequency)),
+                }
+            },
+        )
+        .await
+    }
+
+    async fn compare(
+        &self,
+        request: tonic::Request<pb::CompareRequest>,
+    ) -> Result<tonic::Response<pb::CompareResponse>, Status> {
+        self.unary(
+            methods::COMPARE,
+            Op::Compare.name(),
+            request,
+            |svc, msg| async move {
+                let req = api::compare::CompareRequest::try_from(msg)?;
+                match svc.run(Request::Compare(req)).await? {
+                    Response::Compare(r) => Ok(r.into()),
+                    _ => Err(mismatch(Op::Compare)),
+                }
+            },
+        )
+        .await
+    }
+
+    async fn grade(
+        &self,
+        request: tonic::Request<pb::GradeRequest>,
+    ) -> Result<tonic::Response<pb::GradeResponse>, Status> {
+        self.unary(
+            methods::GRADE,
+            Op::Grade.name(),
+            request,
+            |svc, msg| async move {
+                let req = api::grade::GradeRequest::try_from(msg)?;
+                match svc.run(Request::Grade(req)).await? {
+                    Response::Grade(r) => Ok(r.into()),
+                    _ => Err(mismatch(Op::Grade)),
                 }
             },
         )

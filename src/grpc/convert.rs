@@ -25,6 +25,11 @@ use super::pb;
 use crate::api::analyze::{AnalyzeRequest, AnalyzeResponse, ModeOut, TermOut};
 use crate::api::batch::BatchResult;
 use crate::api::c2d::{C2dRequest, C2dResponse};
+use crate::api::compare::{
+    CompareRequest, CompareResponse, FindingOut, FrequencyGridOut, RootMatchOut, Tolerance,
+    ToleranceOut,
+};
+use crate::api::grade::{FieldGrade, GradeRequest, GradeResponse, GradeTolerance};
 use crate::api::feedback::{FeedbackRequest, FeedbackResponse};
 use crate::api::frequency::{FrequencyRequest, FrequencyResponse};
 use crate::api::margins::{GainMarginOut, MarginOut, MarginsRequest, MarginsResponse};
@@ -360,6 +365,155 @@ impl From<FrequencyResponse> for pb::FrequencyResponse {
             real: r.real,
             imag: r.imag,
             bandwidth: finite(r.bandwidth),
+            conventions: conventions_pb(r.conventions),
+        }
+    }
+}
+
+impl From<pb::Tolerance> for Tolerance {
+    fn from(t: pb::Tolerance) -> Self {
+        Tolerance {
+            rel: t.rel,
+            abs: t.abs,
+        }
+    }
+}
+
+impl From<ToleranceOut> for pb::ToleranceApplied {
+    fn from(t: ToleranceOut) -> Self {
+        pb::ToleranceApplied {
+            rel: t.rel,
+            abs: t.abs,
+        }
+    }
+}
+
+impl TryFrom<pb::CompareRequest> for CompareRequest {
+    type Error = ApiError;
+    fn try_from(r: pb::CompareRequest) -> Result<Self, ApiError> {
+        Ok(CompareRequest {
+            reference: required_system(r.reference, "/reference", "reference")?,
+            candidate: required_system(r.candidate, "/candidate", "candidate")?,
+            tolerance: r.tolerance.map(Tolerance::from),
+            cancel: r.cancel,
+            cancel_tolerance: r.cancel_tolerance,
+            up_to_gain: r.up_to_gain,
+        })
+    }
+}
+
+impl From<RootMatchOut> for pb::RootMatch {
+    fn from(m: RootMatchOut) -> Self {
+        pb::RootMatch {
+            reference: m.reference.map(pb::Complex::from),
+            candidate: m.candidate.map(pb::Complex::from),
+            distance: finite(m.distance),
+            backward_error: finite(m.backward_error),
+        }
+    }
+}
+
+impl From<FindingOut> for pb::Finding {
+    fn from(f: FindingOut) -> Self {
+        pb::Finding {
+            code: f.code,
+            message: f.message,
+            reference: finite(f.reference),
+            candidate: finite(f.candidate),
+            difference: finite(f.difference),
+            ratio: finite(f.ratio),
+            roots: f.roots.into_iter().map(pb::RootMatch::from).collect(),
+        }
+    }
+}
+
+impl From<FrequencyGridOut> for pb::FrequencyGrid {
+    fn from(g: FrequencyGridOut) -> Self {
+        pb::FrequencyGrid {
+            w_min: g.w_min,
+            w_max: g.w_max,
+            n_points: g.n_points,
+        }
+    }
+}
+
+impl From<CompareResponse> for pb::CompareResponse {
+    fn from(r: CompareResponse) -> Self {
+        pb::CompareResponse {
+            equivalent: r.equivalent,
+            findings: r.findings.into_iter().map(pb::Finding::from).collect(),
+            gain_ratio: finite(r.gain_ratio),
+            max_relative_difference: finite(r.max_relative_difference),
+            worst_frequency: finite(r.worst_frequency),
+            frequency_grid: r.frequency_grid.map(pb::FrequencyGrid::from),
+            reference: Some(r.reference.into()),
+            candidate: Some(r.candidate.into()),
+            tolerance: Some(r.tolerance.into()),
+            cancel_tolerance: finite(r.cancel_tolerance),
+            up_to_gain: r.up_to_gain,
+            conventions: conventions_pb(r.conventions),
+        }
+    }
+}
+
+impl TryFrom<pb::GradeRequest> for GradeRequest {
+    type Error = ApiError;
+    fn try_from(r: pb::GradeRequest) -> Result<Self, ApiError> {
+        let params = match r.params {
+            Some(p) => struct_to_json(p, "/params")?,
+            None => Value::Object(Map::new()),
+        };
+        let answer = match r.answer {
+            Some(a) => struct_to_json(a, "/answer")?,
+            None => return Err(missing("/answer", "answer")),
+        };
+        Ok(GradeRequest {
+            op: r.op,
+            params,
+            answer,
+            tolerance: r.tolerance.map(|t| GradeTolerance {
+                rel: t.rel,
+                abs: t.abs,
+                fields: present_map(t.fields),
+            }),
+            cancel: r.cancel,
+            cancel_tolerance: r.cancel_tolerance,
+            up_to_gain: r.up_to_gain,
+        })
+    }
+}
+
+/// `Some(map)` unless empty (proto3: an empty map = absent), with each tolerance converted.
+fn present_map(
+    m: std::collections::BTreeMap<String, pb::Tolerance>,
+) -> Option<std::collections::BTreeMap<String, Tolerance>> {
+    (!m.is_empty()).then(|| m.into_iter().map(|(k, v)| (k, v.into())).collect())
+}
+
+impl From<FieldGrade> for pb::FieldGrade {
+    fn from(f: FieldGrade) -> Self {
+        pb::FieldGrade {
+            field: f.field,
+            correct: f.correct,
+            verdict: f.verdict,
+            message: f.message,
+            reference: Some(json_to_value(f.reference)),
+            tolerance: Some(f.tolerance.into()),
+            relative_error: finite(f.relative_error),
+            comparison: f.comparison.map(|c| pb::CompareResponse::from(*c)),
+            error: f.error.map(pb::ErrorBody::from),
+        }
+    }
+}
+
+impl From<GradeResponse> for pb::GradeResponse {
+    fn from(r: GradeResponse) -> Self {
+        pb::GradeResponse {
+            op: r.op,
+            score: r.score,
+            correct: r.correct,
+            total: r.total,
+            fields: r.fields.into_iter().map(pb::FieldGrade::from).collect(),
             conventions: conventions_pb(r.conventions),
         }
     }

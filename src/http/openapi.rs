@@ -7,8 +7,10 @@ use super::problem::Problem;
 use crate::api::analyze::{AnalyzeRequest, AnalyzeResponse};
 use crate::api::batch::{BatchRequest, BatchResponse};
 use crate::api::c2d::{C2dRequest, C2dResponse};
+use crate::api::compare::{CompareRequest, CompareResponse};
 use crate::api::feedback::{FeedbackRequest, FeedbackResponse};
 use crate::api::frequency::{FrequencyRequest, FrequencyResponse};
+use crate::api::grade::{GradeRequest, GradeResponse};
 use crate::api::margins::{MarginsRequest, MarginsResponse};
 use crate::api::step::{StepRequest, StepResponse};
 
@@ -78,6 +80,20 @@ op_path!(
     "Bode and Nyquist data, bandwidth"
 );
 op_path!(
+    compare,
+    "/v1/compare",
+    CompareRequest,
+    CompareResponse,
+    "A candidate system against a reference: equivalent or not, with findings (timebase, sample time, delay, order, gain, poles, zeros, properness) and a frequency-response closeness figure"
+);
+op_path!(
+    grade,
+    "/v1/grade",
+    GradeRequest,
+    GradeResponse,
+    "A student's answer to an analysis problem, graded field by field against pulso's reference, with a score"
+);
+op_path!(
     batch,
     "/v1/batch",
     BatchRequest,
@@ -117,7 +133,8 @@ fn metrics() {}
         license(name = "MIT OR Apache-2.0")
     ),
     paths(
-        c2d, feedback, margins, step, analyze, frequency, batch, echo, healthz, readyz, metrics
+        c2d, feedback, margins, step, analyze, frequency, compare, grade, batch, echo, healthz,
+        readyz, metrics
     ),
     components(schemas(Problem))
 )]
