@@ -191,7 +191,7 @@ const COMPARE: [(&str, &str); 6] = [
     ),
     (
         "discrete_delay",
-        "z^-N and poles/zeros exactly at z=0 counted together as one net delay in samples",
+        "z^-N and poles/zeros at z=0 (within 1e-9) counted together as one net delay in samples",
     ),
     (
         "cancellation",

@@ -4,9 +4,10 @@
 //!
 //! Both systems are first reduced ([`reduce`]): with a cancellation tolerance, every zero
 //! within `tol max(1, |p|)` of a pole cancels ([`minreal`]); a discrete delay `z^-N` and the
-//! poles and zeros exactly at `z = 0` are then counted together as the net delay
+//! poles and zeros at `z = 0` are then counted together as the net delay
 //! `N + #poles at 0 - #zeros at 0` samples (so `z^-1 N(z)/D(z)` and `N(z)/(z D(z))` are the
-//! same answer), and the remaining roots are the *dynamic* poles and zeros. Continuous
+//! same answer; a root within [`ORIGIN_TOL`] of 0 counts as at 0), and the remaining
+//! roots are the *dynamic* poles and zeros. Continuous
 //! systems keep every root (an integrator is dynamics) and their delay in seconds.
 //!
 //! The comparison, in this order (each difference is one [`Finding`]):
@@ -202,15 +203,43 @@ pub struct Reduced {
     pub excess_degree: i64,
 }
 
+/// A discrete root within this distance of z = 0 counts as at the origin: a mode `e^{pT}`
+/// that small dies within one sample (|pT| > 20), and a conversion (state space, a
+/// substitution) leaves a true root at 0 there only to rounding.
+pub const ORIGIN_TOL: f64 = 1e-9;
+
 fn at_origin(z: &C64) -> bool {
-    z.re == 0.0 && z.im == 0.0
+    z.norm() <= ORIGIN_TOL
+}
+
+/// `p` without its roots at the origin (`origin`): the exact trailing zeros dropped, then
+/// the quotient by the product of the other near-origin roots.
+fn deflate(p: &Poly, origin: &[C64]) -> Poly {
+    let exact = origin.iter().filter(|z| z.norm() == 0.0).count();
+    let mut q = p.clone();
+    q.drop_trailing(q.trailing_zeros().min(exact));
+    let rest: Vec<C64> = origin.iter().copied().filter(|z| z.norm() != 0.0).collect();
+    if rest.is_empty() {
+        q
+    } else {
+        q.div_rem(&Poly::from_roots(&rest)).0
+    }
 }
 
 /// Reduces a system for comparison: cancellation within `cancel_tolerance` (none when
 /// `None`), then (discrete) the delay and the roots at z = 0 counted as one net delay.
 pub fn reduce(x: &Tf, cancel_tolerance: Option<f64>) -> Result<Reduced, CoreError> {
     let tf = match cancel_tolerance {
-        Some(tol) if !x.num().is_zero() => minreal(x, tol)?,
+        Some(tol) if !x.num().is_zero() => {
+            let m = minreal(x, tol)?;
+            // nothing cancelled: keep the given coefficients (minreal rebuilds them from
+            // the roots, which perturbs the small ones of ill-conditioned polynomials)
+            if m.den().degree() == x.den().degree() {
+                x.clone()
+            } else {
+                m
+            }
+        }
         _ => x.clone(),
     };
     let poles = tf.poles()?;
@@ -233,22 +262,23 @@ pub fn reduce(x: &Tf, cancel_tolerance: Option<f64>) -> Result<Reduced, CoreErro
         });
     }
     let n = tf.delay_samples() as i64;
-    let origin_poles = poles.iter().filter(|p| at_origin(p)).count();
-    let origin_zeros = zeros.iter().filter(|z| at_origin(z)).count();
-    let mut den = tf.den().clone();
-    den.drop_trailing(den.trailing_zeros().min(origin_poles));
-    let mut num = tf.num().clone();
-    if !num.is_zero() {
-        num.drop_trailing(num.trailing_zeros().min(origin_zeros));
-    }
+    let (op, dyn_poles): (Vec<C64>, Vec<C64>) = poles.into_iter().partition(at_origin);
+    let (oz, dyn_zeros): (Vec<C64>, Vec<C64>) = zeros.into_iter().partition(at_origin);
+    let (origin_poles, origin_zeros) = (op.len(), oz.len());
+    let den = deflate(tf.den(), &op);
+    let num = if tf.num().is_zero() {
+        tf.num().clone()
+    } else {
+        deflate(tf.num(), &oz)
+    };
     let excess = if tf.num().is_zero() {
         0
     } else {
         tf.num().degree() as i64 - tf.den().degree() as i64 - n
     };
     Ok(Reduced {
-        poles: poles.into_iter().filter(|p| !at_origin(p)).collect(),
-        zeros: zeros.into_iter().filter(|z| !at_origin(z)).collect(),
+        poles: dyn_poles,
+        zeros: dyn_zeros,
         den,
         num,
         delay: (n + origin_poles as i64 - origin_zeros as i64) as f64,
@@ -562,9 +592,9 @@ pub fn compare(
             findings.push(scalar(
                 FindingCode::DelayDiffers,
                 format!(
-                    "the answer's delay is {}, the reference's {} (z^-N factors and poles at z = 0 counted together): {hint}",
-                    samples(c.delay),
-                    samples(r.delay)
+                    "the answer's net delay is {} samples, the reference's {} (z^-N factors, poles at z = 0 and, negatively, zeros at z = 0 counted together): {hint}",
+                    c.delay,
+                    r.delay
                 ),
                 r.delay,
                 c.delay,

@@ -4,6 +4,7 @@ mod cli;
 mod compare;
 mod fixtures;
 mod fuzz;
+mod grading;
 mod grpc;
 mod http;
 mod openapi;
