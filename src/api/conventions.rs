@@ -199,7 +199,7 @@ const COMPARE: [(&str, &str); 6] = [
     ),
     (
         "root_match",
-        "optimal assignment (Hungarian); |q-p| <= abs+rel|p| or componentwise backward error |P(q)|/sum|c_k||q|^k <= rel",
+        "coefficients (leading 1) within abs+rel|c_k|, else an optimal assignment (Hungarian) with |q-p| <= abs+rel|p| or componentwise backward error |P(q)|/sum|c_k||q|^k <= rel (no other reference root nearer)",
     ),
     ("gain", "zpk gain k (leading num coefficient, monic den): |k_c-k_r| <= abs+rel|k_r|"),
     (

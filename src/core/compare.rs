@@ -21,14 +21,18 @@
 //!   folded) while the reference is proper;
 //! * gain (unless `up_to_gain`): the zpk gain `k` (leading numerator coefficient over a
 //!   monic denominator) within `|k_c - k_r| <= abs + rel |k_r|`;
-//! * poles and zeros: the candidate's dynamic roots are assigned to the reference's by an
-//!   optimal assignment ([`assignment`], the Hungarian method) minimising the sum of
-//!   distances; a pair `(p, q)` matches when either `|q - p| <= abs + rel |p|` (the root
-//!   itself rounded) or `q` is a root of the reference polynomial with every coefficient
-//!   perturbed by at most `rel` relative (its componentwise backward error
-//!   `|P(q)| / sum_k |c_k| |q|^k <= rel`, [`backward_error`]: the coefficients rounded). The
-//!   second rule is what makes rounded coefficients of a (nearly) multiple root acceptable:
-//!   such roots move by `rel^(1/m)`, far more than `rel |p|`.
+//! * poles and zeros: they match when the candidate's dynamic polynomial has the
+//!   reference's coefficients rounded (both with leading coefficient 1,
+//!   `|q_k - p_k| <= abs + rel |p_k|`, [`coefficients_close`]). Otherwise the candidate's
+//!   roots are assigned to the reference's by an optimal assignment ([`assignment`], the
+//!   Hungarian method) minimising the sum of distances, and a pair `(p, q)` matches when
+//!   `|q - p| <= abs + rel |p|` (the root itself rounded), or when `q` is a root of the
+//!   reference polynomial with every coefficient perturbed by at most `rel` relative (its
+//!   componentwise backward error `|P(q)| / sum_k |c_k| |q|^k <= rel`, [`backward_error`])
+//!   and no other reference root is nearer to `q` by more than that distance tolerance.
+//!   Rounded coefficients of a (nearly) multiple root move it by about `rel^(1/m)`, far
+//!   more than `rel |p|`: these two rules accept such answers, the last condition rejects
+//!   a candidate that repeats one reference root in place of another.
 //!
 //! `equivalent` is true when there is no finding. Independently of the verdict, the largest
 //! relative difference of the frequency responses ([`response_difference`]) over a log
@@ -395,25 +399,57 @@ pub fn backward_error(p: &Poly, q: C64) -> f64 {
     if bound == 0.0 { f64::INFINITY } else { v / bound }
 }
 
-/// Whether candidate root `q` matches reference root `r` of polynomial `p` (module rules);
-/// also returns the distance and the backward error.
-fn root_matches(p: &Poly, r: C64, q: C64, o: &CompareOptions) -> (bool, f64, f64) {
-    let d = (q - r).norm();
-    let eta = backward_error(p, q);
-    // rounding of the evaluation itself: a few ulps per coefficient
-    let slack = 4.0 * (p.degree() as f64 + 1.0) * f64::EPSILON;
-    let ok = d <= o.abs + o.rel * r.norm() || eta <= o.rel + slack;
-    (ok, d, eta)
+/// Whether the coefficients of `q` are those of `p` rounded: same degree and, both scaled to
+/// a leading coefficient of 1, `|q_k - p_k| <= abs + rel |p_k|` for every k (plus a few ulps).
+pub fn coefficients_close(p: &Poly, q: &Poly, rel: f64, abs: f64) -> bool {
+    if p.degree() != q.degree() || p.is_zero() || q.is_zero() {
+        return p.degree() == q.degree() && p.is_zero() == q.is_zero();
+    }
+    let (lp, lq) = (p.leading(), q.leading());
+    p.coeffs().iter().zip(q.coeffs()).all(|(&a, &b)| {
+        let (a, b) = (a / lp, b / lq);
+        (a - b).abs() <= abs + rel * a.abs() + 8.0 * f64::EPSILON * a.abs().max(b.abs())
+    })
 }
 
-/// The pairs of an optimal assignment of `cand` to `reference` (roots of `p`) that do not
-/// match, and the roots left without a partner.
+/// Whether candidate root `q`, assigned to reference root `reference[i]` (roots of `p`),
+/// matches it (module rules); also returns the distance and the backward error. The
+/// backward-error rule needs `q` to be about as close to its own reference root as to any
+/// other (within the distance tolerance): an exact root of `p` is always a backward-error
+/// match, but a candidate that repeats one reference root in place of another is wrong.
+fn root_matches(p: &Poly, reference: &[C64], i: usize, q: C64, o: &CompareOptions) -> (bool, f64, f64) {
+    let r = reference[i];
+    let d = (q - r).norm();
+    let eta = backward_error(p, q);
+    let tol = o.abs + o.rel * r.norm();
+    if d <= tol {
+        return (true, d, eta);
+    }
+    // rounding of the evaluation itself: a few ulps per coefficient
+    let slack = 4.0 * (p.degree() as f64 + 1.0) * f64::EPSILON;
+    let nearest_other = reference
+        .iter()
+        .enumerate()
+        .filter(|&(k, _)| k != i)
+        .map(|(_, x)| (q - x).norm())
+        .fold(f64::INFINITY, f64::min);
+    let own = d <= nearest_other + tol + 1e-12 * r.norm().max(q.norm());
+    (eta <= o.rel + slack && own, d, eta)
+}
+
+/// The pairs of an optimal assignment of `cand` (roots of `q`) to `reference` (roots of
+/// `p`) that do not match, and the roots left without a partner; none when the
+/// coefficients of `q` are those of `p` rounded ([`coefficients_close`]).
 fn root_mismatches(
     p: &Poly,
+    q: &Poly,
     reference: &[C64],
     cand: &[C64],
     o: &CompareOptions,
 ) -> Vec<RootMatch> {
+    if reference.len() == cand.len() && coefficients_close(p, q, o.rel, o.abs) {
+        return Vec::new();
+    }
     let pairs = match_roots(reference, cand);
     let mut out = Vec::new();
     let mut used = vec![false; cand.len()];
@@ -421,7 +457,7 @@ fn root_mismatches(
         match j {
             Some(j) => {
                 used[*j] = true;
-                let (ok, d, eta) = root_matches(p, reference[i], cand[*j], o);
+                let (ok, d, eta) = root_matches(p, reference, i, cand[*j], o);
                 if !ok {
                     out.push(RootMatch {
                         reference: Some(reference[i]),
@@ -676,11 +712,11 @@ pub fn compare(
         };
         findings.push(scalar(FindingCode::GainDiffers, message, kr, kc, gain_ratio));
     }
-    for (code, what, p, a, b) in [
-        (FindingCode::PolesDiffer, "pole", &r.den, &r.poles, &c.poles),
-        (FindingCode::ZerosDiffer, "zero", &r.num, &r.zeros, &c.zeros),
+    for (code, what, p, q, a, b) in [
+        (FindingCode::PolesDiffer, "pole", &r.den, &c.den, &r.poles, &c.poles),
+        (FindingCode::ZerosDiffer, "zero", &r.num, &c.num, &r.zeros, &c.zeros),
     ] {
-        let bad = root_mismatches(p, a, b, o);
+        let bad = root_mismatches(p, q, a, b, o);
         if !bad.is_empty() {
             let count = bad
                 .iter()
@@ -894,6 +930,21 @@ mod tests {
             codes(&compare(&r, &ts, &o).unwrap()),
             vec!["sample_time_differs"]
         );
+    }
+
+    #[test]
+    fn a_repeated_root_is_not_a_rounding_of_two() {
+        // poles e^-0.05 and e^-0.1; the answer repeats e^-0.1: an exact root of the
+        // reference denominator, but in place of the other one
+        let (a, b) = ((-0.05f64).exp(), (-0.1f64).exp());
+        let r = d(&[1.0, 0.0], Poly::from_roots(&[C64::new(a, 0.0), C64::new(b, 0.0)]).coeffs(), 0.05, 0.0);
+        let c = d(&[1.0, 0.0], Poly::from_roots(&[C64::new(b, 0.0), C64::new(b, 0.0)]).coeffs(), 0.05, 0.0);
+        let cmp = compare(&r, &c, &CompareOptions::default()).unwrap();
+        assert_eq!(codes(&cmp), vec!["poles_differ"]);
+        // a rounded double pole is a rounding of a double pole
+        let r2 = d(&[1.0], Poly::from_roots(&[C64::new(b, 0.0), C64::new(b, 0.0)]).coeffs(), 0.05, 0.0);
+        let c2 = d(&[1.0], &[1.0, -1.8097, 0.81873], 0.05, 0.0);
+        assert!(compare(&r2, &c2, &CompareOptions::default()).unwrap().equivalent);
     }
 
     #[test]

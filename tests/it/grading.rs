@@ -555,6 +555,35 @@ proptest! {
         prop_assert!(!off.equivalent);
         prop_assert!(off.findings.iter().any(|f| f.code.code() == "order_differs"));
     }
+
+    /// A zoh discretisation with every coefficient rounded to 5 significant digits (and
+    /// scaled by an arbitrary factor) is equivalent at rel 1e-3; one sample of delay less is not.
+    #[test]
+    fn rounded_coefficients_are_a_rounding(
+        poles in roots_strategy(5, -4.0, -0.1),
+        k in 0.2f64..5.0,
+        t in 0.01f64..1.0,
+        scale in -4.0f64..4.0,
+    ) {
+        let g = zpk_to_tf(&Zpk::new(Vec::new(), poles, k).unwrap(), Timebase::Continuous, 0.0).unwrap();
+        let ts = pulso::core::system::SampleTime::new(t).unwrap();
+        let gd = pulso::core::discretize::c2d(&g, ts, pulso::core::discretize::Method::Zoh).unwrap().system;
+        let round = |p: &Poly| -> Poly {
+            Poly::new(p.coeffs().iter().map(|&c| {
+                if c == 0.0 { return 0.0; }
+                let e = c.abs().log10().floor() as i32 - 4;
+                let u = 10f64.powi(e);
+                (c / u).round() * u * scale.exp()
+            }).collect::<Vec<_>>())
+        };
+        let student = pulso::core::system::Tf::new(round(gd.num()), round(gd.den()), gd.timebase(), 1.0).unwrap();
+        let delayed = gd.with_delay(1.0).unwrap();
+        let c = compare(&delayed, &student, &CompareOptions::default()).unwrap();
+        prop_assert!(c.equivalent, "{:?} vs {:?}: {:?}", delayed, student, c.findings);
+        let c = compare(&delayed, &student.without_delay(), &CompareOptions::default()).unwrap();
+        prop_assert!(!c.equivalent);
+        prop_assert_eq!(c.findings[0].code.code(), "delay_differs");
+    }
 }
 
 // ---- the doors ----
