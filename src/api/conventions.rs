@@ -199,7 +199,7 @@ const COMPARE: [(&str, &str); 6] = [
     ),
     (
         "root_match",
-        "coefficients (leading 1) within abs+rel|c_k|, else an optimal assignment (Hungarian) with |q-p| <= abs+rel|p| or componentwise backward error |P(q)|/sum|c_k||q|^k <= rel (no other reference root nearer)",
+        "coefficients (leading 1) within abs+rel|c_k|, or roots by optimal assignment (Hungarian) within abs+rel|p|; roots closer than 2 sqrt(rel)|p| compared as a group through the coefficients of their product",
     ),
     ("gain", "zpk gain k (leading num coefficient, monic den): |k_c-k_r| <= abs+rel|k_r|"),
     (

@@ -23,16 +23,17 @@
 //!   monic denominator) within `|k_c - k_r| <= abs + rel |k_r|`;
 //! * poles and zeros: they match when the candidate's dynamic polynomial has the
 //!   reference's coefficients rounded (both with leading coefficient 1,
-//!   `|q_k - p_k| <= abs + rel |p_k|`, [`coefficients_close`]). Otherwise the candidate's
+//!   `|q_k - p_k| <= abs + rel |p_k|`, [`coefficients_close`]: an expanded answer), or when
+//!   its roots are the reference's roots rounded (a factored answer): the candidate's
 //!   roots are assigned to the reference's by an optimal assignment ([`assignment`], the
-//!   Hungarian method) minimising the sum of distances, and a pair `(p, q)` matches when
-//!   `|q - p| <= abs + rel |p|` (the root itself rounded), or when `q` is a root of the
-//!   reference polynomial with every coefficient perturbed by at most `rel` relative (its
-//!   componentwise backward error `|P(q)| / sum_k |c_k| |q|^k <= rel`, [`backward_error`])
-//!   and no other reference root is nearer to `q` by more than that distance tolerance.
-//!   Rounded coefficients of a (nearly) multiple root move it by about `rel^(1/m)`, far
-//!   more than `rel |p|`: these two rules accept such answers, the last condition rejects
-//!   a candidate that repeats one reference root in place of another.
+//!   Hungarian method) minimising the sum of distances, and each root must lie within
+//!   `abs + rel |p|` of its partner — except that reference roots closer together than
+//!   `2 sqrt(rel) |p|` form a group, compared through the coefficients of the monic product
+//!   of its roots: rounded coefficients move an m-fold root by about `rel^(1/m)`, far more
+//!   than `rel |p|`, while the product's coefficients move by `rel` only. Each unmatched
+//!   pair is reported with its distance and its componentwise backward error
+//!   `|P(q)| / sum_k |c_k| |q|^k` as a root of the reference polynomial
+//!   ([`backward_error`]).
 //!
 //! `equivalent` is true when there is no finding. Independently of the verdict, the largest
 //! relative difference of the frequency responses ([`response_difference`]) over a log
@@ -412,34 +413,50 @@ pub fn coefficients_close(p: &Poly, q: &Poly, rel: f64, abs: f64) -> bool {
     })
 }
 
-/// Whether candidate root `q`, assigned to reference root `reference[i]` (roots of `p`),
-/// matches it (module rules); also returns the distance and the backward error. The
-/// backward-error rule needs `q` to be about as close to its own reference root as to any
-/// other (within the distance tolerance): an exact root of `p` is always a backward-error
-/// match, but a candidate that repeats one reference root in place of another is wrong.
-fn root_matches(p: &Poly, reference: &[C64], i: usize, q: C64, o: &CompareOptions) -> (bool, f64, f64) {
-    let r = reference[i];
-    let d = (q - r).norm();
-    let eta = backward_error(p, q);
-    let tol = o.abs + o.rel * r.norm();
-    if d <= tol {
-        return (true, d, eta);
+/// Groups of reference roots that a rounding at `rel` cannot tell apart: single linkage
+/// with `|p_i - p_j| <= 2 sqrt(rel) max(|p_i|, |p_j|)` (a perturbation `rel` of the
+/// coefficients moves an m-fold root by about `rel^(1/m)`). Returns a group label per root.
+fn root_groups(roots: &[C64], rel: f64) -> Vec<usize> {
+    let n = roots.len();
+    let mut label: Vec<usize> = (0..n).collect();
+    let reach = 2.0 * rel.sqrt();
+    for i in 0..n {
+        for j in (i + 1)..n {
+            if (roots[i] - roots[j]).norm() <= reach * roots[i].norm().max(roots[j].norm()) {
+                let (a, b) = (label[i], label[j]);
+                if a != b {
+                    for l in label.iter_mut() {
+                        if *l == b {
+                            *l = a;
+                        }
+                    }
+                }
+            }
+        }
     }
-    // rounding of the evaluation itself: a few ulps per coefficient
-    let slack = 4.0 * (p.degree() as f64 + 1.0) * f64::EPSILON;
-    let nearest_other = reference
-        .iter()
-        .enumerate()
-        .filter(|&(k, _)| k != i)
-        .map(|(_, x)| (q - x).norm())
-        .fold(f64::INFINITY, f64::min);
-    let own = d <= nearest_other + tol + 1e-12 * r.norm().max(q.norm());
-    (eta <= o.rel + slack && own, d, eta)
+    label
+}
+
+/// The monic complex polynomial with the given roots (coefficients highest power first).
+fn monic_from_roots(roots: &[C64]) -> Vec<C64> {
+    let mut c = vec![C64::new(1.0, 0.0)];
+    for r in roots {
+        let mut next = vec![C64::new(0.0, 0.0); c.len() + 1];
+        for (k, &a) in c.iter().enumerate() {
+            next[k] += a;
+            next[k + 1] -= a * r;
+        }
+        c = next;
+    }
+    c
 }
 
 /// The pairs of an optimal assignment of `cand` (roots of `q`) to `reference` (roots of
-/// `p`) that do not match, and the roots left without a partner; none when the
-/// coefficients of `q` are those of `p` rounded ([`coefficients_close`]).
+/// `p`) that do not match, and the roots left without a partner (module rules): none when
+/// the coefficients of `q` are those of `p` rounded ([`coefficients_close`]); otherwise each
+/// group of reference roots ([`root_groups`]) must match its assigned candidate roots through
+/// the coefficients of their monic products, `|g_c,k - g_r,k| <= abs + rel |g_r,k|` (for a
+/// single root: `|q - p| <= abs + rel |p|`).
 fn root_mismatches(
     p: &Poly,
     q: &Poly,
@@ -451,35 +468,66 @@ fn root_mismatches(
         return Vec::new();
     }
     let pairs = match_roots(reference, cand);
+    let labels = root_groups(reference, o.rel);
     let mut out = Vec::new();
     let mut used = vec![false; cand.len()];
-    for (i, j) in pairs.iter().enumerate() {
-        match j {
-            Some(j) => {
-                used[*j] = true;
-                let (ok, d, eta) = root_matches(p, reference, i, cand[*j], o);
-                if !ok {
-                    out.push(RootMatch {
-                        reference: Some(reference[i]),
-                        candidate: Some(cand[*j]),
-                        distance: Some(d),
-                        backward_error: Some(eta),
-                    });
-                }
+    let pair_out = |i: usize, j: usize| {
+        let d = (cand[j] - reference[i]).norm();
+        RootMatch {
+            reference: Some(reference[i]),
+            candidate: Some(cand[j]),
+            distance: Some(d),
+            backward_error: Some(backward_error(p, cand[j])),
+        }
+    };
+    let mut seen = Vec::new();
+    for i in 0..reference.len() {
+        let g = labels[i];
+        if seen.contains(&g) {
+            continue;
+        }
+        seen.push(g);
+        let members: Vec<usize> = (0..reference.len()).filter(|&k| labels[k] == g).collect();
+        let matched: Vec<(usize, usize)> = members
+            .iter()
+            .filter_map(|&k| pairs[k].map(|j| (k, j)))
+            .collect();
+        for &(_, j) in &matched {
+            used[j] = true;
+        }
+        for &k in &members {
+            if pairs[k].is_none() {
+                out.push(RootMatch {
+                    reference: Some(reference[k]),
+                    candidate: None,
+                    distance: None,
+                    backward_error: None,
+                });
             }
-            None => out.push(RootMatch {
-                reference: Some(reference[i]),
-                candidate: None,
-                distance: None,
-                backward_error: None,
-            }),
+        }
+        let gr = monic_from_roots(&matched.iter().map(|&(k, _)| reference[k]).collect::<Vec<_>>());
+        let gc = monic_from_roots(&matched.iter().map(|&(_, j)| cand[j]).collect::<Vec<_>>());
+        let ok = gr.iter().zip(&gc).all(|(a, b)| {
+            (b - a).norm() <= o.abs + o.rel * a.norm() + 8.0 * f64::EPSILON * a.norm().max(b.norm())
+        });
+        if !ok {
+            let far: Vec<&(usize, usize)> = matched
+                .iter()
+                .filter(|&&(k, j)| (cand[j] - reference[k]).norm() > o.abs + o.rel * reference[k].norm())
+                .collect();
+            let report: Vec<&(usize, usize)> = if far.is_empty() {
+                matched.iter().collect()
+            } else {
+                far
+            };
+            out.extend(report.into_iter().map(|&(k, j)| pair_out(k, j)));
         }
     }
-    for (j, q) in cand.iter().enumerate() {
+    for (j, z) in cand.iter().enumerate() {
         if !used[j] {
             out.push(RootMatch {
                 reference: None,
-                candidate: Some(*q),
+                candidate: Some(*z),
                 distance: None,
                 backward_error: None,
             });

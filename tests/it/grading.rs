@@ -556,6 +556,40 @@ proptest! {
         prop_assert!(off.findings.iter().any(|f| f.code.code() == "order_differs"));
     }
 
+    /// Roots and gain rounded to 5 significant digits (a factored answer) are a rounding;
+    /// one pole (or pair) moved by 5% is not.
+    #[test]
+    fn rounded_roots_are_a_rounding_and_a_moved_pole_is_not(
+        poles in roots_strategy(6, -4.0, -0.1),
+        zeros in roots_strategy(3, -3.0, 3.0),
+        k in 0.2f64..5.0,
+        which in 0usize..6,
+    ) {
+        let zeros = if zeros.len() >= poles.len() { Vec::new() } else { zeros };
+        let r5 = |x: f64| if x == 0.0 { 0.0 } else {
+            let u = 10f64.powi(x.abs().log10().floor() as i32 - 4);
+            (x / u).round() * u
+        };
+        let rc = |v: &[C64]| -> Vec<C64> { v.iter().map(|z| C64::new(r5(z.re), r5(z.im))).collect() };
+        let tf = |z: &[C64], p: &[C64], k: f64| zpk_to_tf(&Zpk::new(z.to_vec(), p.to_vec(), k).unwrap(), Timebase::Continuous, 0.0).unwrap();
+        let g = tf(&zeros, &poles, k);
+        let student = tf(&rc(&zeros), &rc(&poles), r5(k));
+        let c = compare(&g, &student, &CompareOptions::default()).unwrap();
+        prop_assert!(c.equivalent, "{:?}", c.findings);
+        let mut moved = poles.clone();
+        let i = which % moved.len();
+        moved[i] *= 1.05;
+        if moved[i].im != 0.0 {
+            // keep the pair conjugate
+            let j = if i + 1 < moved.len() && (moved[i + 1] - poles[i].conj()).norm() == 0.0 { i + 1 } else { i - 1 };
+            moved[j] = moved[i].conj();
+        }
+        let wrong = tf(&zeros, &moved, k);
+        let c = compare(&g, &wrong, &CompareOptions::default()).unwrap();
+        prop_assert!(!c.equivalent);
+        prop_assert!(c.findings.iter().any(|f| f.code.code() == "poles_differ"), "{:?}", c.findings);
+    }
+
     /// A zoh discretisation with every coefficient rounded to 5 significant digits (and
     /// scaled by an arbitrary factor) is equivalent at rel 1e-3; one sample of delay less is not.
     #[test]
