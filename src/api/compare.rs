@@ -8,8 +8,7 @@ use super::conventions::{self, Conventions};
 use super::system::{Complex, SystemOut, SystemSpec, build_system, system_out};
 use super::{Limits, core_err};
 use crate::core::compare::{
-    CompareOptions, Comparison, DEFAULT_CANCEL_TOLERANCE, DEFAULT_REL, Finding, RootMatch,
-    compare,
+    CompareOptions, Comparison, DEFAULT_CANCEL_TOLERANCE, DEFAULT_REL, Finding, RootMatch, compare,
 };
 use crate::core::system::{Tf, Timebase};
 use crate::error::ApiError;
@@ -293,12 +292,7 @@ pub fn compare_systems(
 /// Runs a compare request.
 pub fn run(req: &CompareRequest, limits: &Limits) -> Result<CompareResponse, ApiError> {
     let reference = build_system(&req.reference, "/reference", limits)?;
-    let candidate = build_candidate(
-        &req.candidate,
-        "/candidate",
-        reference.timebase(),
-        limits,
-    )?;
+    let candidate = build_candidate(&req.candidate, "/candidate", reference.timebase(), limits)?;
     let tol = tolerance_of(
         req.tolerance.as_ref(),
         ToleranceOut::default(),

@@ -201,7 +201,10 @@ const COMPARE: [(&str, &str); 6] = [
         "root_match",
         "coefficients (leading 1) within abs+rel|c_k|, or roots by optimal assignment (Hungarian) within abs+rel|p|; roots closer than 2 sqrt(rel)|p| compared as a group through the coefficients of their product",
     ),
-    ("gain", "zpk gain k (leading num coefficient, monic den): |k_c-k_r| <= abs+rel|k_r|"),
+    (
+        "gain",
+        "zpk gain k (leading num coefficient, monic den): |k_c-k_r| <= abs+rel|k_r|",
+    ),
     (
         "max_relative_difference",
         "max over a 128-point log grid covering both systems' poles and zeros (discrete: to pi/T) of |G_c-G_r|/max(|G_r|, 1e-3 max|G_r|)",
@@ -227,7 +230,8 @@ pub fn grade() -> Conventions {
     );
     c.insert(
         "numbers".into(),
-        "|a-e| <= abs + rel|e|; null (infinite/undefined) must be null; booleans and strings equal".into(),
+        "|a-e| <= abs + rel|e|; null (infinite/undefined) must be null; booleans and strings equal"
+            .into(),
     );
     c.insert(
         "lists".into(),

@@ -201,10 +201,7 @@ impl Check {
     fn number(&mut self, a: &Value, e: f64, scale: f64, t: ToleranceOut) -> Result<(), String> {
         let Some(x) = num_of(a) else {
             return Err(if a.is_null() {
-                format!(
-                    "null (infinite or undefined) instead of {}",
-                    sig(e)
-                )
+                format!("null (infinite or undefined) instead of {}", sig(e))
             } else {
                 format!("expected a number like {}, got {}", sig(e), short(a))
             });
@@ -401,7 +398,8 @@ impl Grader<'_> {
                         return Err(format!("'{k}' is not a member here"));
                     };
                     names.push(ek.as_str());
-                    let r = self.value(av, ev, &format!("{ptr}/{}", pointer_token(k)), names, check);
+                    let r =
+                        self.value(av, ev, &format!("{ptr}/{}", pointer_token(k)), names, check);
                     names.pop();
                     r.map_err(|m| format!("{k}: {m}"))?;
                 }
@@ -450,7 +448,10 @@ impl Grader<'_> {
             let mut az = Vec::with_capacity(av.len());
             for (i, x) in av.iter().enumerate() {
                 az.push(as_complex(x).ok_or_else(|| {
-                    format!("[{i}]: expected a complex number {{\"re\", \"im\"}}, got {}", short(x))
+                    format!(
+                        "[{i}]: expected a complex number {{\"re\", \"im\"}}, got {}",
+                        short(x)
+                    )
                 })?);
             }
             let ez: Vec<C64> = ev.iter().filter_map(as_complex).collect();
@@ -472,7 +473,9 @@ impl Grader<'_> {
                     re.iter()
                         .zip(im)
                         .map(|(x, y)| {
-                            num_of(x).unwrap_or(f64::NAN).hypot(num_of(y).unwrap_or(f64::NAN))
+                            num_of(x)
+                                .unwrap_or(f64::NAN)
+                                .hypot(num_of(y).unwrap_or(f64::NAN))
                         })
                         .collect::<Vec<f64>>(),
                 ),

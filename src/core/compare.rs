@@ -304,7 +304,9 @@ pub fn assignment(cost: &[Vec<f64>]) -> Vec<Option<usize>> {
     }
     if n > m {
         // solve the transpose and invert it
-        let t: Vec<Vec<f64>> = (0..m).map(|j| (0..n).map(|i| cost[i][j]).collect()).collect();
+        let t: Vec<Vec<f64>> = (0..m)
+            .map(|j| (0..n).map(|i| cost[i][j]).collect())
+            .collect();
         let cols = assignment(&t);
         let mut out = vec![None; n];
         for (j, i) in cols.into_iter().enumerate() {
@@ -397,7 +399,11 @@ pub fn backward_error(p: &Poly, q: C64) -> f64 {
     }
     let r = q.norm();
     let bound = p.coeffs().iter().fold(0.0, |acc, &c| acc * r + c.abs());
-    if bound == 0.0 { f64::INFINITY } else { v / bound }
+    if bound == 0.0 {
+        f64::INFINITY
+    } else {
+        v / bound
+    }
 }
 
 /// Whether the coefficients of `q` are those of `p` rounded: same degree and, both scaled to
@@ -505,7 +511,12 @@ fn root_mismatches(
                 });
             }
         }
-        let gr = monic_from_roots(&matched.iter().map(|&(k, _)| reference[k]).collect::<Vec<_>>());
+        let gr = monic_from_roots(
+            &matched
+                .iter()
+                .map(|&(k, _)| reference[k])
+                .collect::<Vec<_>>(),
+        );
         let gc = monic_from_roots(&matched.iter().map(|&(_, j)| cand[j]).collect::<Vec<_>>());
         let ok = gr.iter().zip(&gc).all(|(a, b)| {
             (b - a).norm() <= o.abs + o.rel * a.norm() + 8.0 * f64::EPSILON * a.norm().max(b.norm())
@@ -513,7 +524,9 @@ fn root_mismatches(
         if !ok {
             let far: Vec<&(usize, usize)> = matched
                 .iter()
-                .filter(|&&(k, j)| (cand[j] - reference[k]).norm() > o.abs + o.rel * reference[k].norm())
+                .filter(|&&(k, j)| {
+                    (cand[j] - reference[k]).norm() > o.abs + o.rel * reference[k].norm()
+                })
                 .collect();
             let report: Vec<&(usize, usize)> = if far.is_empty() {
                 matched.iter().collect()
@@ -561,11 +574,7 @@ fn pm(z: C64) -> String {
     if z.im == 0.0 {
         format_complex(z)
     } else {
-        format!(
-            "{} ± {}j",
-            format_sig(z.re, 5),
-            format_sig(z.im.abs(), 5)
-        )
+        format!("{} ± {}j", format_sig(z.re, 5), format_sig(z.im.abs(), 5))
     }
 }
 
@@ -758,11 +767,31 @@ pub fn compare(
                 format_sig(kc, 5)
             ),
         };
-        findings.push(scalar(FindingCode::GainDiffers, message, kr, kc, gain_ratio));
+        findings.push(scalar(
+            FindingCode::GainDiffers,
+            message,
+            kr,
+            kc,
+            gain_ratio,
+        ));
     }
     for (code, what, p, q, a, b) in [
-        (FindingCode::PolesDiffer, "pole", &r.den, &c.den, &r.poles, &c.poles),
-        (FindingCode::ZerosDiffer, "zero", &r.num, &c.num, &r.zeros, &c.zeros),
+        (
+            FindingCode::PolesDiffer,
+            "pole",
+            &r.den,
+            &c.den,
+            &r.poles,
+            &c.poles,
+        ),
+        (
+            FindingCode::ZerosDiffer,
+            "zero",
+            &r.num,
+            &c.num,
+            &r.zeros,
+            &c.zeros,
+        ),
     ] {
         let bad = root_mismatches(p, q, a, b, o);
         if !bad.is_empty() {
@@ -938,7 +967,12 @@ mod tests {
     fn scaled_and_folded_forms_are_equivalent() {
         let r = d(&[0.4286, 0.009145], &[1.0, -0.09957, 0.002479], 1.0, 1.0);
         let scaled = d(&[0.8572, 0.01829], &[2.0, -0.19914, 0.004958], 1.0, 1.0);
-        let folded = d(&[0.4286, 0.009145], &[1.0, -0.09957, 0.002479, 0.0], 1.0, 0.0);
+        let folded = d(
+            &[0.4286, 0.009145],
+            &[1.0, -0.09957, 0.002479, 0.0],
+            1.0,
+            0.0,
+        );
         let o = CompareOptions::default();
         for c in [&scaled, &folded] {
             let cmp = compare(&r, c, &o).unwrap();
@@ -985,14 +1019,33 @@ mod tests {
         // poles e^-0.05 and e^-0.1; the answer repeats e^-0.1: an exact root of the
         // reference denominator, but in place of the other one
         let (a, b) = ((-0.05f64).exp(), (-0.1f64).exp());
-        let r = d(&[1.0, 0.0], Poly::from_roots(&[C64::new(a, 0.0), C64::new(b, 0.0)]).coeffs(), 0.05, 0.0);
-        let c = d(&[1.0, 0.0], Poly::from_roots(&[C64::new(b, 0.0), C64::new(b, 0.0)]).coeffs(), 0.05, 0.0);
+        let r = d(
+            &[1.0, 0.0],
+            Poly::from_roots(&[C64::new(a, 0.0), C64::new(b, 0.0)]).coeffs(),
+            0.05,
+            0.0,
+        );
+        let c = d(
+            &[1.0, 0.0],
+            Poly::from_roots(&[C64::new(b, 0.0), C64::new(b, 0.0)]).coeffs(),
+            0.05,
+            0.0,
+        );
         let cmp = compare(&r, &c, &CompareOptions::default()).unwrap();
         assert_eq!(codes(&cmp), vec!["poles_differ"]);
         // a rounded double pole is a rounding of a double pole
-        let r2 = d(&[1.0], Poly::from_roots(&[C64::new(b, 0.0), C64::new(b, 0.0)]).coeffs(), 0.05, 0.0);
+        let r2 = d(
+            &[1.0],
+            Poly::from_roots(&[C64::new(b, 0.0), C64::new(b, 0.0)]).coeffs(),
+            0.05,
+            0.0,
+        );
         let c2 = d(&[1.0], &[1.0, -1.8097, 0.81873], 0.05, 0.0);
-        assert!(compare(&r2, &c2, &CompareOptions::default()).unwrap().equivalent);
+        assert!(
+            compare(&r2, &c2, &CompareOptions::default())
+                .unwrap()
+                .equivalent
+        );
     }
 
     #[test]
@@ -1017,6 +1070,9 @@ mod tests {
             ..CompareOptions::default()
         };
         let cmp = compare(&g, &h, &no).unwrap();
-        assert_eq!(codes(&cmp), vec!["order_differs", "poles_differ", "zeros_differ"]);
+        assert_eq!(
+            codes(&cmp),
+            vec!["order_differs", "poles_differ", "zeros_differ"]
+        );
     }
 }

@@ -131,12 +131,18 @@ fn equivalent_forms_are_equivalent() {
     );
     assert_equivalent(g.clone(), json!({"expr": "6/((s+1)*(s+4))"}));
     assert_equivalent(g.clone(), json!({"expr": "2/(s+1) - 2/(s+4)"}));
-    assert_equivalent(g.clone(), json!({"expr": "6*(s+2.5)/((s+1)*(s+4)*(s+2.5))"}));
+    assert_equivalent(
+        g.clone(),
+        json!({"expr": "6*(s+2.5)/((s+1)*(s+4)*(s+2.5))"}),
+    );
     assert_equivalent(
         g.clone(),
         json!({"a": [[-1.0, 0.0], [0.0, -4.0]], "b": [[1.0], [1.0]], "c": [[2.0, -2.0]], "d": 0.0}),
     );
-    assert_equivalent(g.clone(), json!({"expr": "6.0003/(s^2 + 5.0002 s + 3.9998)"}));
+    assert_equivalent(
+        g.clone(),
+        json!({"expr": "6.0003/(s^2 + 5.0002 s + 3.9998)"}),
+    );
     // the modified-z example with its delay, typed three ways
     let m = run(
         Op::C2d,
@@ -174,7 +180,10 @@ fn each_finding_code_from_a_crafted_wrong_answer() {
     assert_eq!(codes(&v), vec!["delay_differs"], "{v:#}");
     let f = &v["findings"][0];
     assert_eq!(f["difference"], -1.0);
-    assert_eq!((f["reference"].as_f64(), f["candidate"].as_f64()), (Some(1.0), Some(0.0)));
+    assert_eq!(
+        (f["reference"].as_f64(), f["candidate"].as_f64()),
+        (Some(1.0), Some(0.0))
+    );
     assert!(f["message"].as_str().unwrap().contains("z^-1"));
     // one z^-1 too many
     let v = cmp(
@@ -194,7 +203,9 @@ fn each_finding_code_from_a_crafted_wrong_answer() {
     assert!((ratio - 0.5).abs() < 1e-4, "{ratio}");
     assert!((v["gain_ratio"].as_f64().unwrap() - ratio).abs() < 1e-15);
     // ... which up_to_gain accepts
-    let v = cmp_with(json!({"reference": r, "candidate": {"expr": "0.47120 z / ((z - 0.60653)(z - 0.13533))"}, "up_to_gain": true}));
+    let v = cmp_with(
+        json!({"reference": r, "candidate": {"expr": "0.47120 z / ((z - 0.60653)(z - 0.13533))"}, "up_to_gain": true}),
+    );
     assert_eq!(v["equivalent"], true, "{v:#}");
     // a wrong pole: matched to its reference pole, with the distance
     let v = cmp(
@@ -268,7 +279,9 @@ fn cancellation_on_and_off_and_the_tolerance_reported() {
     let near = json!({"expr": "6*(s+3.0003)/((s+1)*(s+4)*(s+3))"});
     let narrow = cmp_with(json!({"reference": {"expr": "6/((s+1)*(s+4))"}, "candidate": near}));
     assert_eq!(narrow["equivalent"], false);
-    let wide = cmp_with(json!({"reference": {"expr": "6/((s+1)*(s+4))"}, "candidate": near, "cancel_tolerance": 1e-3}));
+    let wide = cmp_with(
+        json!({"reference": {"expr": "6/((s+1)*(s+4))"}, "candidate": near, "cancel_tolerance": 1e-3}),
+    );
     assert_eq!(wide["equivalent"], true, "{wide:#}");
 }
 
@@ -285,7 +298,10 @@ fn compare_validation_names_pointers() {
         "/candidate/expr",
     );
     assert!(e.message.contains("column"), "{}", e.message);
-    bad(json!({"reference": r, "candidate": {"den": [1.0]}}), "/candidate/num");
+    bad(
+        json!({"reference": r, "candidate": {"den": [1.0]}}),
+        "/candidate/num",
+    );
     bad(json!({"reference": {}, "candidate": r}), "/reference");
     bad(
         json!({"reference": r, "candidate": r, "tolerance": {"rel": -1}}),
@@ -304,7 +320,10 @@ fn compare_validation_names_pointers() {
         "/cancel_tolerance",
     );
     bad(json!({"reference": r}), "/candidate");
-    bad(json!({"reference": r, "candidate": r, "extra": 1}), "/extra");
+    bad(
+        json!({"reference": r, "candidate": r, "extra": 1}),
+        "/extra",
+    );
 }
 
 // ---- grade ----
@@ -324,11 +343,15 @@ fn field<'a>(g: &'a Value, ptr: &str) -> &'a Value {
 
 #[test]
 fn grade_c2d_margins_step_answers() {
-    let problem = json!({"system": {"expr": "5*exp(-1.3*s)/(s+3)^2"}, "ts": 1.0, "method": "pulse"});
+    let problem =
+        json!({"system": {"expr": "5*exp(-1.3*s)/(s+3)^2"}, "ts": 1.0, "method": "pulse"});
     let g = grade(json!({"op": "c2d", "params": problem, "answer": {
         "system": "z^-1 * 0.42857 (z + 0.021337) / (z - 0.049787)^2", "method": "pulse"}}));
     assert_eq!(g["score"], 1.0, "{g:#}");
-    assert_eq!((g["correct"].as_u64(), g["total"].as_u64()), (Some(2), Some(2)));
+    assert_eq!(
+        (g["correct"].as_u64(), g["total"].as_u64()),
+        (Some(2), Some(2))
+    );
     let s = field(&g, "/system");
     assert_eq!(s["comparison"]["equivalent"], true);
     assert_eq!(s["reference"]["delay"], 1);
@@ -352,7 +375,11 @@ fn grade_c2d_margins_step_answers() {
     let g = grade(json!({"op": "margins", "params": l, "answer": {
         "gain_margin": 3.6, "phase_margin": 29.0, "stable": true,
         "gain_crossover_frequency": 1.784, "delay_margin": null}}));
-    assert_eq!((g["correct"].as_u64(), g["total"].as_u64()), (Some(3), Some(5)), "{g:#}");
+    assert_eq!(
+        (g["correct"].as_u64(), g["total"].as_u64()),
+        (Some(3), Some(5)),
+        "{g:#}"
+    );
     assert_eq!(field(&g, "/phase_margin")["correct"], false);
     assert_eq!(field(&g, "/delay_margin")["correct"], false);
     let g = grade(json!({"op": "margins", "params": l, "answer": {
@@ -362,7 +389,9 @@ fn grade_c2d_margins_step_answers() {
     assert_eq!(field(&g, "/phase_margin")["tolerance"]["abs"], 0.05);
     // no phase crossover: null must be null
     let pi = json!({"system": {"num": [1.0], "den": [1.0, 1.0]}});
-    let g = grade(json!({"op": "margins", "params": pi, "answer": {"gain_margin": null, "phase_margin": null}}));
+    let g = grade(
+        json!({"op": "margins", "params": pi, "answer": {"gain_margin": null, "phase_margin": null}}),
+    );
     assert_eq!(field(&g, "/gain_margin")["correct"], true);
     assert_eq!(field(&g, "/phase_margin")["correct"], true);
     let g = grade(json!({"op": "margins", "params": pi, "answer": {"gain_margin": 1e9}}));
@@ -374,7 +403,11 @@ fn grade_c2d_margins_step_answers() {
     let g = grade(json!({"op": "step", "params": st, "answer": {"info": {
         "overshoot": info["overshoot"], "settling_time": info["settling_time"].as_f64().unwrap() * 1.1,
         "rise_time": (info["rise_time"].as_f64().unwrap() * 1e4).round() / 1e4}}}));
-    assert_eq!((g["correct"].as_u64(), g["total"].as_u64()), (Some(2), Some(3)), "{g:#}");
+    assert_eq!(
+        (g["correct"].as_u64(), g["total"].as_u64()),
+        (Some(2), Some(3)),
+        "{g:#}"
+    );
     assert_eq!(field(&g, "/info/settling_time")["correct"], false);
     // feedback: the closed loop through compare, poles as a list matched in any order
     let fb = json!({"plant": {"num": [2.0], "den": [1.0, 4.0, 0.0]}, "controller": {"num": [1.0], "den": [1.0]}});
@@ -393,13 +426,28 @@ fn grade_validation_names_pointers() {
         let e = run(Op::Grade, body.clone()).unwrap_err();
         assert_eq!(e.field.as_deref(), Some(field), "{body}: {e:?}");
     };
-    bad(json!({"op": "bogus", "params": p, "answer": {"method": "zoh"}}), "/op");
-    bad(json!({"op": "grade", "params": p, "answer": {"method": "zoh"}}), "/op");
-    bad(json!({"op": "c2d", "params": {"system": {"num": [1.0], "den": [1.0, 1.0]}, "ts": -1}, "answer": {"method": "zoh"}}), "/params/ts");
-    bad(json!({"op": "c2d", "params": p, "answer": {"sistem": {}}}), "/answer/sistem");
+    bad(
+        json!({"op": "bogus", "params": p, "answer": {"method": "zoh"}}),
+        "/op",
+    );
+    bad(
+        json!({"op": "grade", "params": p, "answer": {"method": "zoh"}}),
+        "/op",
+    );
+    bad(
+        json!({"op": "c2d", "params": {"system": {"num": [1.0], "den": [1.0, 1.0]}, "ts": -1}, "answer": {"method": "zoh"}}),
+        "/params/ts",
+    );
+    bad(
+        json!({"op": "c2d", "params": p, "answer": {"sistem": {}}}),
+        "/answer/sistem",
+    );
     bad(json!({"op": "c2d", "params": p, "answer": {}}), "/answer");
     bad(json!({"op": "c2d", "params": p, "answer": 3}), "/answer");
-    bad(json!({"op": "c2d", "params": p, "answer": {"method": "zoh"}, "tolerance": {"fields": {"system": {"rel": -1}}}}), "/tolerance/fields/system/rel");
+    bad(
+        json!({"op": "c2d", "params": p, "answer": {"method": "zoh"}, "tolerance": {"fields": {"system": {"rel": -1}}}}),
+        "/tolerance/fields/system/rel",
+    );
     bad(json!({"op": "c2d", "params": p}), "/answer");
 }
 
@@ -442,9 +490,7 @@ fn every_fixture_expectation_scores_one_and_a_perturbed_field_is_named() {
     let mut failures = Vec::new();
     for case in load_cases() {
         let id = case["id"].as_str().unwrap().to_string();
-        let body = |answer: &Value| {
-            json!({"op": case["op"], "params": case["request"], "answer": answer, "tolerance": case["tol"]})
-        };
+        let body = |answer: &Value| json!({"op": case["op"], "params": case["request"], "answer": answer, "tolerance": case["tol"]});
         let g = match run(Op::Grade, body(&case["expect"])) {
             Ok(g) => g,
             Err(e) => {
@@ -637,8 +683,16 @@ async fn compare_and_grade_over_http_and_grpc_match_execute() {
         "params": {"system": {"num": [6.0], "den": [1.0, 5.0, 4.0]}, "ts": 0.5, "method": "pulse"},
         "answer": {"system": "0.94239 z / ((z - 0.60653)(z - 0.13533))", "method": "zoh"},
         "tolerance": {"rel": 1e-3, "fields": {"system": {"rel": 1e-4}}}});
-    for (path, op, body) in [("/v1/compare", Op::Compare, &cbody), ("/v1/grade", Op::Grade, &gbody)] {
-        let r = c.post(format!("{base}{path}")).json(body).send().await.unwrap();
+    for (path, op, body) in [
+        ("/v1/compare", Op::Compare, &cbody),
+        ("/v1/grade", Op::Grade, &gbody),
+    ] {
+        let r = c
+            .post(format!("{base}{path}"))
+            .json(body)
+            .send()
+            .await
+            .unwrap();
         assert_eq!(r.status(), 200, "{path}");
         let got: Value = r.json().await.unwrap();
         assert_eq!(got, run(op, body.clone()).unwrap(), "{path}");
@@ -652,20 +706,44 @@ async fn compare_and_grade_over_http_and_grpc_match_execute() {
     assert_eq!(b["results"][0]["result"]["equivalent"], false);
     assert_eq!(b["results"][1]["result"]["score"], 0.5);
     assert_eq!(b["results"][2]["error"]["field"], "/params/params/system");
-    let doc: Value = c.get(format!("{base}/openapi.json")).send().await.unwrap().json().await.unwrap();
+    let doc: Value = c
+        .get(format!("{base}/openapi.json"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
     assert!(doc["paths"]["/v1/compare"]["post"].is_object());
     assert!(doc["paths"]["/v1/grade"]["post"].is_object());
     let grpc_addr = srv.grpc_addr;
-    let mut client = AnalysisServiceClient::connect(format!("http://{grpc_addr}")).await.unwrap();
-    let want = match execute(&Request::from_value(Op::Compare, cbody.clone()).unwrap(), &Limits::default()).unwrap() {
+    let mut client = AnalysisServiceClient::connect(format!("http://{grpc_addr}"))
+        .await
+        .unwrap();
+    let want = match execute(
+        &Request::from_value(Op::Compare, cbody.clone()).unwrap(),
+        &Limits::default(),
+    )
+    .unwrap()
+    {
         Response::Compare(r) => pb::CompareResponse::from(r),
         _ => unreachable!(),
     };
     let got = client
         .compare(pb::CompareRequest {
-            reference: Some(pb::System { num: vec![6.0], den: vec![1.0, 5.0, 4.0], ..Default::default() }),
-            candidate: Some(pb::System { expr: Some("6/((s+1)*(s+4.1))".into()), ..Default::default() }),
-            tolerance: Some(pb::Tolerance { rel: Some(1e-3), abs: None }),
+            reference: Some(pb::System {
+                num: vec![6.0],
+                den: vec![1.0, 5.0, 4.0],
+                ..Default::default()
+            }),
+            candidate: Some(pb::System {
+                expr: Some("6/((s+1)*(s+4.1))".into()),
+                ..Default::default()
+            }),
+            tolerance: Some(pb::Tolerance {
+                rel: Some(1e-3),
+                abs: None,
+            }),
             ..Default::default()
         })
         .await
@@ -673,7 +751,12 @@ async fn compare_and_grade_over_http_and_grpc_match_execute() {
         .into_inner();
     assert_eq!(got, want);
     assert_eq!(got.findings[0].code, "poles_differ");
-    let want = match execute(&Request::from_value(Op::Grade, gbody.clone()).unwrap(), &Limits::default()).unwrap() {
+    let want = match execute(
+        &Request::from_value(Op::Grade, gbody.clone()).unwrap(),
+        &Limits::default(),
+    )
+    .unwrap()
+    {
         Response::Grade(r) => pb::GradeResponse::from(r),
         _ => unreachable!(),
     };
@@ -685,7 +768,14 @@ async fn compare_and_grade_over_http_and_grpc_match_execute() {
             tolerance: Some(pb::GradeTolerance {
                 rel: Some(1e-3),
                 abs: None,
-                fields: [("system".to_string(), pb::Tolerance { rel: Some(1e-4), abs: None })].into(),
+                fields: [(
+                    "system".to_string(),
+                    pb::Tolerance {
+                        rel: Some(1e-4),
+                        abs: None,
+                    },
+                )]
+                .into(),
             }),
             ..Default::default()
         })
@@ -697,8 +787,15 @@ async fn compare_and_grade_over_http_and_grpc_match_execute() {
     // a bad candidate: INVALID_ARGUMENT naming the pointer
     let st = client
         .compare(pb::CompareRequest {
-            reference: Some(pb::System { num: vec![1.0], den: vec![1.0, 1.0], ..Default::default() }),
-            candidate: Some(pb::System { expr: Some("1/(s+".into()), ..Default::default() }),
+            reference: Some(pb::System {
+                num: vec![1.0],
+                den: vec![1.0, 1.0],
+                ..Default::default()
+            }),
+            candidate: Some(pb::System {
+                expr: Some("1/(s+".into()),
+                ..Default::default()
+            }),
             ..Default::default()
         })
         .await
@@ -730,7 +827,12 @@ fn grading_lines_through_pulso_batch() {
         .stdout(Stdio::piped())
         .spawn()
         .unwrap();
-    child.stdin.take().unwrap().write_all(input.as_bytes()).unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(input.as_bytes())
+        .unwrap();
     let out = child.wait_with_output().unwrap();
     assert!(out.status.success());
     let lines: Vec<Value> = String::from_utf8(out.stdout)
