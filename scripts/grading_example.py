@@ -11,8 +11,8 @@ textbook families whose discretisations have closed forms (so this script needs 
 Python 3), and the answers a realistic mix of right ones (rounded to 4 or 5 significant
 digits, factored or expanded, scaled, in powers of z^-1) and classic mistakes (the z^-N of a
 delay dropped, the gain or a pole wrong, the continuous G(s) handed in, the sample time
-wrong, a typo). The `expect` member-free lines are graded by pulso itself: no expected
-scores are written here, `kind` in the id says what the answer is.
+wrong, a typo). No expected scores are written: pulso computes the reference itself; the
+last part of the id (`.../exact5`, `.../no_delay`) says what kind of answer it is.
 """
 
 import json

@@ -685,7 +685,7 @@ pub fn compare(
             findings.push(scalar(
                 FindingCode::DelayDiffers,
                 format!(
-                    "the answer's net delay is {} samples, the reference's {} (z^-N factors, poles at z = 0 and, negatively, zeros at z = 0 counted together): {hint}",
+                    "the answer's delay is {} samples, the reference's {} (z^-N and poles at z = 0 count as delay, zeros at z = 0 as negative delay): {hint}",
                     c.delay,
                     r.delay
                 ),
