@@ -62,10 +62,18 @@ pub async fn start(args: &ServeArgs) -> std::io::Result<Running> {
     let grpc_addr = grpc_listener.local_addr()?;
     let shutdown = CancellationToken::new();
     let drain = Duration::from_secs(args.drain_seconds);
+    let jobs_cfg = args
+        .jobs
+        .config()
+        .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidInput, e))?;
+    let jobs = crate::jobs::Jobs::open(jobs_cfg)
+        .await
+        .map_err(|e| std::io::Error::other(e.to_string()))?;
     let state = AppState {
         service: service.clone(),
         http: std::sync::Arc::new(args.http_settings()),
         metrics: metrics.clone(),
+        jobs: Some(jobs.clone()),
     };
     let app = router(state);
     let header_timeout = Duration::from_secs(args.header_timeout_seconds.max(1));
@@ -80,14 +88,16 @@ pub async fn start(args: &ServeArgs) -> std::io::Result<Running> {
     {
         let service = service.clone();
         let token = shutdown.clone();
+        let jobs_door = jobs.clone();
         tasks.push(tokio::spawn(async move {
             let stop = token.clone();
-            let serving =
-                crate::grpc::serve(
-                    grpc_listener,
-                    service,
-                    async move { stop.cancelled().await },
-                );
+            let serving = crate::grpc::serve_with_health(
+                grpc_listener,
+                service,
+                Some(jobs_door),
+                tonic_health::server::HealthReporter::new(),
+                async move { stop.cancelled().await },
+            );
             let drained = async {
                 token.cancelled().await;
                 tokio::time::sleep(drain).await;
@@ -102,6 +112,8 @@ pub async fn start(args: &ServeArgs) -> std::io::Result<Running> {
             }
         }));
     }
+    // job workers and janitor: a running chunk finishes (and is stored) before they stop
+    tasks.extend(jobs.spawn(service.clone(), shutdown.clone()));
     // the Prometheus recorder's housekeeping
     {
         let token = shutdown.clone();
