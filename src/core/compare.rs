@@ -292,7 +292,8 @@ pub fn reduce(x: &Tf, cancel_tolerance: Option<f64>) -> Result<Reduced, CoreErro
     })
 }
 
-/// The optimal assignment of a rectangular cost matrix (`cost[i][j]`, every entry finite):
+/// The optimal assignment of a rectangular cost matrix (`cost[i][j]`; entries beyond
+/// ±1e300 or NaN are taken as 1e300):
 /// for each row its column, or `None` when there are more rows than columns and the row is
 /// left out; the sum of the chosen costs is minimal (Hungarian method with potentials,
 /// O(n^2 m)).
@@ -301,6 +302,18 @@ pub fn assignment(cost: &[Vec<f64>]) -> Vec<Option<usize>> {
     let m = cost.first().map_or(0, Vec::len);
     if n == 0 || m == 0 {
         return vec![None; n];
+    }
+    // a cost that is not finite (an overflowing distance) would stall the search: clamp it
+    if cost.iter().flatten().any(|c| !(c.abs() <= 1e300)) {
+        let clamped: Vec<Vec<f64>> = cost
+            .iter()
+            .map(|r| {
+                r.iter()
+                    .map(|&c| if c.is_nan() { 1e300 } else { c.clamp(-1e300, 1e300) })
+                    .collect()
+            })
+            .collect();
+        return assignment(&clamped);
     }
     if n > m {
         // solve the transpose and invert it
@@ -919,6 +932,8 @@ mod tests {
         let cost = vec![vec![1.0, 2.0], vec![1.5, 100.0]];
         assert_eq!(assignment(&cost), vec![Some(1), Some(0)]);
         // rectangular both ways
+        let inf = vec![vec![f64::INFINITY, f64::NAN], vec![1.0, f64::INFINITY]];
+        assert_eq!(assignment(&inf), vec![Some(1), Some(0)]);
         let tall = vec![vec![5.0], vec![1.0], vec![3.0]];
         assert_eq!(assignment(&tall), vec![None, Some(0), None]);
         let wide = vec![vec![5.0, 1.0, 3.0]];

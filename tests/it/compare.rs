@@ -444,6 +444,51 @@ fn check_frequency(exp: &Value, resp: &Value, tol: &Value, errors: &mut Vec<Stri
     }
 }
 
+/// compare: `equivalent`, the findings in order (code, and every number given), the other
+/// numbers given at the top level.
+fn check_compare(exp: &Value, resp: &Value, tol: &Value, errors: &mut Vec<String>) {
+    for (k, e) in exp.as_object().unwrap() {
+        if k == "findings" {
+            let want = e.as_array().unwrap();
+            let got = resp["findings"].as_array().cloned().unwrap_or_default();
+            if got.len() != want.len() {
+                errors.push(format!("findings: expected {want:?}, got {got:?}"));
+                continue;
+            }
+            for (i, (w, g)) in want.iter().zip(&got).enumerate() {
+                for (m, v) in w.as_object().unwrap() {
+                    if v.is_string() {
+                        if g.get(m) != Some(v) {
+                            errors.push(format!("findings[{i}].{m}: expected {v}, got {:?}", g.get(m)));
+                        }
+                    } else {
+                        cmp_number(&format!("findings[{i}].{m}"), g.get(m), v, field_tol(tol, m), errors);
+                    }
+                }
+            }
+        } else {
+            cmp_number(k, resp.get(k), e, field_tol(tol, k), errors);
+        }
+    }
+}
+
+/// grade: score, counts, and per listed field its `correct`.
+fn check_grade(exp: &Value, resp: &Value, tol: &Value, errors: &mut Vec<String>) {
+    for (k, e) in exp.as_object().unwrap() {
+        if k == "fields" {
+            let got = resp["fields"].as_array().cloned().unwrap_or_default();
+            for w in e.as_array().unwrap() {
+                match got.iter().find(|g| g["field"] == w["field"]) {
+                    Some(g) if g["correct"] == w["correct"] => {}
+                    other => errors.push(format!("field {}: expected {w}, got {other:?}", w["field"])),
+                }
+            }
+        } else {
+            cmp_number(k, resp.get(k), e, field_tol(tol, k), errors);
+        }
+    }
+}
+
 /// Compares one response with a case's `expect`; returns every mismatch.
 pub fn check_case(case: &Value, resp: &Value) -> Vec<String> {
     let mut errors = Vec::new();
@@ -529,6 +574,8 @@ pub fn check_case(case: &Value, resp: &Value) -> Vec<String> {
             }
         }
         "analyze" => check_analyze(exp, resp, tol, &mut errors),
+        "compare" => check_compare(exp, resp, tol, &mut errors),
+        "grade" => check_grade(exp, resp, tol, &mut errors),
         "frequency" => check_frequency(exp, resp, tol, &mut errors),
         other => errors.push(format!("unknown op {other}")),
     }

@@ -240,6 +240,65 @@ async fn call_and_compare(
                 .then_some(())
                 .ok_or_else(mismatch)
         }
+        (Op::Compare, Response::Compare(e)) => {
+            let tolerance = b.get("tolerance").map(|t| pb::Tolerance {
+                rel: t["rel"].as_f64(),
+                abs: t["abs"].as_f64(),
+            });
+            let got = client
+                .compare(pb::CompareRequest {
+                    reference: system(&b["reference"]),
+                    candidate: system(&b["candidate"]),
+                    tolerance,
+                    cancel: b["cancel"].as_bool(),
+                    cancel_tolerance: b["cancel_tolerance"].as_f64(),
+                    up_to_gain: b["up_to_gain"].as_bool(),
+                })
+                .await
+                .map_err(|s| format!("{s:?}"))?
+                .into_inner();
+            (got == pb::CompareResponse::from(e))
+                .then_some(())
+                .ok_or_else(mismatch)
+        }
+        (Op::Grade, Response::Grade(e)) => {
+            let tolerance = b.get("tolerance").map(|t| pb::GradeTolerance {
+                rel: t["rel"].as_f64(),
+                abs: t["abs"].as_f64(),
+                fields: t["fields"]
+                    .as_object()
+                    .map(|m| {
+                        m.iter()
+                            .map(|(k, v)| {
+                                (
+                                    k.clone(),
+                                    pb::Tolerance {
+                                        rel: v["rel"].as_f64(),
+                                        abs: v["abs"].as_f64(),
+                                    },
+                                )
+                            })
+                            .collect()
+                    })
+                    .unwrap_or_default(),
+            });
+            let got = client
+                .grade(pb::GradeRequest {
+                    op: b["op"].as_str().unwrap_or_default().to_string(),
+                    params: Some(json_to_struct(b["params"].clone()).map_err(|e| e.message)?),
+                    answer: Some(json_to_struct(b["answer"].clone()).map_err(|e| e.message)?),
+                    tolerance,
+                    cancel: b["cancel"].as_bool(),
+                    cancel_tolerance: b["cancel_tolerance"].as_f64(),
+                    up_to_gain: b["up_to_gain"].as_bool(),
+                })
+                .await
+                .map_err(|s| format!("{s:?}"))?
+                .into_inner();
+            (got == pb::GradeResponse::from(e))
+                .then_some(())
+                .ok_or_else(mismatch)
+        }
         (op, _) => Err(format!("execute answered another op than {}", op.name())),
     }
 }
