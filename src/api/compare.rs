@@ -124,7 +124,7 @@ pub struct CompareResponse {
     pub findings: Vec<FindingOut>,
     /// candidate gain / reference gain (zpk gains; null when the reference's is 0).
     pub gain_ratio: Option<f64>,
-    /// The closeness figure: max over the grid of |G_c - G_r| / max(|G_r|, 1e-3 max|G_r|)
+    /// The closeness figure: max over the grid of |G_c - G_r| / max(|G_r|, 1e-3 median|G_r|)
     /// (null when the timebases differ).
     pub max_relative_difference: Option<f64>,
     /// The frequency (rad/s) of that maximum.

@@ -207,7 +207,7 @@ const COMPARE: [(&str, &str); 6] = [
     ),
     (
         "max_relative_difference",
-        "max over a 128-point log grid covering both systems' poles and zeros (discrete: to pi/T) of |G_c-G_r|/max(|G_r|, 1e-3 max|G_r|)",
+        "max over a 128-point log grid covering both systems' poles and zeros (discrete: to pi/T) of |G_c-G_r|/max(|G_r|, 1e-3 median|G_r|)",
     ),
 ];
 

@@ -56,7 +56,7 @@ pub const DEFAULT_CANCEL_TOLERANCE: f64 = 1e-6;
 /// Points of the frequency grid of [`response_difference`].
 pub const GRID_POINTS: usize = 128;
 
-/// Below this fraction of the reference's largest magnitude on the grid, differences are
+/// Below this fraction of the reference's median magnitude on the grid, differences are
 /// measured relative to that floor instead of the local magnitude (-60 dB), so that a zero
 /// on the frequency axis (e.g. at z = -1) does not make the figure infinite.
 pub const RESPONSE_FLOOR: f64 = 1e-3;
@@ -159,7 +159,7 @@ pub struct Finding {
 /// The largest relative difference of the frequency responses on a grid.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ResponseDifference {
-    /// `max_w |G_c - G_r| / max(|G_r|, RESPONSE_FLOOR max_w |G_r|)`.
+    /// `max_w |G_c - G_r| / max(|G_r|, RESPONSE_FLOOR median_w |G_r|)`.
     pub max_relative: f64,
     /// The frequency (rad/s) where it occurs.
     pub frequency: f64,
@@ -309,7 +309,13 @@ pub fn assignment(cost: &[Vec<f64>]) -> Vec<Option<usize>> {
             .iter()
             .map(|r| {
                 r.iter()
-                    .map(|&c| if c.is_nan() { 1e300 } else { c.clamp(-1e300, 1e300) })
+                    .map(|&c| {
+                        if c.is_nan() {
+                            1e300
+                        } else {
+                            c.clamp(-1e300, 1e300)
+                        }
+                    })
                     .collect()
             })
             .collect();
@@ -683,7 +689,10 @@ pub fn compare(
         ));
     }
     let discrete = tr.is_discrete();
-    if discrete {
+    // the zero system has no delay, order or roots to compare: only its gain
+    let dynamics = !(r.tf.num().is_zero() || c.tf.num().is_zero());
+    if !dynamics {
+    } else if discrete {
         let d = c.delay - r.delay;
         if d != 0.0 {
             let hint = if d < 0.0 {
@@ -726,7 +735,7 @@ pub fn compare(
         }
     }
     let (nr, nc) = (r.poles.len(), c.poles.len());
-    if nr != nc {
+    if dynamics && nr != nc {
         let after = match o.cancel_tolerance {
             Some(t) => format!(
                 " after cancelling pole-zero pairs within {}",
@@ -747,7 +756,7 @@ pub fn compare(
             None,
         ));
     }
-    if c.excess_degree > 0 && r.excess_degree <= 0 {
+    if dynamics && c.excess_degree > 0 && r.excess_degree <= 0 {
         findings.push(Finding {
             code: FindingCode::NotProper,
             message: format!(
@@ -762,7 +771,8 @@ pub fn compare(
             roots: Vec::new(),
         });
     }
-    if !o.up_to_gain && (kc - kr).abs() > o.abs + o.rel * kr.abs() {
+    let one_zero = (kr == 0.0) != (kc == 0.0);
+    if (!o.up_to_gain || one_zero) && (kc - kr).abs() > o.abs + o.rel * kr.abs() {
         let message = match gain_ratio {
             Some(q) if q < 0.0 && (q + 1.0).abs() <= o.rel.max(1e-12) => format!(
                 "the gain has the wrong sign: the answer's is {}, the reference's {}",
@@ -806,7 +816,11 @@ pub fn compare(
             &c.zeros,
         ),
     ] {
-        let bad = root_mismatches(p, q, a, b, o);
+        let bad = if dynamics {
+            root_mismatches(p, q, a, b, o)
+        } else {
+            Vec::new()
+        };
         if !bad.is_empty() {
             let count = bad
                 .iter()
@@ -851,8 +865,9 @@ pub fn compare(
 /// `scale * candidate` and `reference` on a log grid of `points` frequencies covering the
 /// poles and zeros of both ([`auto_grid`]: a decade beyond the slowest and fastest; discrete:
 /// up to the reference's Nyquist frequency): `max_w |G_c - G_r| / max(|G_r|, F)` with
-/// `F = RESPONSE_FLOOR max_w |G_r|`. Points where either response is not finite (a pole on
-/// the axis) are skipped. None when the timebases differ or `G_r` is 0 on the whole grid.
+/// `F = RESPONSE_FLOOR median_w |G_r|` (the largest |G_r| when the median is 0). Points
+/// where either response is not finite (a pole on the axis) are skipped. None when the
+/// timebases differ or `G_r` is 0 on the whole grid.
 pub fn response_difference(
     reference: &Tf,
     candidate: &Tf,
@@ -876,19 +891,26 @@ pub fn response_difference(
         (points * 4 * (reference.den().coeffs().len() + candidate.den().coeffs().len())) as u64,
     )?;
     let mut vals = Vec::with_capacity(points);
-    let mut peak: f64 = 0.0;
     for &wk in &w {
         let a = reference.freq_response(wk);
         let b = candidate.freq_response(wk) * scale;
         if a.re.is_finite() && a.im.is_finite() && b.re.is_finite() && b.im.is_finite() {
-            peak = peak.max(a.norm());
             vals.push((wk, a, b));
         }
     }
+    // the floor from the median magnitude: a grid point next to a pole on the axis (an
+    // integrator, a pole at z = -1) must not lift it over the whole response
+    let mut mags: Vec<f64> = vals.iter().map(|(_, a, _)| a.norm()).collect();
+    if mags.is_empty() {
+        return Ok(None);
+    }
+    mags.sort_by(f64::total_cmp);
+    let median = mags[mags.len() / 2];
+    let peak = mags[mags.len() - 1];
     if peak == 0.0 || !peak.is_finite() {
         return Ok(None);
     }
-    let floor = RESPONSE_FLOOR * peak;
+    let floor = RESPONSE_FLOOR * if median > 0.0 { median } else { peak };
     let mut best = (0.0, w[0]);
     for (wk, a, b) in vals {
         let d = (b - a).norm() / a.norm().max(floor);
@@ -1061,6 +1083,19 @@ mod tests {
                 .unwrap()
                 .equivalent
         );
+    }
+
+    #[test]
+    fn zero_systems_compare_by_gain_only() {
+        let z1 = d(&[0.0], &[1.0, 0.5], 1.0, 0.0);
+        let z2 = d(&[0.0], &[1.0, -0.3, 0.1], 1.0, 3.0);
+        assert!(compare(&z1, &z2, &CompareOptions::default()).unwrap().equivalent);
+        let g = d(&[1.0], &[1.0, 0.5], 1.0, 0.0);
+        let up = CompareOptions {
+            up_to_gain: true,
+            ..CompareOptions::default()
+        };
+        assert_eq!(codes(&compare(&g, &z1, &up).unwrap()), vec!["gain_differs"]);
     }
 
     #[test]

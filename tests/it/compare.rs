@@ -459,10 +459,19 @@ fn check_compare(exp: &Value, resp: &Value, tol: &Value, errors: &mut Vec<String
                 for (m, v) in w.as_object().unwrap() {
                     if v.is_string() {
                         if g.get(m) != Some(v) {
-                            errors.push(format!("findings[{i}].{m}: expected {v}, got {:?}", g.get(m)));
+                            errors.push(format!(
+                                "findings[{i}].{m}: expected {v}, got {:?}",
+                                g.get(m)
+                            ));
                         }
                     } else {
-                        cmp_number(&format!("findings[{i}].{m}"), g.get(m), v, field_tol(tol, m), errors);
+                        cmp_number(
+                            &format!("findings[{i}].{m}"),
+                            g.get(m),
+                            v,
+                            field_tol(tol, m),
+                            errors,
+                        );
                     }
                 }
             }
@@ -480,7 +489,9 @@ fn check_grade(exp: &Value, resp: &Value, tol: &Value, errors: &mut Vec<String>)
             for w in e.as_array().unwrap() {
                 match got.iter().find(|g| g["field"] == w["field"]) {
                     Some(g) if g["correct"] == w["correct"] => {}
-                    other => errors.push(format!("field {}: expected {w}, got {other:?}", w["field"])),
+                    other => {
+                        errors.push(format!("field {}: expected {w}, got {other:?}", w["field"]))
+                    }
                 }
             }
         } else {

@@ -488,7 +488,10 @@ fn lenient(tol: &Value, key: &str) -> bool {
 #[test]
 fn every_fixture_expectation_scores_one_and_a_perturbed_field_is_named() {
     let mut failures = Vec::new();
-    let gradable: Vec<&str> = pulso::api::grade::GRADABLE.iter().map(|o| o.name()).collect();
+    let gradable: Vec<&str> = pulso::api::grade::GRADABLE
+        .iter()
+        .map(|o| o.name())
+        .collect();
     for case in load_cases() {
         if !gradable.contains(&case["op"].as_str().unwrap()) {
             continue;
