@@ -1,5 +1,6 @@
 //! Criterion benches of the core: c2d with every method (2nd and 8th order), a hybrid
-//! loop, margins (3rd/8th order, with and without delay), step responses with info.
+//! loop, margins (3rd/8th order, with and without delay), step responses with info,
+//! grading (a compare, a whole grade line).
 
 use std::hint::black_box;
 
@@ -170,11 +171,46 @@ fn bench_step(c: &mut Criterion) {
     group.finish();
 }
 
+/// Grading: `core::compare` of a rounded student answer with the exact pulse example, and
+/// a whole `grade` line (c2d reference, expression parse, compare, JSON) as `pulso batch`
+/// runs it.
+fn bench_grading(c: &mut Criterion) {
+    use pulso::api::batch::run_line;
+    use pulso::api::limits::Limits;
+    use pulso::core::compare::{CompareOptions, compare};
+    let ts = SampleTime::new(0.5).unwrap();
+    let exact = c2d(&tf(&[6.0], &[1.0, 5.0, 4.0], 0.0), ts, Method::Pulse)
+        .unwrap()
+        .system;
+    let student = Tf::new(
+        Poly::new(vec![0.94239, 0.0]),
+        Poly::new(vec![1.0, -0.74186, 0.082082]),
+        Timebase::Discrete(ts),
+        0.0,
+    )
+    .unwrap();
+    let mut group = c.benchmark_group("grading");
+    group.bench_function("compare_order2", |b| {
+        b.iter_batched(
+            || (exact.clone(), student.clone()),
+            |(r, s)| compare(black_box(&r), black_box(&s), &CompareOptions::default()).unwrap(),
+            criterion::BatchSize::SmallInput,
+        )
+    });
+    let line = br#"{"id":"s1","op":"grade","params":{"op":"c2d","params":{"system":{"expr":"5*exp(-1.3*s)/(s+3)^2"},"ts":1.0,"method":"pulse"},"answer":{"system":"z^-1 * 0.42857 (z + 0.021337) / (z - 0.049787)^2"}}}"#;
+    let limits = Limits::default();
+    group.bench_function("grade_c2d_line", |b| {
+        b.iter(|| serde_json::to_vec(&run_line(black_box(line), &limits)).unwrap())
+    });
+    group.finish();
+}
+
 criterion_group!(
     benches,
     bench_c2d,
     bench_feedback,
     bench_margins,
-    bench_step
+    bench_step,
+    bench_grading
 );
 criterion_main!(benches);

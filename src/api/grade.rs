@@ -112,7 +112,7 @@ pub struct FieldGrade {
     /// Numbers and lists: the largest |a - e|/|e| (over non-zero e); systems: the
     /// comparison's max_relative_difference; null when not defined.
     pub relative_error: Option<f64>,
-    /// Systems: the full comparison.
+    /// Systems: the full comparison (its `conventions` empty: the grade's own include them).
     pub comparison: Option<Box<CompareResponse>>,
     /// `invalid` fields: why the answer could not be read (pointer within the grade body,
     /// e.g. `/answer/system/expr`).
@@ -599,7 +599,7 @@ impl Grader<'_> {
             Ok(c) => c,
             Err(err) => return Ok(invalid(err)),
         };
-        let cmp = match compare_systems(
+        let mut cmp = match compare_systems(
             &reference,
             &candidate,
             tol,
@@ -610,6 +610,8 @@ impl Grader<'_> {
             Ok(c) => c,
             Err(err) => return Ok(invalid(err)),
         };
+        // the grade's own conventions include the comparison's
+        cmp.conventions.clear();
         let message = if cmp.equivalent {
             match cmp.max_relative_difference {
                 Some(d) => format!(

@@ -304,7 +304,7 @@ pub fn assignment(cost: &[Vec<f64>]) -> Vec<Option<usize>> {
         return vec![None; n];
     }
     // a cost that is not finite (an overflowing distance) would stall the search: clamp it
-    if cost.iter().flatten().any(|c| !(c.abs() <= 1e300)) {
+    if cost.iter().flatten().any(|c| c.is_nan() || c.abs() > 1e300) {
         let clamped: Vec<Vec<f64>> = cost
             .iter()
             .map(|r| {
@@ -1089,7 +1089,11 @@ mod tests {
     fn zero_systems_compare_by_gain_only() {
         let z1 = d(&[0.0], &[1.0, 0.5], 1.0, 0.0);
         let z2 = d(&[0.0], &[1.0, -0.3, 0.1], 1.0, 3.0);
-        assert!(compare(&z1, &z2, &CompareOptions::default()).unwrap().equivalent);
+        assert!(
+            compare(&z1, &z2, &CompareOptions::default())
+                .unwrap()
+                .equivalent
+        );
         let g = d(&[1.0], &[1.0, 0.5], 1.0, 0.0);
         let up = CompareOptions {
             up_to_gain: true,
