@@ -29,9 +29,9 @@ use crate::api::compare::{
     CompareRequest, CompareResponse, FindingOut, FrequencyGridOut, RootMatchOut, Tolerance,
     ToleranceOut,
 };
-use crate::api::grade::{FieldGrade, GradeRequest, GradeResponse, GradeTolerance};
 use crate::api::feedback::{FeedbackRequest, FeedbackResponse};
 use crate::api::frequency::{FrequencyRequest, FrequencyResponse};
+use crate::api::grade::{FieldGrade, GradeRequest, GradeResponse, GradeTolerance};
 use crate::api::margins::{GainMarginOut, MarginOut, MarginsRequest, MarginsResponse};
 use crate::api::step::{StepInfoOut, StepRequest, StepResponse};
 use crate::api::system::{Complex, ScalarOrRows, SystemOut, SystemSpec, VecOrRows};
