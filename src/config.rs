@@ -40,8 +40,8 @@ pub struct LimitArgs {
     /// Maximum Padé order for delays in continuous loops.
     #[arg(long, env = "PULSO_MAX_PADE_ORDER", default_value_t = 10)]
     pub max_pade_order: usize,
-    /// Work budget of one computation (about one flop per unit; 4e9 is a few seconds).
-    #[arg(long, env = "PULSO_MAX_WORK", default_value_t = 4_000_000_000)]
+    /// Work budget of one computation (the default 3e8 is about a second of the costliest loops; the public fixtures need under 3e7).
+    #[arg(long, env = "PULSO_MAX_WORK", default_value_t = 300_000_000)]
     pub max_work: u64,
 }
 

@@ -23,7 +23,7 @@ pub struct Limits {
     /// Maximum number of given frequencies of a `frequency` request.
     pub max_frequencies: usize,
     /// Work budget of one computation, in units of about one floating-point operation
-    /// (4e9 is a few seconds on one core); beyond it the request is a 422.
+    /// (the default 3e8 is about a second of the costliest loops on one core; every public fixture needs under 3e7); beyond it the request is a 422.
     pub max_work: u64,
 }
 
@@ -39,7 +39,7 @@ impl Default for Limits {
             max_impulse_samples: 100_000,
             max_pade_order: 10,
             max_frequencies: 100_000,
-            max_work: 4_000_000_000,
+            max_work: 300_000_000,
         }
     }
 }
