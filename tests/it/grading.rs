@@ -619,6 +619,9 @@ proptest! {
         which in 0usize..6,
     ) {
         let zeros = if zeros.len() >= poles.len() { Vec::new() } else { zeros };
+        // a pole and a zero closer than the rounding's resolution can merge into an exact
+        // cancellation when rounded: that answer has another order, not a rounding
+        prop_assume!(poles.iter().all(|p| zeros.iter().all(|z| (p - z).norm() > 1e-3 * p.norm().max(1.0))));
         let r5 = |x: f64| if x == 0.0 { 0.0 } else {
             let u = 10f64.powi(x.abs().log10().floor() as i32 - 4);
             (x / u).round() * u
