@@ -272,8 +272,8 @@ impl ServeArgs {
             serve: ServeArgs,
         }
         let mut a = Wrap::parse_from(["pulso"]).serve;
-        a.http_addr = "127.0.0.1:0".parse().expect("loopback");
-        a.grpc_addr = "127.0.0.1:0".parse().expect("loopback");
+        a.http_addr = SocketAddr::from(([127, 0, 0, 1], 0));
+        a.grpc_addr = SocketAddr::from(([127, 0, 0, 1], 0));
         a.jobs.job_store = "memory".into();
         a
     }

@@ -103,7 +103,9 @@ impl PgStore {
         if slot.as_ref().is_none_or(|c| c.is_closed()) {
             *slot = Some(connect(&self.url).await?);
         }
-        let client = slot.as_mut().expect("connected above");
+        let Some(client) = slot.as_mut() else {
+            return Err(StoreError("no PostgreSQL connection".into()));
+        };
         f(client).await
     }
 }

@@ -77,6 +77,52 @@ pub(crate) fn equal_aspect(
     }
 }
 
+/// A chart of the complex plane on `area` with equal axes (one unit spans as many pixels
+/// both ways) around the automatic ranges, unless the caller gave `x_range`/`y_range`.
+/// The first build only measures the plotting area; building draws nothing. Returns the
+/// chart and its x and y ranges.
+#[allow(clippy::type_complexity)]
+pub(crate) fn equal_axes_chart<'a, 'b>(
+    area: &'a DrawingArea<SVGBackend<'b>, Shift>,
+    x_auto: (f64, f64),
+    y_auto: (f64, f64),
+    x_range: &Option<Vec<f64>>,
+    y_range: &Option<Vec<f64>>,
+) -> Result<
+    (
+        ChartContext<
+            'a,
+            SVGBackend<'b>,
+            Cartesian2d<
+                plotters::coord::types::RangedCoordf64,
+                plotters::coord::types::RangedCoordf64,
+            >,
+        >,
+        (f64, f64),
+        (f64, f64),
+    ),
+    ApiError,
+> {
+    let build = |x: (f64, f64), y: (f64, f64)| {
+        ChartBuilder::on(area)
+            .margin(10)
+            .margin_right(28)
+            .x_label_area_size(48)
+            .y_label_area_size(72)
+            .build_cartesian_2d(x.0..x.1, y.0..y.1)
+            .map_err(draw_err)
+    };
+    let (px, py) = build(x_auto, y_auto)?.plotting_area().get_pixel_range();
+    let (xa, ya) = equal_aspect(
+        x_auto,
+        y_auto,
+        f64::from(px.end - px.start),
+        f64::from(py.end - py.start),
+    );
+    let (x, y) = (user_or(x_range, xa), user_or(y_range, ya));
+    Ok((build(x, y)?, x, y))
+}
+
 /// A user range `[lo, hi]` when given, else `auto`.
 pub(crate) fn user_or(r: &Option<Vec<f64>>, auto: (f64, f64)) -> (f64, f64) {
     match r.as_deref() {

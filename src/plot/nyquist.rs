@@ -7,7 +7,7 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};
 
 use super::geom::{
-    self, Axis, Frame, LegendEntry, Shape, equal_aspect, extent, legend, legend_height, marker,
+    self, Axis, Frame, LegendEntry, Shape, equal_axes_chart, extent, legend, legend_height, marker,
     padded, polyline, text, title,
 };
 use super::style::{self, GRID_BOLD, GRID_LIGHT, INK, Meta, Styles, TRACE_COLORS, num, tick};
@@ -123,26 +123,8 @@ pub(crate) fn render(
         legend(&root, &mut styles, w, geom::TITLE_BAND, &entries)?;
         let chart_top = geom::TITLE_BAND + legend_height(entries.len());
         let area = root.margin(chart_top, 0, 0, 0);
-        let build = |x: (f64, f64), y: (f64, f64)| {
-            ChartBuilder::on(&area)
-                .margin(10)
-                .margin_right(28)
-                .x_label_area_size(48)
-                .y_label_area_size(72)
-                .build_cartesian_2d(x.0..x.1, y.0..y.1)
-                .map_err(geom::draw_err)
-        };
-        // equal axes: the plotting area's size first (building draws nothing)
-        let (px, py) = build(x_auto, y_auto)?.plotting_area().get_pixel_range();
-        let (xa, ya) = equal_aspect(
-            x_auto,
-            y_auto,
-            f64::from(px.end - px.start),
-            f64::from(py.end - py.start),
-        );
-        let (x0, x1) = geom::user_or(&o.x_range, xa);
-        let (y0, y1) = geom::user_or(&o.y_range, ya);
-        let mut chart = build((x0, x1), (y0, y1))?;
+        let (mut chart, (x0, x1), (y0, y1)) =
+            equal_axes_chart(&area, x_auto, y_auto, &o.x_range, &o.y_range)?;
         let xf = |v: &f64| tick(*v);
         let yf = |v: &f64| tick(*v);
         chart
