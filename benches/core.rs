@@ -15,6 +15,11 @@ use pulso::core::system::convert::zpk_to_tf;
 use pulso::core::system::{SampleTime, Tf, Timebase, Zpk};
 use pulso::core::timeresp::{StepOptions, step};
 
+/// The server's allocator, so allocation-heavy steps (a 50 KB response buffer) cost here
+/// what they cost in `pulso serve`.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn tf(num: &[f64], den: &[f64], delay: f64) -> Tf {
     Tf::new(
         Poly::new(num.to_vec()),
@@ -205,12 +210,39 @@ fn bench_grading(c: &mut Criterion) {
     group.finish();
 }
 
+/// The whole step request as the HTTP door serves it, in two halves: the JSON body parsed
+/// and executed (validation, simulation, exact events), and the response encoded to JSON
+/// (2 000 shortest round-trip floats).
+fn bench_step_request(c: &mut Criterion) {
+    use pulso::api::limits::Limits;
+    use pulso::api::{Op, Request, execute};
+    let body = br#"{"system":{"num":[8,18,32],"den":[1,6,14,24]},"t_final":8,"n_points":1000}"#;
+    let limits = Limits::default();
+    let mut group = c.benchmark_group("step_request");
+    group.bench_function("parse_and_execute", |b| {
+        b.iter(|| {
+            let req = Request::from_slice(Op::Step, black_box(body)).unwrap();
+            execute(&req, &limits).unwrap()
+        })
+    });
+    let resp = execute(&Request::from_slice(Op::Step, body).unwrap(), &limits).unwrap();
+    group.bench_function("encode_json", |b| {
+        b.iter(|| {
+            let mut out = Vec::with_capacity(resp.json_size_hint());
+            serde_json::to_writer(&mut out, black_box(&resp)).unwrap();
+            out
+        })
+    });
+    group.finish();
+}
+
 criterion_group!(
     benches,
     bench_c2d,
     bench_feedback,
     bench_margins,
     bench_step,
+    bench_step_request,
     bench_grading
 );
 criterion_main!(benches);

@@ -371,13 +371,13 @@ pub fn step(g: &Tf, o: &StepOptions) -> Result<StepResponse, CoreError> {
         Timebase::Continuous => {
             let sim = StepSim::new(g, o.amplitude)?;
             let t: Vec<f64> = (0..count).map(|k| k as f64 * dt).collect();
-            let run = sim.run(&t, dt)?;
+            let run = sim.run(t, dt)?;
             let info = if stable {
                 continuous_info(&sim, &run, y_final.unwrap_or(0.0), o)?
             } else {
                 StepInfo::default()
             };
-            (t, run.y, info)
+            (run.t, run.y, info)
         }
     };
     if y.iter().any(|v| !v.is_finite()) {
@@ -475,6 +475,9 @@ struct StepSim {
     amp: f64,
     tau: f64,
     anorm: f64,
+    /// `c A`, and `c b u`: y' = (c A) x + c b u
+    ca: Vec<f64>,
+    cbu: f64,
 }
 
 /// The simulated grid: samples and the state at every grid instant after the delay.
@@ -484,6 +487,8 @@ struct Run {
     k0: usize,
     /// undelayed state at each grid index >= k0 (row k - k0)
     x: Vec<f64>,
+    /// y' at each grid index >= k0 (entry k - k0)
+    dy: Vec<f64>,
     /// the grid
     t: Vec<f64>,
 }
@@ -492,6 +497,57 @@ fn matvec(n: usize, m: &[f64], x: &[f64], out: &mut [f64]) {
     for i in 0..n {
         let row = &m[i * n..(i + 1) * n];
         out[i] = row.iter().zip(x).map(|(a, b)| a * b).sum();
+    }
+}
+
+/// The recursion `x_{k+1} = Phi x_k + gam`, `y_k = c x_k + dd`, `y'_k = (c A) x_k + c b u`
+/// over the rows of `xs` (row 0 holds `x_0`), for a state of order `N` known at compile
+/// time (the state stays in registers; same operations and rounding as the general loop).
+fn march<const N: usize>(
+    sim: &StepSim,
+    phi: &[f64],
+    gam: &[f64],
+    y: &mut [f64],
+    dy: &mut [f64],
+    xs: &mut [f64],
+) {
+    let mut p = [[0.0; N]; N];
+    for (i, row) in p.iter_mut().enumerate() {
+        row.copy_from_slice(&phi[i * N..(i + 1) * N]);
+    }
+    let g: [f64; N] = std::array::from_fn(|i| gam[i]);
+    let c: [f64; N] = std::array::from_fn(|i| sim.c[i]);
+    let ca: [f64; N] = std::array::from_fn(|i| sim.ca[i]);
+    let (dd, cbu) = (sim.d * sim.amp, sim.cbu);
+    let mut x: [f64; N] = std::array::from_fn(|i| xs[i]);
+    let count = y.len();
+    for (k, ((yk, dyk), row)) in y
+        .iter_mut()
+        .zip(dy.iter_mut())
+        .zip(xs.chunks_exact_mut(N))
+        .enumerate()
+    {
+        row.copy_from_slice(&x);
+        // sums start from their first term: std's `Sum` starts from -0.0, and -0.0 + v is
+        // v bit for bit, so the rounding is the same with one dependent add fewer
+        let (mut out, mut slope) = (c[0] * x[0], x[0] * ca[0]);
+        for j in 1..N {
+            out += c[j] * x[j];
+            slope += x[j] * ca[j];
+        }
+        *yk = out + dd;
+        *dyk = slope + cbu;
+        if k + 1 < count {
+            let mut next = [0.0; N];
+            for i in 0..N {
+                let mut acc = p[i][0] * x[0];
+                for j in 1..N {
+                    acc += p[i][j] * x[j];
+                }
+                next[i] = acc + g[i];
+            }
+            x = next;
+        }
     }
 }
 
@@ -508,16 +564,33 @@ impl StepSim {
         let anorm = (0..n)
             .map(|i| (0..n).map(|j| a[i * n + j].abs()).sum::<f64>())
             .fold(0.0, f64::max);
+        let b: Vec<f64> = ss.b.iter().copied().collect();
+        let c: Vec<f64> = ss.c.iter().copied().collect();
+        let ca = (0..n)
+            .map(|j| (0..n).map(|i| c[i] * a[i * n + j]).sum())
+            .collect();
+        let cbu = (0..n).map(|i| c[i] * b[i]).sum::<f64>() * amp;
         Ok(StepSim {
             n,
             a,
-            b: ss.b.iter().copied().collect(),
-            c: ss.c.iter().copied().collect(),
+            b,
+            c,
             d: ss.d,
             amp,
             tau: g.delay(),
             anorm,
+            ca,
+            cbu,
         })
+    }
+
+    /// `y'` at state `x`: `(c A) x + c b u`.
+    fn slope(&self, x: &[f64]) -> f64 {
+        let mut s = -0.0;
+        for (x, a) in x.iter().zip(&self.ca) {
+            s += x * a;
+        }
+        s + self.cbu
     }
 
     /// `(e^{Ah}, F1(h) amp)` as row-major matrix and vector.
@@ -554,7 +627,7 @@ impl StepSim {
         }
     }
 
-    fn run(&self, t: &[f64], dt: f64) -> Result<Run, CoreError> {
+    fn run(&self, t: Vec<f64>, dt: f64) -> Result<Run, CoreError> {
         let n = self.n;
         let tol = 1e-9 * dt;
         let k0 = t
@@ -563,6 +636,7 @@ impl StepSim {
             .unwrap_or(t.len());
         let mut y = vec![0.0; t.len()];
         let mut xs = vec![0.0; (t.len() - k0) * n];
+        let mut dy = vec![0.0; t.len() - k0];
         if k0 < t.len() {
             let s0 = (t[k0] - self.tau).max(0.0);
             if s0 > 0.0 {
@@ -571,12 +645,24 @@ impl StepSim {
             }
             let (phi, gam) = self.exp_pair(dt)?;
             crate::core::budget::charge(((t.len() - k0) * (n * n + n + 1)) as u64)?;
-            for k in k0..t.len() {
-                let i = k - k0;
-                y[k] = self.output(&xs[i * n..(i + 1) * n]);
-                if k + 1 < t.len() {
-                    let (done, rest) = xs.split_at_mut((i + 1) * n);
-                    self.advance(&phi, &gam, &done[i * n..], &mut rest[..n]);
+            let y = &mut y[k0..];
+            let xs = &mut xs;
+            match n {
+                1 => march::<1>(self, &phi, &gam, y, &mut dy, xs),
+                2 => march::<2>(self, &phi, &gam, y, &mut dy, xs),
+                3 => march::<3>(self, &phi, &gam, y, &mut dy, xs),
+                4 => march::<4>(self, &phi, &gam, y, &mut dy, xs),
+                5 => march::<5>(self, &phi, &gam, y, &mut dy, xs),
+                6 => march::<6>(self, &phi, &gam, y, &mut dy, xs),
+                _ => {
+                    for i in 0..y.len() {
+                        y[i] = self.output(&xs[i * n..(i + 1) * n]);
+                        dy[i] = self.slope(&xs[i * n..(i + 1) * n]);
+                        if i + 1 < y.len() {
+                            let (done, rest) = xs.split_at_mut((i + 1) * n);
+                            self.advance(&phi, &gam, &done[i * n..], &mut rest[..n]);
+                        }
+                    }
                 }
             }
         }
@@ -584,7 +670,8 @@ impl StepSim {
             y,
             k0,
             x: xs,
-            t: t.to_vec(),
+            dy,
+            t,
         })
     }
 
@@ -745,53 +832,24 @@ impl<'a> Segments<'a> {
         };
         let count = me.knots();
         me.segs.reserve(count + 8);
-        // y' at every knot: c (A x + b u) = (c A) x + c b u
-        let mut ca = vec![0.0; n];
-        for j in 0..n {
-            ca[j] = (0..n).map(|i| sim.c[i] * sim.a[i * n + j]).sum();
-        }
-        let cbu: f64 = (0..n).map(|i| sim.c[i] * sim.b[i]).sum::<f64>() * sim.amp;
-        let slope = |x: &[f64]| x.iter().zip(&ca).map(|(x, a)| x * a).sum::<f64>() + cbu;
-        let mut da = slope(me.kx(0));
-        for i in 0..count.saturating_sub(1) {
-            let (a, b) = (me.kt(i), me.kt(i + 1));
-            let (ya, yb) = (me.ky(i), me.ky(i + 1));
-            let db = slope(me.kx(i + 1));
-            let stationary = if da * db < 0.0 {
-                let p = me.piece(i)?;
-                brent(|t| p.dy(t), a, b, 0.0)
-                    .filter(|&t| t > a && t < b)
-                    .map(|t| (t, p.y(t)))
-            } else {
-                None
-            };
-            match stationary {
-                Some((t, ym)) => {
-                    me.segs.push(Seg {
-                        a,
-                        b: t,
-                        ya,
-                        yb: ym,
-                        piece: i,
-                    });
-                    me.segs.push(Seg {
-                        a: t,
-                        b,
-                        ya: ym,
-                        yb,
-                        piece: i,
-                    });
-                }
-                None => me.segs.push(Seg {
-                    a,
-                    b,
-                    ya,
-                    yb,
-                    piece: i,
-                }),
+        // intervals where y' changes sign hold an interior extremum (a tight first pass;
+        // the few refinements run apart from it)
+        let first_row = 1 - usize::from(partial);
+        let mut turns = Vec::new();
+        let mut da = sim.slope(me.kx(0));
+        for (i, &db) in run.dy[first_row..].iter().enumerate() {
+            if da * db < 0.0 {
+                turns.push(i);
             }
             da = db;
         }
+        let mut next = 0;
+        for i in turns {
+            me.push_plain(next, i);
+            me.push_interval(i)?;
+            next = i + 1;
+        }
+        me.push_plain(next, count.saturating_sub(1));
         if me.segs.is_empty() {
             // a single knot: a degenerate segment at it
             let (t0, y0) = (me.kt(0), me.ky(0));
@@ -804,6 +862,72 @@ impl<'a> Segments<'a> {
             });
         }
         Ok(me)
+    }
+
+    /// The segments of the knot intervals `[i, i + 1]` for `i` in `from..to`, none of
+    /// which holds a turn of y'.
+    fn push_plain(&mut self, from: usize, to: usize) {
+        let mut from = from;
+        if self.partial && from == 0 && to > 0 {
+            self.push_interval_whole(0);
+            from = 1;
+        }
+        if from >= to {
+            return;
+        }
+        // knot i is grid index k0 + i - partial (from >= 1 when partial)
+        let (t, y) = (&self.run.t, &self.run.y);
+        let k = self.run.k0 + from - usize::from(self.partial);
+        let (ts, ys) = (&t[k..=k + to - from], &y[k..=k + to - from]);
+        self.segs.extend((0..to - from).map(|m| Seg {
+            a: ts[m],
+            b: ts[m + 1],
+            ya: ys[m],
+            yb: ys[m + 1],
+            piece: from + m,
+        }));
+    }
+
+    fn push_interval_whole(&mut self, i: usize) {
+        self.segs.push(Seg {
+            a: self.kt(i),
+            b: self.kt(i + 1),
+            ya: self.ky(i),
+            yb: self.ky(i + 1),
+            piece: i,
+        });
+    }
+
+    /// The segments of knot interval `i`, split at its interior extremum (y' changes sign
+    /// across it).
+    #[inline(never)]
+    fn push_interval(&mut self, i: usize) -> Result<(), CoreError> {
+        let (a, b) = (self.kt(i), self.kt(i + 1));
+        let (ya, yb) = (self.ky(i), self.ky(i + 1));
+        let p = self.piece(i)?;
+        let stationary = brent(|t| p.dy(t), a, b, 0.0)
+            .filter(|&t| t > a && t < b)
+            .map(|t| (t, p.y(t)));
+        match stationary {
+            Some((t, ym)) => {
+                self.segs.push(Seg {
+                    a,
+                    b: t,
+                    ya,
+                    yb: ym,
+                    piece: i,
+                });
+                self.segs.push(Seg {
+                    a: t,
+                    b,
+                    ya: ym,
+                    yb,
+                    piece: i,
+                });
+            }
+            None => self.push_interval_whole(i),
+        }
+        Ok(())
     }
 
     fn piece(&mut self, i: usize) -> Result<&Piece, CoreError> {
@@ -852,20 +976,32 @@ fn continuous_info(
     // every candidate extremum: segment ends (grid instants and refined interior extrema)
     let points =
         || std::iter::once((segs[0].a, segs[0].ya)).chain(segs.iter().map(|s| (s.b, s.yb)));
-    // peak = max |y| over [0, t_final] (y = 0 before tau), first time
-    let (pt, pk) = points().fold(
-        (0.0, 0.0),
-        |acc, (t, y)| if y.abs() > acc.1 { (t, y.abs()) } else { acc },
-    );
+    // one pass: peak = max |y| over [0, t_final] (y = 0 before tau) at its first time, and
+    // the extremes of sgn y (0 included: y = 0 before the step)
+    let sgn = if yf == 0.0 { 1.0 } else { yf.signum() };
+    let (mut pt, mut pk) = (0.0, 0.0);
+    let (mut maxs, mut mins) = (0.0f64, 0.0f64);
+    let mut visit = |t: f64, y: f64| {
+        if y.abs() > pk {
+            (pt, pk) = (t, y.abs());
+        }
+        let v = sgn * y;
+        if v > maxs {
+            maxs = v;
+        }
+        if v < mins {
+            mins = v;
+        }
+    };
+    visit(segs[0].a, segs[0].ya);
+    for s in &segs {
+        visit(s.b, s.yb);
+    }
     info.peak = Some(pk);
     info.peak_time = Some(pt);
     if yf == 0.0 {
         return Ok(info);
     }
-    let sgn = yf.signum();
-    let (maxs, mins) = points().fold((0.0f64, 0.0f64), |(hi, lo), p| {
-        (hi.max(sgn * p.1), lo.min(sgn * p.1))
-    });
     info.overshoot = Some((100.0 * (maxs - yf.abs()) / yf.abs()).max(0.0));
     info.undershoot = Some((-100.0 * mins / yf.abs()).max(0.0));
     let yl = o.rise_limits.0 * yf;
@@ -897,9 +1033,17 @@ fn continuous_info(
             }
         }
         info.rise_time = Some(thi - t_lo);
-        let (lo, hi) = points()
-            .filter(|p| p.0 > thi)
-            .fold((yh, yh), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+        let (mut lo, mut hi) = (yh, yh);
+        for (t, y) in points() {
+            if t > thi {
+                if y < lo {
+                    lo = y;
+                }
+                if y > hi {
+                    hi = y;
+                }
+            }
+        }
         info.settling_min = Some(lo);
         info.settling_max = Some(hi);
     }
