@@ -18,7 +18,8 @@
 //! over its whole life.
 
 use std::future::Future;
-use std::time::Instant;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 use futures_util::StreamExt;
 use serde_json::Value;
@@ -28,10 +29,11 @@ use tonic::metadata::{MetadataMap, MetadataValue};
 use tonic::{Code, Status, Streaming};
 use tracing::Instrument;
 
-use super::convert::{batch_item_to_json, batch_result_to_pb, failed_item};
+use super::convert::{batch_item_to_json, batch_result_to_pb, failed_item, value_to_json};
 use super::pb;
 use super::pb::analysis_service_server::AnalysisService;
 use super::status::{code_name, to_status};
+use crate::access::{Access, Caller};
 use crate::api::{self, Op, Request, Response};
 use crate::error::{ApiError, ErrorKind};
 use crate::service::Service;
@@ -83,12 +85,14 @@ pub mod methods {
 #[derive(Clone)]
 pub struct Analysis {
     service: Service,
+    access: Arc<Access>,
 }
 
 impl Analysis {
-    /// A handler set over `service`.
-    pub fn new(service: Service) -> Self {
-        Analysis { service }
+    /// A handler set over `service`, with the access policy's item rate limit for `Batch`
+    /// and `BatchStream` (the interceptor has counted the request itself).
+    pub fn new(service: Service, access: Arc<Access>) -> Self {
+        Analysis { service, access }
     }
 }
 
@@ -212,6 +216,30 @@ impl Analysis {
 }
 
 /// One streamed item: converted, run, converted back (errors as data).
+/// The caller the access interceptor put into the request (anonymous without one).
+fn caller_of<T>(request: &tonic::Request<T>) -> Caller {
+    request
+        .extensions()
+        .get::<Caller>()
+        .cloned()
+        .unwrap_or_default()
+}
+
+/// Waits for one item of the caller's item budget (as the HTTP NDJSON stream does): a
+/// refusal with a retry time waits that long (at most 5 s at a time); one without (the
+/// limit can never admit it) is the item's error.
+async fn admit_item(access: Arc<Access>, caller: Caller) -> Result<(), ApiError> {
+    loop {
+        match access.admit_items(&caller, 1) {
+            Ok(()) => return Ok(()),
+            Err(e) => match e.retry_after {
+                Some(s) => tokio::time::sleep(Duration::from_secs(s.clamp(1, 5))).await,
+                None => return Err(e),
+            },
+        }
+    }
+}
+
 async fn stream_item(service: &Service, item: pb::BatchItem) -> pb::BatchResult {
     match batch_item_to_json(item) {
         Ok(v) => batch_result_to_pb(service.item(v).await),
@@ -377,10 +405,13 @@ impl AnalysisService for Analysis {
         &self,
         request: tonic::Request<pb::BatchRequest>,
     ) -> Result<tonic::Response<pb::BatchResponse>, Status> {
+        let caller = caller_of(&request);
+        let access = self.access.clone();
         self.unary(methods::BATCH, "batch", request, |svc, msg| async move {
+            let n = msg.requests.len();
+            access.admit_items(&caller, n as u64)?;
             // items that cannot be converted keep their place (a null placeholder, which
             // the batch runs as a cheap error) and get their own error result
-            let n = msg.requests.len();
             let mut lines = Vec::with_capacity(n);
             let mut failed = Vec::with_capacity(n);
             for item in msg.requests {
@@ -429,9 +460,11 @@ impl AnalysisService for Analysis {
         request: tonic::Request<Streaming<pb::BatchItem>>,
     ) -> Result<tonic::Response<Self::BatchStreamStream>, Status> {
         let call = Call::begin(methods::BATCH_STREAM, "batch", request.metadata());
+        let caller = caller_of(&request);
         let inbound = request.into_inner();
         let (tx, rx) = mpsc::channel(STREAM_BUFFER);
         let service = self.service.clone();
+        let access = self.access.clone();
         let span = call.span.clone();
         let request_id = call.request_id.clone();
         tokio::spawn(
@@ -439,11 +472,21 @@ impl AnalysisService for Analysis {
                 let results = inbound
                     .map(|item| {
                         let service = service.clone();
+                        // each item waits for one of the caller's item tokens: the stream
+                        // slows to its rate limit
+                        let admitted = admit_item(access.clone(), caller.clone());
                         async move {
-                            match item {
-                                Ok(item) => Ok(stream_item(&service, item).await),
-                                Err(status) => Err(status),
-                            }
+                            let item = item?;
+                            Ok::<_, Status>(match admitted.await {
+                                Ok(()) => stream_item(&service, item).await,
+                                Err(e) => {
+                                    let id = item
+                                        .id
+                                        .and_then(|v| value_to_json(v, "/id").ok())
+                                        .unwrap_or(Value::Null);
+                                    failed_item(id, &e)
+                                }
+                            })
                         }
                     })
                     .buffered(STREAM_PARALLELISM);

@@ -136,9 +136,12 @@ pub async fn serve_with_health(
         HealthService::from_health_reporter(reporter.clone()),
     );
     let analysis = InterceptedService::new(
-        pb::analysis_service_server::AnalysisServiceServer::new(analysis::Analysis::new(service))
-            .max_decoding_message_size(MAX_DECODING_MESSAGE_SIZE)
-            .max_encoding_message_size(MAX_ENCODING_MESSAGE_SIZE),
+        pb::analysis_service_server::AnalysisServiceServer::new(analysis::Analysis::new(
+            service,
+            access.clone(),
+        ))
+        .max_decoding_message_size(MAX_DECODING_MESSAGE_SIZE)
+        .max_encoding_message_size(MAX_ENCODING_MESSAGE_SIZE),
         guard(access.clone()),
     );
     let incoming = TcpIncoming::from(listener).with_nodelay(Some(true));

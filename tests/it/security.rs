@@ -244,6 +244,62 @@ async fn rate_limits_are_per_key() {
 }
 
 #[tokio::test]
+async fn grpc_batches_count_items_against_the_item_rate() {
+    use futures_util::StreamExt;
+    use pulso::grpc::pb;
+    let mut args = ServeArgs::ephemeral();
+    args.access.item_rate_limit = 20.0;
+    args.access.item_rate_burst = 10.0;
+    let srv = spawn(args).await;
+    let mut a = pb::analysis_service_client::AnalysisServiceClient::connect(format!(
+        "http://{}",
+        srv.grpc_addr
+    ))
+    .await
+    .unwrap();
+    let item = |i: usize| pb::BatchItem {
+        id: Some(prost_types::Value {
+            kind: Some(prost_types::value::Kind::NumberValue(i as f64)),
+        }),
+        op: "c2d".into(),
+        params: Some(pulso::grpc::convert::json_to_struct(c2d()).unwrap()),
+    };
+    // a unary batch above the item burst is refused whole, with a retry time
+    let e = a
+        .batch(pb::BatchRequest {
+            requests: (0..11).map(item).collect(),
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::ResourceExhausted, "{e:?}");
+    assert!(e.message().contains("items"), "{}", e.message());
+    // a stream is slowed to the rate instead: 10 from the burst, then 20 items/s; every
+    // item gets its own result, in order
+    let start = Instant::now();
+    let results: Vec<pb::BatchResult> = a
+        .batch_stream(tokio_stream::iter((0..40).map(item)))
+        .await
+        .unwrap()
+        .into_inner()
+        .map(|r| r.unwrap())
+        .collect()
+        .await;
+    let took = start.elapsed();
+    assert_eq!(results.len(), 40);
+    for (i, r) in results.iter().enumerate() {
+        assert!(r.ok, "item {i}: {r:?}");
+        let id = r.id.as_ref().and_then(|v| match v.kind {
+            Some(prost_types::value::Kind::NumberValue(x)) => Some(x),
+            _ => None,
+        });
+        assert_eq!(id, Some(i as f64));
+    }
+    // 30 items beyond the (partly spent) burst at 20/s: at least ~1 s
+    assert!(took >= Duration::from_millis(900), "took {took:?}");
+    srv.shutdown().await;
+}
+
+#[tokio::test]
 async fn hostile_inputs_get_a_4xx_naming_the_field_quickly() {
     let srv = spawn(ServeArgs::ephemeral()).await;
     let base = format!("http://{}", srv.http_addr);
