@@ -77,6 +77,62 @@ pub(crate) fn equal_aspect(
     }
 }
 
+/// A chart with linear f64 axes on an SVG drawing area.
+pub(crate) type LinearChart<'a, 'b> = ChartContext<
+    'a,
+    SVGBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// A linear chart over `x` × `y` on `area`, with the house margins and label areas
+/// (building draws nothing).
+pub(crate) fn linear_chart<'a, 'b>(
+    area: &'a DrawingArea<SVGBackend<'b>, Shift>,
+    x: (f64, f64),
+    y: (f64, f64),
+) -> Result<LinearChart<'a, 'b>, ApiError> {
+    ChartBuilder::on(area)
+        .margin(10)
+        .margin_right(28)
+        .x_label_area_size(48)
+        .y_label_area_size(72)
+        .build_cartesian_2d(x.0..x.1, y.0..y.1)
+        .map_err(draw_err)
+}
+
+/// Draws a linear chart's grid, tick labels and axis titles in the house style, and
+/// returns the pixel frame of its data range `x` × `y`.
+pub(crate) fn linear_mesh(
+    chart: &mut LinearChart<'_, '_>,
+    x: (f64, f64),
+    y: (f64, f64),
+    x_desc: &str,
+    y_desc: &str,
+) -> Result<Frame, ApiError> {
+    let label = |v: &f64| style::tick(*v);
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .axis_desc_style(style::label_font())
+        .label_style(style::tick_font())
+        .bold_line_style(style::GRID_BOLD)
+        .light_line_style(style::GRID_LIGHT)
+        .max_light_lines(4)
+        .axis_style(style::INK)
+        .x_labels(10)
+        .y_labels(8)
+        .x_label_formatter(&label)
+        .y_label_formatter(&label)
+        .draw()
+        .map_err(draw_err)?;
+    Ok(Frame::new(
+        Axis::linear(x.0, x.1),
+        Axis::linear(y.0, y.1),
+        &chart.plotting_area().get_pixel_range(),
+    ))
+}
+
 /// A chart of the complex plane on `area` with equal axes (one unit spans as many pixels
 /// both ways) around the automatic ranges, unless the caller gave `x_range`/`y_range`.
 /// The first build only measures the plotting area; building draws nothing. Returns the
@@ -88,30 +144,8 @@ pub(crate) fn equal_axes_chart<'a, 'b>(
     y_auto: (f64, f64),
     x_range: &Option<Vec<f64>>,
     y_range: &Option<Vec<f64>>,
-) -> Result<
-    (
-        ChartContext<
-            'a,
-            SVGBackend<'b>,
-            Cartesian2d<
-                plotters::coord::types::RangedCoordf64,
-                plotters::coord::types::RangedCoordf64,
-            >,
-        >,
-        (f64, f64),
-        (f64, f64),
-    ),
-    ApiError,
-> {
-    let build = |x: (f64, f64), y: (f64, f64)| {
-        ChartBuilder::on(area)
-            .margin(10)
-            .margin_right(28)
-            .x_label_area_size(48)
-            .y_label_area_size(72)
-            .build_cartesian_2d(x.0..x.1, y.0..y.1)
-            .map_err(draw_err)
-    };
+) -> Result<(LinearChart<'a, 'b>, (f64, f64), (f64, f64)), ApiError> {
+    let build = |x: (f64, f64), y: (f64, f64)| linear_chart(area, x, y);
     let (px, py) = build(x_auto, y_auto)?.plotting_area().get_pixel_range();
     let (xa, ya) = equal_aspect(
         x_auto,

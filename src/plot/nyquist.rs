@@ -7,10 +7,10 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};
 
 use super::geom::{
-    self, Axis, Frame, LegendEntry, Shape, equal_axes_chart, extent, legend, legend_height, marker,
-    padded, polyline, text, title,
+    self, LegendEntry, Shape, equal_axes_chart, extent, legend, legend_height, marker, padded,
+    polyline, text, title,
 };
-use super::style::{self, GRID_BOLD, GRID_LIGHT, INK, Meta, Styles, TRACE_COLORS, num, tick};
+use super::style::{self, Meta, Styles, TRACE_COLORS, num};
 use super::{PlotOptions, overlay_grid, run_frequency, sources};
 use crate::api::Limits;
 use crate::api::frequency::{FrequencyRequest, FrequencyResponse};
@@ -125,29 +125,13 @@ pub(crate) fn render(
         let area = root.margin(chart_top, 0, 0, 0);
         let (mut chart, (x0, x1), (y0, y1)) =
             equal_axes_chart(&area, x_auto, y_auto, &o.x_range, &o.y_range)?;
-        let xf = |v: &f64| tick(*v);
-        let yf = |v: &f64| tick(*v);
-        chart
-            .configure_mesh()
-            .x_desc(format!("real axis: Re {gname}"))
-            .y_desc(format!("imaginary axis: Im {gname}"))
-            .axis_desc_style(style::label_font())
-            .label_style(style::tick_font())
-            .bold_line_style(GRID_BOLD)
-            .light_line_style(GRID_LIGHT)
-            .max_light_lines(4)
-            .axis_style(INK)
-            .x_labels(10)
-            .y_labels(8)
-            .x_label_formatter(&xf)
-            .y_label_formatter(&yf)
-            .draw()
-            .map_err(geom::draw_err)?;
-        let f = Frame::new(
-            Axis::linear(x0, x1),
-            Axis::linear(y0, y1),
-            &chart.plotting_area().get_pixel_range(),
-        );
+        let f = geom::linear_mesh(
+            &mut chart,
+            (x0, x1),
+            (y0, y1),
+            &format!("real axis: Re {gname}"),
+            &format!("imaginary axis: Im {gname}"),
+        )?;
 
         // axes through the origin and the unit circle
         let axc = styles.role("real-axis", (150, 150, 150), None);

@@ -7,10 +7,10 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};
 
 use super::geom::{
-    self, Axis, Frame, LegendEntry, Shape, band, extent, footer, footer_height, legend,
-    legend_height, marker, padded, polyline, text, title, user_or,
+    self, Frame, LegendEntry, Shape, band, extent, footer, footer_height, legend, legend_height,
+    marker, padded, polyline, text, title, user_or,
 };
-use super::style::{self, GRID_BOLD, GRID_LIGHT, INK, Meta, Styles, TRACE_COLORS, num, tick};
+use super::style::{self, Meta, Styles, TRACE_COLORS, num};
 use super::{PlotOptions, Source, run_step, sources};
 use crate::api::Limits;
 use crate::api::step::{StepRequest, StepResponse};
@@ -190,36 +190,8 @@ pub(crate) fn render(
         legend(&root, &mut styles, w, top, &entries)?;
         let chart_top = top + legend_height(entries.len());
         let area = root.margin(chart_top, footer_height(footer_rows), 0, 0);
-        let mut chart = ChartBuilder::on(&area)
-            .margin(10)
-            .margin_right(28)
-            .x_label_area_size(48)
-            .y_label_area_size(72)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(geom::draw_err)?;
-        let xf = |v: &f64| tick(*v);
-        let yf = |v: &f64| tick(*v);
-        chart
-            .configure_mesh()
-            .x_desc("time t (s)")
-            .y_desc("output y(t)")
-            .axis_desc_style(style::label_font())
-            .label_style(style::tick_font())
-            .bold_line_style(GRID_BOLD)
-            .light_line_style(GRID_LIGHT)
-            .max_light_lines(4)
-            .axis_style(INK)
-            .x_labels(10)
-            .y_labels(8)
-            .x_label_formatter(&xf)
-            .y_label_formatter(&yf)
-            .draw()
-            .map_err(geom::draw_err)?;
-        let f = Frame::new(
-            Axis::linear(x0, x1),
-            Axis::linear(y0, y1),
-            &chart.plotting_area().get_pixel_range(),
-        );
+        let mut chart = geom::linear_chart(&area, (x0, x1), (y0, y1))?;
+        let f = geom::linear_mesh(&mut chart, (x0, x1), (y0, y1), "time t (s)", "output y(t)")?;
 
         // bands and steady-state lines first, under the traces
         for (i, run) in runs.iter().enumerate() {
