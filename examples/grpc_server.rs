@@ -17,7 +17,7 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
         .unwrap_or_else(|| "127.0.0.1:50051".into());
     let listener = tokio::net::TcpListener::bind(&addr).await?;
     println!("listening on {}", listener.local_addr()?);
-    let service = Service::new(&ServiceConfig::default());
+    let service = Service::new(&ServiceConfig::default())?;
     let shutdown = async {
         #[cfg(unix)]
         {

@@ -55,7 +55,7 @@ impl Running {
 /// Binds the listeners and starts both doors.
 pub async fn start(args: &ServeArgs) -> std::io::Result<Running> {
     let metrics = telemetry::metrics_handle();
-    let service = Service::new(&args.service_config());
+    let service = Service::new(&args.service_config())?;
     let http_listener = TcpListener::bind(args.http_addr).await?;
     let grpc_listener = TcpListener::bind(args.grpc_addr).await?;
     let http_addr = http_listener.local_addr()?;

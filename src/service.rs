@@ -79,8 +79,8 @@ fn bug(what: &str) -> ApiError {
 }
 
 impl Service {
-    /// A new service (ready).
-    pub fn new(cfg: &ServiceConfig) -> Self {
+    /// A new service (ready); an error when the compute pool's threads cannot start.
+    pub fn new(cfg: &ServiceConfig) -> std::io::Result<Self> {
         let threads = if cfg.compute_threads == 0 {
             std::thread::available_parallelism()
                 .map(|n| n.get())
@@ -94,12 +94,8 @@ impl Service {
             // jobs catch their own panics; this only keeps a stray one from aborting
             .panic_handler(|_| tracing::error!("a compute job panicked"))
             .build()
-            .unwrap_or_else(|_| {
-                rayon::ThreadPoolBuilder::new()
-                    .build()
-                    .expect("a default rayon pool")
-            });
-        Service {
+            .map_err(|e| std::io::Error::other(format!("the compute pool could not start: {e}")))?;
+        Ok(Service {
             inner: Arc::new(Inner {
                 limits: Arc::new(cfg.limits.clone()),
                 permits: Arc::new(Semaphore::new(cfg.max_concurrency.max(1))),
@@ -108,7 +104,7 @@ impl Service {
                 batch_timeout: cfg.batch_timeout,
                 ready: AtomicBool::new(true),
             }),
-        }
+        })
     }
 
     /// The request limits.

@@ -14,7 +14,7 @@
 //! # async fn demo() -> Result<(), Box<dyn std::error::Error>> {
 //! use pulso::service::{Service, ServiceConfig};
 //! let listener = tokio::net::TcpListener::bind("127.0.0.1:50051").await?;
-//! let service = Service::new(&ServiceConfig::default());
+//! let service = Service::new(&ServiceConfig::default())?;
 //! let health = tonic_health::server::HealthReporter::new();
 //! let (tx, rx) = tokio::sync::oneshot::channel::<()>();
 //! let server = tokio::spawn(pulso::grpc::serve_with_health(listener, service.clone(), None, Default::default(), health.clone(), async move {

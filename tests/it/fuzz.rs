@@ -157,7 +157,7 @@ fn mutated_bodies_through_the_router_never_5xx() {
         .build()
         .unwrap();
     let state = AppState {
-        service: Service::new(&ServiceConfig::default()),
+        service: Service::new(&ServiceConfig::default()).unwrap(),
         http: std::sync::Arc::new(HttpSettings::default()),
         metrics: pulso::telemetry::metrics_handle(),
         jobs: None,

@@ -30,7 +30,7 @@ impl TestServer {
     async fn start() -> TestServer {
         let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
         let addr = listener.local_addr().unwrap();
-        let service = Service::new(&ServiceConfig::default());
+        let service = Service::new(&ServiceConfig::default()).unwrap();
         let health = tonic_health::server::HealthReporter::new();
         let (shutdown, rx) = oneshot::channel::<()>();
         let handle = tokio::spawn(pulso::grpc::serve_with_health(
