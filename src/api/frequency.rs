@@ -35,7 +35,7 @@ pub struct FrequencyRequest {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 pub struct FrequencyResponse {
     /// rad/s.
-    #[serde(serialize_with = "super::grid_text::serialize")]
+    #[serde(serialize_with = "super::grid_json_cache::serialize")]
     pub frequencies: Vec<f64>,
     /// |G|.
     pub magnitude: Vec<f64>,

@@ -10,7 +10,7 @@ pub mod conventions;
 pub mod feedback;
 pub mod frequency;
 pub mod grade;
-pub mod grid_text;
+pub mod grid_json_cache;
 pub mod jobs;
 pub mod limits;
 pub mod margins;

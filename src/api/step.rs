@@ -61,7 +61,7 @@ pub struct StepInfoOut {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 pub struct StepResponse {
     /// Time instants (s).
-    #[serde(serialize_with = "super::grid_text::serialize")]
+    #[serde(serialize_with = "super::grid_json_cache::serialize")]
     pub t: Vec<f64>,
     /// Output.
     pub y: Vec<f64>,

@@ -17,7 +17,7 @@
 use crate::core::analysis::at_dc_point;
 use crate::core::poly::Poly;
 use crate::core::roots::positive_real_roots;
-use crate::core::solve::brent;
+use crate::core::brent::brent;
 use crate::core::system::{Tf, Timebase};
 use crate::core::{C64, CoreError};
 

@@ -28,7 +28,7 @@ use crate::core::freqresp::{
 };
 use crate::core::interconnect::{BOUNDARY_TOL, pole_is_stable};
 use crate::core::roots::{positive_real_roots, roots};
-use crate::core::solve::brent;
+use crate::core::brent::brent;
 use crate::core::system::{Tf, Timebase};
 use crate::core::{C64, CoreError};
 

@@ -21,7 +21,7 @@ pub mod linalg;
 pub mod margins;
 pub mod poly;
 pub mod roots;
-pub mod solve;
+pub mod brent;
 pub mod system;
 pub mod timeresp;
 

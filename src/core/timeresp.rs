@@ -20,7 +20,7 @@
 use crate::core::interconnect::pole_is_stable;
 use crate::core::linalg::{self, Mat};
 use crate::core::roots::cluster_roots;
-use crate::core::solve::brent;
+use crate::core::brent::brent;
 use crate::core::system::convert::realize;
 use crate::core::system::{Tf, Timebase};
 use crate::core::{C64, CoreError};
