@@ -18,7 +18,7 @@ use serde_json::Value;
 use tokio::sync::{OwnedSemaphorePermit, Semaphore, oneshot};
 
 use crate::api::batch::{BatchResult, run_item};
-use crate::api::{Limits, Request, Response, execute};
+use crate::api::{Limits, Operation, Request, Response, execute, execute_op};
 use crate::error::{ApiError, ErrorKind};
 
 /// Settings of the shared service.
@@ -135,7 +135,8 @@ impl Service {
 
     /// Runs `job` on the compute pool, holding `permit` until it ends, and waits at most
     /// `timeout` for it (a computation that overruns keeps its permit until done: the
-    /// capacity really is in use). `None` when the job panicked.
+    /// capacity really is in use). `None` when the job panicked; the panic is logged in the
+    /// caller's span (which carries the request id).
     async fn on_pool<T: Send + 'static>(
         &self,
         permit: OwnedSemaphorePermit,
@@ -143,45 +144,67 @@ impl Service {
         job: impl FnOnce() -> T + Send + 'static,
     ) -> Result<Option<T>, tokio::time::error::Elapsed> {
         let (tx, rx) = oneshot::channel();
+        let span = tracing::Span::current();
+        let dispatch = tracing::dispatcher::get_default(|d| d.clone());
         self.inner.pool.spawn(move || {
             let _permit = permit;
-            let r = catch_unwind(AssertUnwindSafe(job)).ok();
+            let r = tracing::dispatcher::with_default(&dispatch, || {
+                span.in_scope(|| catch_logged(job))
+            });
             let _ = tx.send(r);
         });
         tokio::time::timeout(timeout, async move { rx.await.ok().flatten() }).await
     }
 
-    /// Runs one request off the runtime, within the concurrency limit and compute timeout.
-    pub async fn run(&self, req: Request) -> Result<Response, ApiError> {
-        let op = req.op().name();
+    /// Runs `job` within the concurrency limit: inline when `light` (a-priori bounded to
+    /// tens of microseconds: cheaper here than on another thread), else on the pool under
+    /// the compute timeout; records the metrics of `label`.
+    async fn run_job<T: Send + 'static>(
+        &self,
+        label: &'static str,
+        light: bool,
+        job: impl FnOnce(&Limits) -> Result<T, ApiError> + Send + 'static,
+    ) -> Result<T, ApiError> {
         let permit = self.permit()?;
         let limits = self.inner.limits.clone();
         let start = Instant::now();
-        if req.is_light() {
-            // a-priori bounded to tens of microseconds: cheaper here than on another thread
-            let r = execute(&req, &limits);
+        let r = if light {
+            let r = catch_logged(|| job(&limits)).unwrap_or_else(|| Err(bug(label)));
             drop(permit);
-            record(op, &r, start);
-            return r;
-        }
-        let r = match self
-            .on_pool(permit, self.inner.compute_timeout, move || {
-                execute(&req, &limits)
-            })
-            .await
-        {
-            Ok(Some(r)) => r,
-            Ok(None) => Err(bug("computation")),
-            Err(_) => Err(ApiError::new(
-                ErrorKind::DeadlineExceeded,
-                format!(
-                    "the computation exceeded the compute timeout of {} ms",
-                    self.inner.compute_timeout.as_millis()
-                ),
-            )),
+            r
+        } else {
+            match self
+                .on_pool(permit, self.inner.compute_timeout, move || job(&limits))
+                .await
+            {
+                Ok(Some(r)) => r,
+                Ok(None) => Err(bug(label)),
+                Err(_) => Err(ApiError::new(
+                    ErrorKind::DeadlineExceeded,
+                    format!(
+                        "the computation exceeded the compute timeout of {} ms",
+                        self.inner.compute_timeout.as_millis()
+                    ),
+                )),
+            }
         };
-        record(op, &r, start);
+        record(label, &r, start);
         r
+    }
+
+    /// Runs one request of any operation off the runtime, within the concurrency limit and
+    /// compute timeout.
+    pub async fn run(&self, req: Request) -> Result<Response, ApiError> {
+        let light = req.is_light();
+        self.run_job(req.op().name(), light, move |limits| execute(&req, limits))
+            .await
+    }
+
+    /// [`Service::run`] for a request of a known operation, answering its own type.
+    pub async fn run_op<O: Operation>(&self, req: O::Request) -> Result<O::Response, ApiError> {
+        let light = O::is_light(&req);
+        self.run_job(O::NAME, light, move |limits| execute_op::<O>(&req, limits))
+            .await
     }
 
     /// Runs any CPU job (e.g. rendering a plot) on the compute pool, within the concurrency
@@ -191,21 +214,7 @@ impl Service {
         label: &'static str,
         job: impl FnOnce() -> Result<T, ApiError> + Send + 'static,
     ) -> Result<T, ApiError> {
-        let permit = self.permit()?;
-        let start = Instant::now();
-        let r = match self.on_pool(permit, self.inner.compute_timeout, job).await {
-            Ok(Some(r)) => r,
-            Ok(None) => Err(bug(label)),
-            Err(_) => Err(ApiError::new(
-                ErrorKind::DeadlineExceeded,
-                format!(
-                    "the computation exceeded the compute timeout of {} ms",
-                    self.inner.compute_timeout.as_millis()
-                ),
-            )),
-        };
-        record(label, &r, start);
-        r
+        self.run_job(label, false, move |_| job()).await
     }
 
     /// Runs batch items in parallel across the cores; results in input order, one failing
@@ -274,8 +283,8 @@ impl Service {
             lines
                 .par_iter()
                 .map(|l| {
-                    catch_unwind(AssertUnwindSafe(|| crate::api::batch::run_line(l, &limits)))
-                        .unwrap_or_else(|_| BatchResult::failed(Value::Null, &bug("item")))
+                    catch_logged(|| crate::api::batch::run_line(l, &limits))
+                        .unwrap_or_else(|| BatchResult::failed(Value::Null, &bug("item")))
                 })
                 .collect::<Vec<_>>()
         };
@@ -320,9 +329,87 @@ impl Service {
     }
 }
 
+/// Runs `f`, turning a panic (a bug) into `None` after logging its message as an error in
+/// the current span.
+fn catch_logged<T>(f: impl FnOnce() -> T) -> Option<T> {
+    match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(v) => Some(v),
+        Err(payload) => {
+            let message = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "(no message)".to_string());
+            tracing::error!(panic = %message, "a computation panicked (a bug)");
+            None
+        }
+    }
+}
+
 fn record<T>(op: &'static str, r: &Result<T, ApiError>, start: Instant) {
     let o = outcome(r);
     metrics::counter!("pulso_operations_total", "op" => op, "outcome" => o).increment(1);
     metrics::histogram!("pulso_operation_duration_seconds", "op" => op)
         .record(start.elapsed().as_secs_f64());
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Mutex;
+
+    use tracing::Instrument;
+
+    use super::*;
+
+    /// A log sink the test reads back.
+    #[derive(Clone, Default)]
+    struct Sink(Arc<Mutex<Vec<u8>>>);
+
+    impl std::io::Write for Sink {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            self.0.lock().unwrap().extend_from_slice(buf);
+            Ok(buf.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    async fn panic_is_logged(light: bool) {
+        let sink = Sink::default();
+        let writer = sink.clone();
+        let subscriber = tracing_subscriber::fmt()
+            .with_writer(move || writer.clone())
+            .with_ansi(false)
+            .finish();
+        let _guard = tracing::subscriber::set_default(subscriber);
+        let svc = Service::new(&ServiceConfig::default()).unwrap();
+        let span = tracing::info_span!("http", request_id = "req-42");
+        let r = svc
+            .run_job("probe", light, |_| -> Result<(), ApiError> {
+                panic!("boom in the core")
+            })
+            .instrument(span)
+            .await;
+        let e = r.unwrap_err();
+        assert_eq!(e.kind, ErrorKind::Internal);
+        assert!(e.message.contains("has been logged"), "{}", e.message);
+        let log = String::from_utf8(sink.0.lock().unwrap().clone()).unwrap();
+        assert!(log.contains("a computation panicked"), "{log}");
+        assert!(log.contains("boom in the core"), "{log}");
+        assert!(
+            log.contains("req-42"),
+            "the log names the request id: {log}"
+        );
+    }
+
+    #[tokio::test]
+    async fn a_panic_on_the_pool_is_logged_with_the_request_id() {
+        panic_is_logged(false).await;
+    }
+
+    #[tokio::test]
+    async fn a_panic_computed_inline_is_logged_with_the_request_id() {
+        panic_is_logged(true).await;
+    }
 }

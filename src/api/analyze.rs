@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::conventions::{self, Conventions};
+use super::operation::{Operation, RequestSummary, order};
 use super::system::{Complex, SystemOut, SystemSpec, build_system, system_out};
 use super::{Limits, core_err};
 use crate::core::analysis::analyze;
@@ -86,6 +87,41 @@ pub struct AnalyzeResponse {
     /// Conventions applied.
     #[schema(value_type = std::collections::BTreeMap<String, String>)]
     pub conventions: Conventions,
+}
+
+/// Orders up to this analyse (roots, residues) in a few tens of microseconds.
+const LIGHT_MAX_ORDER: usize = 12;
+/// Impulse samples up to this keep an analysis light.
+const LIGHT_MAX_SAMPLES: u64 = 2000;
+
+/// The `analyze` operation.
+pub struct Analyze;
+
+impl Operation for Analyze {
+    const NAME: &'static str = "analyze";
+    const SUMMARY: &'static str = "Poles, zeros, gains, type, stability, modes, partial fractions";
+    type Request = AnalyzeRequest;
+    type Response = AnalyzeResponse;
+
+    fn run(req: &AnalyzeRequest, limits: &Limits) -> Result<AnalyzeResponse, ApiError> {
+        run(req, limits)
+    }
+
+    fn is_light(req: &AnalyzeRequest) -> bool {
+        order::at_most(&req.system, LIGHT_MAX_ORDER)
+            && req.n_samples.is_none_or(|n| n <= LIGHT_MAX_SAMPLES)
+    }
+
+    fn summary(req: &AnalyzeRequest) -> RequestSummary {
+        RequestSummary {
+            method: None,
+            order: order::reported(&req.system),
+        }
+    }
+
+    fn response_numbers(resp: &AnalyzeResponse) -> usize {
+        resp.impulse_samples.as_ref().map_or(0, |v| v.len())
+    }
 }
 
 /// Runs an analyze request.

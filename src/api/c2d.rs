@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::conventions::{self, Conventions};
+use super::operation::{Operation, RequestSummary, order};
 use super::system::{SystemOut, SystemSpec, build_system, sample_time, system_out};
 use super::{Limits, WarningOut, core_err};
 use crate::core::discretize::{Method, c2d, split_delay};
@@ -64,6 +65,38 @@ pub fn parse_method(name: &str, prewarp: Option<f64>, ptr: &str) -> Result<Metho
     Ok(m)
 }
 
+/// The method when the request names none.
+pub const DEFAULT_METHOD: &str = "zoh";
+
+/// Orders up to this discretise in a few microseconds (a small matrix exponential).
+const LIGHT_MAX_ORDER: usize = 10;
+
+/// The `c2d` operation.
+pub struct C2d;
+
+impl Operation for C2d {
+    const NAME: &'static str = "c2d";
+    const SUMMARY: &'static str =
+        "Continuous to discrete (every classic method, exact fractional delays)";
+    type Request = C2dRequest;
+    type Response = C2dResponse;
+
+    fn run(req: &C2dRequest, limits: &Limits) -> Result<C2dResponse, ApiError> {
+        run(req, limits)
+    }
+
+    fn is_light(req: &C2dRequest) -> bool {
+        order::at_most(&req.system, LIGHT_MAX_ORDER)
+    }
+
+    fn summary(req: &C2dRequest) -> RequestSummary {
+        RequestSummary {
+            method: Some(req.method.clone().unwrap_or_else(|| DEFAULT_METHOD.into())),
+            order: order::reported(&req.system),
+        }
+    }
+}
+
 /// Runs a c2d request.
 pub fn run(req: &C2dRequest, limits: &Limits) -> Result<C2dResponse, ApiError> {
     let g = build_system(&req.system, "/system", limits)?;
@@ -83,7 +116,7 @@ pub fn run(req: &C2dRequest, limits: &Limits) -> Result<C2dResponse, ApiError> {
         ));
     }
     let method = parse_method(
-        req.method.as_deref().unwrap_or("zoh"),
+        req.method.as_deref().unwrap_or(DEFAULT_METHOD),
         req.prewarp_frequency,
         "/method",
     )?;

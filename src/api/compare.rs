@@ -5,6 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::conventions::{self, Conventions};
+use super::operation::{Operation, RequestSummary, order};
 use super::system::{Complex, SystemOut, SystemSpec, build_system, system_out};
 use super::{Limits, core_err};
 use crate::core::compare::{
@@ -287,6 +288,39 @@ pub fn compare_systems(
     };
     let c = compare(reference, candidate, &o).map_err(|e| core_err(e, ptr))?;
     comparison_out(&c, tol, &o)
+}
+
+/// Pairs of systems up to this order compare in a few tens of microseconds.
+const LIGHT_MAX_ORDER: usize = 10;
+
+/// The `compare` operation.
+pub struct Compare;
+
+impl Operation for Compare {
+    const NAME: &'static str = "compare";
+    const SUMMARY: &'static str = "A candidate system against a reference: equivalent or not, with findings (timebase, sample time, delay, order, gain, poles, zeros, properness) and a frequency-response closeness figure";
+    type Request = CompareRequest;
+    type Response = CompareResponse;
+
+    fn run(req: &CompareRequest, limits: &Limits) -> Result<CompareResponse, ApiError> {
+        run(req, limits)
+    }
+
+    fn is_light(req: &CompareRequest) -> bool {
+        order::at_most(&req.reference, LIGHT_MAX_ORDER)
+            && order::at_most(&req.candidate, LIGHT_MAX_ORDER)
+    }
+
+    fn summary(req: &CompareRequest) -> RequestSummary {
+        RequestSummary {
+            method: None,
+            order: order::reported(&req.reference),
+        }
+    }
+
+    fn response_numbers(_resp: &CompareResponse) -> usize {
+        64
+    }
 }
 
 /// Runs a compare request.

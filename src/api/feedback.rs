@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::conventions::{self, Conventions};
+use super::operation::{Operation, RequestSummary, order};
 use super::system::{Complex, SystemOut, SystemSpec, build_optional, build_system, system_out};
 use super::{Limits, WarningOut, core_err};
 use crate::core::discretize::hold::HoldKind;
@@ -59,6 +60,47 @@ pub struct FeedbackResponse {
     pub conventions: Conventions,
 }
 
+/// The hold of a hybrid loop when the request names none.
+pub const DEFAULT_HOLD: &str = "zoh";
+
+/// A loop whose parts' orders sum to at most this closes in a few microseconds.
+const LIGHT_MAX_TOTAL_ORDER: usize = 10;
+/// Padé approximants of a delay up to this order keep a loop light.
+const LIGHT_MAX_PADE_ORDER: u32 = 2;
+
+/// The `feedback` operation.
+pub struct Feedback;
+
+impl Operation for Feedback {
+    const NAME: &'static str = "feedback";
+    const SUMMARY: &'static str =
+        "Closed loop Y/R = C P / (1 - sign C P H): continuous, discrete or hybrid";
+    type Request = FeedbackRequest;
+    type Response = FeedbackResponse;
+
+    fn run(req: &FeedbackRequest, limits: &Limits) -> Result<FeedbackResponse, ApiError> {
+        run(req, limits)
+    }
+
+    fn is_light(req: &FeedbackRequest) -> bool {
+        let parts = [
+            Some(&req.plant),
+            req.controller.as_ref(),
+            req.sensor.as_ref(),
+        ];
+        let total: Option<usize> = parts.iter().flatten().map(|s| order::upper_bound(s)).sum();
+        total.is_some_and(|n| n <= LIGHT_MAX_TOTAL_ORDER)
+            && req.pade_order.is_none_or(|p| p <= LIGHT_MAX_PADE_ORDER)
+    }
+
+    fn summary(req: &FeedbackRequest) -> RequestSummary {
+        RequestSummary {
+            method: None,
+            order: order::reported(&req.plant),
+        }
+    }
+}
+
 /// Runs a feedback request.
 pub fn run(req: &FeedbackRequest, limits: &Limits) -> Result<FeedbackResponse, ApiError> {
     let plant = build_system(&req.plant, "/plant", limits)?;
@@ -74,7 +116,7 @@ pub fn run(req: &FeedbackRequest, limits: &Limits) -> Result<FeedbackResponse, A
     let hold_name = req
         .hold
         .as_deref()
-        .unwrap_or("zoh")
+        .unwrap_or(DEFAULT_HOLD)
         .trim()
         .to_ascii_lowercase();
     let hold = match hold_name.as_str() {

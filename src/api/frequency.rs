@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::conventions::{self, Conventions};
+use super::operation::{Operation, RequestSummary, order};
 use super::system::{SystemSpec, build_system};
 use super::{Limits, core_err};
 use crate::core::freqresp::{auto_grid, bandwidth, freqresp, log_grid};
@@ -128,6 +129,48 @@ pub fn grid(
             }
             Ok(log_grid(lo, hi, n))
         }
+    }
+}
+
+/// Orders up to this evaluated at up to [`LIGHT_MAX_POINTS`] frequencies take a few tens of
+/// microseconds.
+const LIGHT_MAX_ORDER: usize = 10;
+/// See [`LIGHT_MAX_ORDER`].
+const LIGHT_MAX_POINTS: u64 = 1000;
+
+/// The `frequency` operation.
+pub struct Frequency;
+
+impl Operation for Frequency {
+    const NAME: &'static str = "frequency";
+    const SUMMARY: &'static str = "Bode and Nyquist data, bandwidth";
+    type Request = FrequencyRequest;
+    type Response = FrequencyResponse;
+
+    fn run(req: &FrequencyRequest, limits: &Limits) -> Result<FrequencyResponse, ApiError> {
+        run(req, limits)
+    }
+
+    fn is_light(req: &FrequencyRequest) -> bool {
+        let points = req
+            .frequencies
+            .as_ref()
+            .map(|f| f.len() as u64)
+            .or(req.n_points)
+            .unwrap_or(DEFAULT_POINTS as u64);
+        order::at_most(&req.system, LIGHT_MAX_ORDER) && points <= LIGHT_MAX_POINTS
+    }
+
+    fn summary(req: &FrequencyRequest) -> RequestSummary {
+        RequestSummary {
+            method: None,
+            order: order::reported(&req.system),
+        }
+    }
+
+    fn response_numbers(resp: &FrequencyResponse) -> usize {
+        // frequency, magnitude, magnitude_db, phase, real, imag per point
+        6 * resp.frequencies.len()
     }
 }
 

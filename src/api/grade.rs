@@ -33,6 +33,7 @@ use super::compare::{
     tolerance_of,
 };
 use super::conventions::{self, Conventions};
+use super::operation::{Operation, order};
 use super::system::{SystemSpec, build_system};
 use super::{Limits, Op, Request, decode_value};
 use crate::core::C64;
@@ -761,6 +762,52 @@ pub fn problem_op(name: &str) -> Result<Op, ApiError> {
         })
 }
 
+/// Answers with at most this many fields, each light, grade in a few tens of microseconds.
+const LIGHT_MAX_FIELDS: usize = 16;
+/// Systems of the answer up to this order keep a grade light.
+const LIGHT_MAX_ORDER: usize = 10;
+/// Expressions of the answer up to this length (bytes) keep a grade light.
+const LIGHT_MAX_EXPR: usize = 80;
+/// Lists of the answer up to this length keep a grade light.
+const LIGHT_MAX_LIST: usize = 64;
+
+/// The `grade` operation.
+pub struct Grade;
+
+impl Operation for Grade {
+    const NAME: &'static str = "grade";
+    const SUMMARY: &'static str = "A student's answer to an analysis problem, graded field by field against pulso's reference, with a score";
+    type Request = GradeRequest;
+    type Response = GradeResponse;
+
+    fn run(req: &GradeRequest, limits: &Limits) -> Result<GradeResponse, ApiError> {
+        run(req, limits)
+    }
+
+    fn is_light(req: &GradeRequest) -> bool {
+        // the problem is light, and so is every system of the answer
+        let problem = problem_op(&req.op)
+            .ok()
+            .filter(|op| matches!(op, Op::C2d | Op::Feedback | Op::Margins | Op::Analyze))
+            .and_then(|op| Request::from_value(op, req.params.clone()).ok());
+        let answer_small = req.answer.as_object().is_some_and(|o| {
+            o.len() <= LIGHT_MAX_FIELDS
+                && o.values().all(|v| match v {
+                    Value::Object(_) => serde_json::from_value::<SystemSpec>(v.clone())
+                        .map_or(true, |s| order::at_most(&s, LIGHT_MAX_ORDER)),
+                    Value::String(e) => e.len() <= LIGHT_MAX_EXPR,
+                    Value::Array(a) => a.len() <= LIGHT_MAX_LIST,
+                    _ => true,
+                })
+        });
+        answer_small && problem.is_some_and(|p| p.is_light())
+    }
+
+    fn response_numbers(resp: &GradeResponse) -> usize {
+        64 * resp.fields.len()
+    }
+}
+
 /// Runs a grade request.
 pub fn run(req: &GradeRequest, limits: &Limits) -> Result<GradeResponse, ApiError> {
     let op = problem_op(&req.op)?;
@@ -798,7 +845,7 @@ pub fn run(req: &GradeRequest, limits: &Limits) -> Result<GradeResponse, ApiErro
     }
     let cancel = cancel_of(req.cancel, req.cancel_tolerance)?;
     let problem = Request::from_value(op, req.params.clone()).map_err(|e| e.under("/params"))?;
-    let reference = super::dispatch(&problem, limits).map_err(|e| e.under("/params"))?;
+    let reference = problem.dispatch(limits).map_err(|e| e.under("/params"))?;
     let reference = serde_json::to_value(&reference).map_err(|e| {
         ApiError::new(
             ErrorKind::Internal,

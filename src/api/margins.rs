@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::conventions::{self, Conventions};
+use super::operation::{Operation, RequestSummary, order};
 use super::system::{SystemSpec, build_system};
 use super::{Limits, core_err};
 use crate::core::margins::margins;
@@ -73,6 +74,35 @@ pub struct MarginsResponse {
     /// Conventions applied.
     #[schema(value_type = std::collections::BTreeMap<String, String>)]
     pub conventions: Conventions,
+}
+
+/// Loops up to this order without a continuous delay have their crossings in closed form
+/// (polynomial roots) within a few tens of microseconds.
+const LIGHT_MAX_ORDER: usize = 8;
+
+/// The `margins` operation.
+pub struct Margins;
+
+impl Operation for Margins {
+    const NAME: &'static str = "margins";
+    const SUMMARY: &'static str = "Gain, phase and delay margins of an open loop, exact";
+    type Request = MarginsRequest;
+    type Response = MarginsResponse;
+
+    fn run(req: &MarginsRequest, limits: &Limits) -> Result<MarginsResponse, ApiError> {
+        run(req, limits)
+    }
+
+    fn is_light(req: &MarginsRequest) -> bool {
+        order::at_most(&req.system, LIGHT_MAX_ORDER) && !order::continuous_delayed(&req.system)
+    }
+
+    fn summary(req: &MarginsRequest) -> RequestSummary {
+        RequestSummary {
+            method: None,
+            order: order::reported(&req.system),
+        }
+    }
 }
 
 /// Runs a margins request.

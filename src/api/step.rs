@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::conventions::{self, Conventions};
+use super::operation::{Operation, RequestSummary, order};
 use super::system::{SystemSpec, build_system};
 use super::{Limits, core_err};
 use crate::core::timeresp::{StepOptions, step};
@@ -190,6 +191,48 @@ pub fn options(
         amplitude,
         max_points: limits.max_points,
     })
+}
+
+/// Orders up to this with a known grid of at most [`LIGHT_MAX_POINTS`] points respond in a
+/// few tens of microseconds.
+const LIGHT_MAX_ORDER: usize = 6;
+/// See [`LIGHT_MAX_ORDER`].
+const LIGHT_MAX_POINTS: f64 = 2000.0;
+
+/// The `step` operation.
+pub struct Step;
+
+impl Operation for Step {
+    const NAME: &'static str = "step";
+    const SUMMARY: &'static str = "Step response with grid-free step information";
+    type Request = StepRequest;
+    type Response = StepResponse;
+
+    fn run(req: &StepRequest, limits: &Limits) -> Result<StepResponse, ApiError> {
+        run(req, limits)
+    }
+
+    fn is_light(req: &StepRequest) -> bool {
+        // an automatic grid's size is unknown until the system is built
+        let points = match (req.n_points, req.t_final, req.dt) {
+            (Some(n), _, _) => Some(n as f64),
+            (None, Some(tf), Some(dt)) if dt > 0.0 => Some(tf / dt),
+            _ => None,
+        };
+        order::at_most(&req.system, LIGHT_MAX_ORDER)
+            && points.is_some_and(|p| p <= LIGHT_MAX_POINTS)
+    }
+
+    fn summary(req: &StepRequest) -> RequestSummary {
+        RequestSummary {
+            method: None,
+            order: order::reported(&req.system),
+        }
+    }
+
+    fn response_numbers(resp: &StepResponse) -> usize {
+        resp.t.len() + resp.y.len()
+    }
 }
 
 /// Runs a step request.

@@ -34,8 +34,8 @@ use super::pb;
 use super::pb::analysis_service_server::AnalysisService;
 use super::status::{code_name, to_status};
 use crate::access::{Access, Caller};
-use crate::api::{self, Op, Request, Response};
-use crate::error::{ApiError, ErrorKind};
+use crate::api::{self, Operation};
+use crate::error::ApiError;
 use crate::service::Service;
 
 /// The metadata key of the request id.
@@ -57,22 +57,13 @@ pub mod methods {
             concat!("/pulso.v1.AnalysisService/", $name)
         };
     }
-    /// `C2d`.
-    pub const C2D: &str = path!("C2d");
-    /// `Feedback`.
-    pub const FEEDBACK: &str = path!("Feedback");
-    /// `Margins`.
-    pub const MARGINS: &str = path!("Margins");
-    /// `Step`.
-    pub const STEP: &str = path!("Step");
-    /// `Analyze`.
-    pub const ANALYZE: &str = path!("Analyze");
-    /// `Frequency`.
-    pub const FREQUENCY: &str = path!("Frequency");
-    /// `Compare`.
-    pub const COMPARE: &str = path!("Compare");
-    /// `Grade`.
-    pub const GRADE: &str = path!("Grade");
+    /// The path of an operation's method (its registry variant name).
+    macro_rules! op_path {
+        ($variant:ident) => {
+            concat!("/pulso.v1.AnalysisService/", stringify!($variant))
+        };
+    }
+    pub(crate) use op_path;
     /// `Batch`.
     pub const BATCH: &str = path!("Batch");
     /// `BatchStream`.
@@ -168,17 +159,6 @@ impl Call {
     }
 }
 
-/// An answer of another operation than asked (a bug).
-fn mismatch(op: Op) -> ApiError {
-    ApiError::new(
-        ErrorKind::Internal,
-        format!(
-            "the {} computation returned another operation's answer (a bug)",
-            op.name()
-        ),
-    )
-}
-
 impl Analysis {
     /// The frame of every unary call: request id, span, metrics; `work` does the
     /// conversion and the computation.
@@ -215,6 +195,28 @@ impl Analysis {
     }
 }
 
+impl Analysis {
+    /// The handler of every operation `O`: the message converted in, [`Service::run_op`],
+    /// the answer converted out.
+    async fn operation<O, P, R>(
+        &self,
+        method: &'static str,
+        request: tonic::Request<P>,
+    ) -> Result<tonic::Response<R>, Status>
+    where
+        O: Operation,
+        O::Request: TryFrom<P, Error = ApiError>,
+        R: From<O::Response>,
+        P: Send + 'static,
+    {
+        self.unary(method, O::NAME, request, |svc, msg| async move {
+            let req = O::Request::try_from(msg)?;
+            Ok(svc.run_op::<O>(req).await?.into())
+        })
+        .await
+    }
+}
+
 /// One streamed item: converted, run, converted back (errors as data).
 /// The caller the access interceptor put into the request (anonymous without one).
 fn caller_of<T>(request: &tonic::Request<T>) -> Caller {
@@ -247,161 +249,56 @@ async fn stream_item(service: &Service, item: pb::BatchItem) -> pb::BatchResult 
     }
 }
 
-#[tonic::async_trait]
-impl AnalysisService for Analysis {
-    async fn c2d(
-        &self,
-        request: tonic::Request<pb::C2dRequest>,
-    ) -> Result<tonic::Response<pb::C2dResponse>, Status> {
-        self.unary(
-            methods::C2D,
-            Op::C2d.name(),
-            request,
-            |svc, msg| async move {
-                let req = api::c2d::C2dRequest::try_from(msg)?;
-                match svc.run(Request::C2d(req)).await? {
-                    Response::C2d(r) => Ok(r.into()),
-                    _ => Err(mismatch(Op::C2d)),
+/// The AnalysisService impl: one generated handler per row of the registry, plus the
+/// batch, stream and plot calls.
+macro_rules! analysis_service {
+    ($($variant:ident $module:ident $req:ident $resp:ident,)*) => {
+        #[tonic::async_trait]
+        impl AnalysisService for Analysis {
+            $(
+                async fn $module(
+                    &self,
+                    request: tonic::Request<pb::$req>,
+                ) -> Result<tonic::Response<pb::$resp>, Status> {
+                    self.operation::<api::$module::$variant, _, _>(
+                        methods::op_path!($variant),
+                        request,
+                    )
+                    .await
                 }
-            },
-        )
-        .await
-    }
+            )*
 
-    async fn feedback(
-        &self,
-        request: tonic::Request<pb::FeedbackRequest>,
-    ) -> Result<tonic::Response<pb::FeedbackResponse>, Status> {
-        self.unary(
-            methods::FEEDBACK,
-            Op::Feedback.name(),
-            request,
-            |svc, msg| async move {
-                let req = api::feedback::FeedbackRequest::try_from(msg)?;
-                match svc.run(Request::Feedback(req)).await? {
-                    Response::Feedback(r) => Ok(r.into()),
-                    _ => Err(mismatch(Op::Feedback)),
-                }
-            },
-        )
-        .await
-    }
+            async fn batch(
+                &self,
+                request: tonic::Request<pb::BatchRequest>,
+            ) -> Result<tonic::Response<pb::BatchResponse>, Status> {
+                self.batch_call(request).await
+            }
 
-    async fn margins(
-        &self,
-        request: tonic::Request<pb::MarginsRequest>,
-    ) -> Result<tonic::Response<pb::MarginsResponse>, Status> {
-        self.unary(
-            methods::MARGINS,
-            Op::Margins.name(),
-            request,
-            |svc, msg| async move {
-                let req = api::margins::MarginsRequest::try_from(msg)?;
-                match svc.run(Request::Margins(req)).await? {
-                    Response::Margins(r) => Ok(r.into()),
-                    _ => Err(mismatch(Op::Margins)),
-                }
-            },
-        )
-        .await
-    }
+            async fn plot(
+                &self,
+                request: tonic::Request<pb::PlotRequest>,
+            ) -> Result<tonic::Response<pb::PlotResponse>, Status> {
+                self.plot_call(request).await
+            }
 
-    async fn step(
-        &self,
-        request: tonic::Request<pb::StepRequest>,
-    ) -> Result<tonic::Response<pb::StepResponse>, Status> {
-        self.unary(
-            methods::STEP,
-            Op::Step.name(),
-            request,
-            |svc, msg| async move {
-                let req = api::step::StepRequest::try_from(msg)?;
-                match svc.run(Request::Step(req)).await? {
-                    Response::Step(r) => Ok(r.into()),
-                    _ => Err(mismatch(Op::Step)),
-                }
-            },
-        )
-        .await
-    }
+            type BatchStreamStream = ReceiverStream<Result<pb::BatchResult, Status>>;
 
-    async fn analyze(
-        &self,
-        request: tonic::Request<pb::AnalyzeRequest>,
-    ) -> Result<tonic::Response<pb::AnalyzeResponse>, Status> {
-        self.unary(
-            methods::ANALYZE,
-            Op::Analyze.name(),
-            request,
-            |svc, msg| async move {
-                let req = api::analyze::AnalyzeRequest::try_from(msg)?;
-                match svc.run(Request::Analyze(req)).await? {
-                    Response::Analyze(r) => Ok(r.into()),
-                    _ => Err(mismatch(Op::Analyze)),
-                }
-            },
-        )
-        .await
-    }
+            async fn batch_stream(
+                &self,
+                request: tonic::Request<Streaming<pb::BatchItem>>,
+            ) -> Result<tonic::Response<Self::BatchStreamStream>, Status> {
+                self.batch_stream_call(request).await
+            }
+        }
+    };
+}
 
-    async fn frequency(
-        &self,
-        request: tonic::Request<pb::FrequencyRequest>,
-    ) -> Result<tonic::Response<pb::FrequencyResponse>, Status> {
-        self.unary(
-            methods::FREQUENCY,
-            Op::Frequency.name(),
-            request,
-            |svc, msg| async move {
-                let req = api::frequency::FrequencyRequest::try_from(msg)?;
-                match svc.run(Request::Frequency(req)).await? {
-                    Response::Frequency(r) => Ok(r.into()),
-                    _ => Err(mismatch(Op::Frequency)),
-                }
-            },
-        )
-        .await
-    }
+api::for_each_operation!(analysis_service);
 
-    async fn compare(
-        &self,
-        request: tonic::Request<pb::CompareRequest>,
-    ) -> Result<tonic::Response<pb::CompareResponse>, Status> {
-        self.unary(
-            methods::COMPARE,
-            Op::Compare.name(),
-            request,
-            |svc, msg| async move {
-                let req = api::compare::CompareRequest::try_from(msg)?;
-                match svc.run(Request::Compare(req)).await? {
-                    Response::Compare(r) => Ok(r.into()),
-                    _ => Err(mismatch(Op::Compare)),
-                }
-            },
-        )
-        .await
-    }
-
-    async fn grade(
-        &self,
-        request: tonic::Request<pb::GradeRequest>,
-    ) -> Result<tonic::Response<pb::GradeResponse>, Status> {
-        self.unary(
-            methods::GRADE,
-            Op::Grade.name(),
-            request,
-            |svc, msg| async move {
-                let req = api::grade::GradeRequest::try_from(msg)?;
-                match svc.run(Request::Grade(req)).await? {
-                    Response::Grade(r) => Ok(r.into()),
-                    _ => Err(mismatch(Op::Grade)),
-                }
-            },
-        )
-        .await
-    }
-
-    async fn batch(
+/// The calls that are not one operation.
+impl Analysis {
+    async fn batch_call(
         &self,
         request: tonic::Request<pb::BatchRequest>,
     ) -> Result<tonic::Response<pb::BatchResponse>, Status> {
@@ -438,7 +335,7 @@ impl AnalysisService for Analysis {
         .await
     }
 
-    async fn plot(
+    async fn plot_call(
         &self,
         request: tonic::Request<pb::PlotRequest>,
     ) -> Result<tonic::Response<pb::PlotResponse>, Status> {
@@ -453,12 +350,10 @@ impl AnalysisService for Analysis {
         .await
     }
 
-    type BatchStreamStream = ReceiverStream<Result<pb::BatchResult, Status>>;
-
-    async fn batch_stream(
+    async fn batch_stream_call(
         &self,
         request: tonic::Request<Streaming<pb::BatchItem>>,
-    ) -> Result<tonic::Response<Self::BatchStreamStream>, Status> {
+    ) -> Result<tonic::Response<ReceiverStream<Result<pb::BatchResult, Status>>>, Status> {
         let call = Call::begin(methods::BATCH_STREAM, "batch", request.metadata());
         let caller = caller_of(&request);
         let inbound = request.into_inner();

@@ -24,11 +24,11 @@ pub async fn operation(
     let req = Request::from_slice(op, &body)?;
     let span = tracing::Span::current();
     span.record("op", op.name());
-    let (method, order) = req.summary();
-    if let Some(m) = method {
+    let summary = req.summary();
+    if let Some(m) = summary.method {
         span.record("c2d_method", m.as_str());
     }
-    if let Some(n) = order {
+    if let Some(n) = summary.order {
         span.record("order", n);
     }
     let resp = app.service.run(req).await?;
@@ -53,7 +53,7 @@ pub async fn plot(
     let span = tracing::Span::current();
     span.record("op", kind.label());
     let req = PlotRequest::from_slice(kind, &body)?;
-    if let (_, Some(n)) = req.request.summary() {
+    if let Some(n) = req.request.summary().order {
         span.record("order", n);
     }
     let svg = plot::render_on(&app.service, req).await?;

@@ -69,9 +69,9 @@ pub const REQUEST_ID: HeaderName = HeaderName::from_static("x-request-id");
 /// The router with every route and layer.
 pub fn router(state: AppState) -> Router {
     let mut r = Router::new();
-    for op in Op::ALL {
+    for &op in Op::ALL {
         r = r.route(
-            &format!("/v1/{}", op.name()),
+            &op.route(),
             post(
                 move |s: axum::extract::State<AppState>, b: extract::JsonBody| {
                     handlers::operation(s, op, b)

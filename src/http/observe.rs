@@ -5,7 +5,7 @@
 
 use std::time::Instant;
 
-use axum::extract::{Request, State};
+use axum::extract::{MatchedPath, Request, State};
 use axum::http::HeaderValue;
 use axum::middleware::Next;
 use axum::response::Response;
@@ -13,40 +13,17 @@ use tracing::Instrument;
 
 use super::problem::Outcome;
 use super::{AppState, REQUEST_ID};
-use crate::api::Op;
 
-/// The route template of a path (never a raw path or an id, to keep label sets small).
-pub fn route_label(path: &str) -> &'static str {
-    for op in Op::ALL {
-        if path.strip_prefix("/v1/") == Some(op.name()) {
-            return match op {
-                Op::C2d => "/v1/c2d",
-                Op::Feedback => "/v1/feedback",
-                Op::Margins => "/v1/margins",
-                Op::Step => "/v1/step",
-                Op::Analyze => "/v1/analyze",
-                Op::Frequency => "/v1/frequency",
-                Op::Compare => "/v1/compare",
-                Op::Grade => "/v1/grade",
-            };
-        }
-    }
-    match path {
-        "/v1/batch" => "/v1/batch",
-        "/v1/echo" => "/v1/echo",
-        "/v1/jobs" => "/v1/jobs",
-        "/healthz" => "/healthz",
-        "/readyz" => "/readyz",
-        "/metrics" => "/metrics",
-        "/openapi.json" => "/openapi.json",
-        "/" => "/",
-        p if p.starts_with("/v1/jobs/") && p.ends_with("/results") => "/v1/jobs/{id}/results",
-        p if p.starts_with("/v1/jobs/") => "/v1/jobs/{id}",
-        p if p.starts_with("/v1/plot/") => "/v1/plot/{kind}",
-        p if p.starts_with("/static/") => "/static/{file}",
-        _ => "unmatched",
-    }
+/// The label of a request's route: the template the router matched (`/v1/jobs/{id}`,
+/// never a raw path or an id, to keep label sets small), or `unmatched`.
+pub fn route_label(req: &Request) -> String {
+    req.extensions()
+        .get::<MatchedPath>()
+        .map_or_else(|| UNMATCHED.to_string(), |m| m.as_str().to_string())
 }
+
+/// The route label of a request no route matched.
+pub const UNMATCHED: &str = "unmatched";
 
 /// A parsed W3C traceparent: `00-<32 hex trace id>-<16 hex parent id>-<2 hex flags>`.
 pub fn parse_traceparent(v: &str) -> Option<(String, String)> {
@@ -81,7 +58,7 @@ fn new_span_id() -> String {
 /// The middleware (see the module documentation).
 pub async fn observe(State(_app): State<AppState>, req: Request, next: Next) -> Response {
     let start = Instant::now();
-    let route = route_label(req.uri().path());
+    let route = route_label(&req);
     let request_id = req
         .headers()
         .get(REQUEST_ID)
@@ -97,7 +74,7 @@ pub async fn observe(State(_app): State<AppState>, req: Request, next: Next) -> 
     let span = tracing::info_span!(
         "http",
         method = %req.method(),
-        route,
+        route = %route,
         request_id = %request_id,
         trace_id = %trace_id,
         op = tracing::field::Empty,
@@ -132,7 +109,8 @@ pub async fn observe(State(_app): State<AppState>, req: Request, next: Next) -> 
         resp.headers_mut().insert("traceparent", v);
     }
     let status_s = status.to_string();
-    metrics::counter!("http_requests_total", "route" => route, "status" => status_s).increment(1);
+    metrics::counter!("http_requests_total", "route" => route.clone(), "status" => status_s)
+        .increment(1);
     metrics::histogram!("http_request_duration_seconds", "route" => route)
         .record(elapsed.as_secs_f64());
     resp
@@ -154,8 +132,5 @@ mod tests {
             parse_traceparent("00-00000000000000000000000000000000-00f067aa0ba902b7-01"),
             None
         );
-        assert_eq!(route_label("/v1/c2d"), "/v1/c2d");
-        assert_eq!(route_label("/v1/jobs/abc/results"), "/v1/jobs/{id}/results");
-        assert_eq!(route_label("/etc/passwd"), "unmatched");
     }
 }

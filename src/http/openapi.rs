@@ -4,25 +4,18 @@
 use utoipa::OpenApi;
 
 use super::problem::Problem;
-use crate::api::analyze::{AnalyzeRequest, AnalyzeResponse};
+use crate::api::Op;
 use crate::api::batch::{BatchRequest, BatchResponse};
-use crate::api::c2d::{C2dRequest, C2dResponse};
-use crate::api::compare::{CompareRequest, CompareResponse};
-use crate::api::feedback::{FeedbackRequest, FeedbackResponse};
-use crate::api::frequency::{FrequencyRequest, FrequencyResponse};
-use crate::api::grade::{GradeRequest, GradeResponse};
 use crate::api::jobs::JobView;
-use crate::api::margins::{MarginsRequest, MarginsResponse};
-use crate::api::step::{StepRequest, StepResponse};
 use crate::api::system::SystemSpec;
 use crate::plot::{C2dOverlay, PlotOptions};
 
+/// The 200 answer and the problem statuses of an operation route.
 macro_rules! op_path {
-    ($name:ident, $path:literal, $req:ty, $resp:ty, $summary:literal) => {
+    ($name:ident, $path:expr, $req:ty, $resp:ty) => {
         #[utoipa::path(
             post,
             path = $path,
-            summary = $summary,
             request_body(content = $req, content_type = "application/json"),
             responses(
                 (status = 200, description = "The result", body = $resp),
@@ -40,69 +33,68 @@ macro_rules! op_path {
     };
 }
 
-op_path!(
-    c2d,
-    "/v1/c2d",
-    C2dRequest,
-    C2dResponse,
-    "Continuous to discrete (every classic method, exact fractional delays)"
-);
-op_path!(
-    feedback,
-    "/v1/feedback",
-    FeedbackRequest,
-    FeedbackResponse,
-    "Closed loop Y/R = C P / (1 - sign C P H): continuous, discrete or hybrid"
-);
-op_path!(
-    margins,
-    "/v1/margins",
-    MarginsRequest,
-    MarginsResponse,
-    "Gain, phase and delay margins of an open loop, exact"
-);
-op_path!(
-    step,
-    "/v1/step",
-    StepRequest,
-    StepResponse,
-    "Step response with grid-free step information"
-);
-op_path!(
-    analyze,
-    "/v1/analyze",
-    AnalyzeRequest,
-    AnalyzeResponse,
-    "Poles, zeros, gains, type, stability, modes, partial fractions"
-);
-op_path!(
-    frequency,
-    "/v1/frequency",
-    FrequencyRequest,
-    FrequencyResponse,
-    "Bode and Nyquist data, bandwidth"
-);
-op_path!(
-    compare,
-    "/v1/compare",
-    CompareRequest,
-    CompareResponse,
-    "A candidate system against a reference: equivalent or not, with findings (timebase, sample time, delay, order, gain, poles, zeros, properness) and a frequency-response closeness figure"
-);
-op_path!(
-    grade,
-    "/v1/grade",
-    GradeRequest,
-    GradeResponse,
-    "A student's answer to an analysis problem, graded field by field against pulso's reference, with a score"
-);
-op_path!(
-    batch,
-    "/v1/batch",
-    BatchRequest,
-    BatchResponse,
-    "Many requests of any operation; results in input order (NDJSON streaming with Content-Type: application/x-ndjson)"
-);
+/// The paths of the operations of the registry, and the document.
+macro_rules! api_doc {
+    ($($variant:ident $module:ident $req:ident $resp:ident,)*) => {
+        /// One stub per operation of the registry (utoipa reads its attribute).
+        mod operations {
+            use super::Problem;
+            $(
+                op_path!(
+                    $module,
+                    concat!("/v1/", stringify!($module)),
+                    crate::api::$module::$req,
+                    crate::api::$module::$resp
+                );
+            )*
+        }
+
+        /// The document.
+        #[derive(OpenApi)]
+        #[openapi(
+            info(
+                title = "pulso",
+                description = "Analysis of sampled-data control systems: c2d with every classic method and exact delays, closed loops, exact margins, step responses. Definitions: docs/CONVENTIONS.md; every response carries the `conventions` it applied.",
+                license(name = "MIT OR Apache-2.0")
+            ),
+            paths(
+                $(operations::$module,)*
+                batch,
+                plot,
+                echo,
+                jobs_submit,
+                jobs_get,
+                jobs_cancel,
+                jobs_results,
+                healthz,
+                readyz,
+                metrics,
+                playground,
+                static_file
+            ),
+            components(schemas(Problem, JobView, PlotOptions, C2dOverlay))
+        )]
+        pub struct ApiDoc;
+    };
+}
+
+#[utoipa::path(
+    post,
+    path = "/v1/batch",
+    summary = "Many requests of any operation; results in input order (NDJSON streaming with Content-Type: application/x-ndjson)",
+    request_body(content = BatchRequest, content_type = "application/json"),
+    responses(
+        (status = 200, description = "The results, in input order", body = BatchResponse),
+        (status = 400, description = "Invalid input; `field` is the JSON pointer of the offending member", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body larger than the limit", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Body is not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "At the concurrency limit or draining (see Retry-After)", body = Problem, content_type = "application/problem+json"),
+        (status = 504, description = "The batch exceeded its time budget", body = Problem, content_type = "application/problem+json"),
+    ),
+    tag = "analysis"
+)]
+#[allow(dead_code)]
+fn batch() {}
 
 /// The body of `POST /v1/plot/{kind}`: the analysis request the kind draws (`step`: a
 /// step request; `bode`, `nyquist`: a frequency request; `pzmap`: an analyze request),
@@ -224,43 +216,21 @@ fn readyz() {}
 #[allow(dead_code)]
 fn metrics() {}
 
-/// The document.
-#[derive(OpenApi)]
-#[openapi(
-    info(
-        title = "pulso",
-        description = "Analysis of sampled-data control systems: c2d with every classic method and exact delays, closed loops, exact margins, step responses. Definitions: CONVENTIONS.md; every response carries the `conventions` it applied.",
-        license(name = "MIT OR Apache-2.0")
-    ),
-    paths(
-        c2d,
-        feedback,
-        margins,
-        step,
-        analyze,
-        frequency,
-        compare,
-        grade,
-        batch,
-        plot,
-        echo,
-        jobs_submit,
-        jobs_get,
-        jobs_cancel,
-        jobs_results,
-        healthz,
-        readyz,
-        metrics,
-        playground,
-        static_file
-    ),
-    components(schemas(Problem, JobView, PlotOptions, C2dOverlay))
-)]
-pub struct ApiDoc;
+crate::api::for_each_operation!(api_doc);
 
 /// The OpenAPI document as pretty JSON (with the crate version).
 pub fn document_json() -> String {
     let mut doc = ApiDoc::openapi();
     doc.info.version = env!("CARGO_PKG_VERSION").to_string();
+    for &op in Op::ALL {
+        if let Some(post) = doc
+            .paths
+            .paths
+            .get_mut(&op.route())
+            .and_then(|item| item.post.as_mut())
+        {
+            post.summary = Some(op.summary().to_string());
+        }
+    }
     doc.to_pretty_json().unwrap_or_else(|_| "{}".to_string())
 }
