@@ -1,5 +1,5 @@
 //! The `conventions` member of every response: the choices applied where MATLAB,
-//! python-control and textbooks differ (CONVENTIONS.md), so no client has to guess.
+//! python-control and textbooks differ (docs/CONVENTIONS.md), so no client has to guess.
 
 use std::borrow::Cow;
 use std::collections::BTreeMap;

@@ -1,4 +1,4 @@
-//! `frequency`: Bode and Nyquist data (CONVENTIONS §4b).
+//! `frequency`: Bode and Nyquist data (docs/CONVENTIONS.md §4b).
 
 use serde::{Deserialize, Serialize};
 

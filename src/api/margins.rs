@@ -1,4 +1,4 @@
-//! `margins`: gain, phase and delay margins of an open loop (CONVENTIONS §4).
+//! `margins`: gain, phase and delay margins of an open loop (docs/CONVENTIONS.md §4).
 
 use serde::{Deserialize, Serialize};
 

@@ -1,4 +1,4 @@
-//! `step`: the step response and its information (CONVENTIONS §5).
+//! `step`: the step response and its information (docs/CONVENTIONS.md §5).
 
 use serde::{Deserialize, Serialize};
 

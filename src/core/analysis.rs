@@ -1,4 +1,4 @@
-//! Analysis of one system (CONVENTIONS §4b): poles, zeros, gain, DC gain, order, type,
+//! Analysis of one system (docs/CONVENTIONS.md §4b): poles, zeros, gain, DC gain, order, type,
 //! stability, modes, partial fractions and the first samples of the inverse z-transform.
 //!
 //! * Boundary: a root within `1e-6 max(1,|p|)` of s = 0, the imaginary axis, the unit circle

@@ -1,4 +1,4 @@
-//! Frequency response (CONVENTIONS §4b): `G(jw) e^{-jw tau}` for continuous systems,
+//! Frequency response (docs/CONVENTIONS.md §4b): `G(jw) e^{-jw tau}` for continuous systems,
 //! `G(e^{jwT}) z^-N` for discrete ones; magnitude (abs, dB), phase in degrees unwrapped
 //! continuously from the lowest frequency, real and imaginary parts, and the exact
 //! bandwidth.

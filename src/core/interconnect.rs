@@ -1,5 +1,5 @@
 //! Interconnections: series, parallel, Padé approximants, minimal realisation and the
-//! closed loop `Y/R = C P / (1 - sign C P H)` (CONVENTIONS §3).
+//! closed loop `Y/R = C P / (1 - sign C P H)` (docs/CONVENTIONS.md §3).
 //!
 //! * All-discrete loops: with `D~_X = D_X z^{N_X}` (every delay folded),
 //!   `num = N_C N_P D~_H`, `den = D~_C D~_P D~_H - sign N_C N_P N_H`, delay 0; then the §1
@@ -19,7 +19,7 @@ use crate::core::poly::Poly;
 use crate::core::system::{Tf, Timebase};
 use crate::core::{C64, CoreError};
 
-/// Boundary tolerance of the stability tests (CONVENTIONS §4b): a root within
+/// Boundary tolerance of the stability tests (docs/CONVENTIONS.md §4b): a root within
 /// `1e-6 max(1, |p|)` of the imaginary axis / unit circle counts as on it.
 pub const BOUNDARY_TOL: f64 = 1e-6;
 

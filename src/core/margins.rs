@@ -1,4 +1,4 @@
-//! Stability margins of an open loop L under unity negative feedback (CONVENTIONS §4),
+//! Stability margins of an open loop L under unity negative feedback (docs/CONVENTIONS.md §4),
 //! MATLAB's `allmargin` with every crossing computed exactly.
 //!
 //! * Gain crossovers `|L| = 1`, w > 0 (discrete 0 < w < pi/T): positive roots of

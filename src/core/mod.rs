@@ -3,7 +3,7 @@
 //! Coefficients are stored highest power first. Continuous systems are functions of `s`,
 //! discrete ones of `z` with a sample time `T > 0` (see [`system::Timebase`]); delays are
 //! seconds (continuous, `e^{-tau s}`) or whole samples (discrete, `z^-N`).
-//! The definitions follow `CONVENTIONS.md` of the shared design (MATLAB where the tools
+//! The definitions follow `docs/CONVENTIONS.md` (MATLAB where the tools
 //! differ, except where stated).
 
 // Numerical kernels index several arrays in lockstep (coefficients, states, Taylor terms);

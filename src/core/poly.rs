@@ -89,7 +89,7 @@ impl Poly {
         }
     }
 
-    /// Drops leading coefficients with `|c| <= rel * max|c|` (CONVENTIONS §1 uses 1e-14).
+    /// Drops leading coefficients with `|c| <= rel * max|c|` (docs/CONVENTIONS.md §1 uses 1e-14).
     pub fn trim_relative(&mut self, rel: f64) {
         let scale = self.max_abs();
         let first = self.c.iter().position(|&v| v.abs() > rel * scale);

@@ -1,4 +1,4 @@
-//! Time responses and step information (CONVENTIONS §5).
+//! Time responses and step information (docs/CONVENTIONS.md §5).
 //!
 //! Continuous systems are simulated exactly at the output instants: with a balanced
 //! realisation `(A, b, c, d)` the state under a held input obeys

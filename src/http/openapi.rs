@@ -229,7 +229,7 @@ fn metrics() {}
 #[openapi(
     info(
         title = "pulso",
-        description = "Analysis of sampled-data control systems: c2d with every classic method and exact delays, closed loops, exact margins, step responses. Definitions: CONVENTIONS.md; every response carries the `conventions` it applied.",
+        description = "Analysis of sampled-data control systems: c2d with every classic method and exact delays, closed loops, exact margins, step responses. Definitions: docs/CONVENTIONS.md; every response carries the `conventions` it applied.",
         license(name = "MIT OR Apache-2.0")
     ),
     paths(

@@ -1,4 +1,4 @@
-//! The comparison rules of `../shared/tools/check_cases.py` (CONVENTIONS §6), ported so the
+//! The comparison rules of the case checker (docs/CONVENTIONS.md §6), ported so the
 //! Rust fixture tests judge answers exactly as the shared checker does.
 
 use serde_json::Value;

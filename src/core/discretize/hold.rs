@@ -1,4 +1,4 @@
-//! The hold equivalents, exact for a fractional delay (modified z-transform), CONVENTIONS §2.
+//! The hold equivalents, exact for a fractional delay (modified z-transform), docs/CONVENTIONS.md §2.
 //!
 //! With `tau = N T + theta`, `L = T - theta`, `Z_theta{F} = sum_k f(kT - theta) z^-k`:
 //!

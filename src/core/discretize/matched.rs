@@ -1,4 +1,4 @@
-//! Matched pole-zero mapping (MATLAB's rule, CONVENTIONS §2).
+//! Matched pole-zero mapping (MATLAB's rule, docs/CONVENTIONS.md §2).
 //!
 //! Every finite pole and zero of G maps to `e^{pT}`; `max(n - m - 1, 0)` zeros are added at
 //! z = -1 (n poles, m zeros, counting those at s = 0). The gain K of

@@ -1,4 +1,4 @@
-//! Continuous-to-discrete conversion (c2d), CONVENTIONS §2.
+//! Continuous-to-discrete conversion (c2d), docs/CONVENTIONS.md §2.
 //!
 //! One entry, [`c2d`], with one canonical [`Method`] per method (aliases are parsed at the
 //! edge). The continuous delay `tau` is split as `tau = N T + theta` ([`split_delay`]);
@@ -30,7 +30,7 @@ pub enum Method {
         /// Prewarp frequency in rad/s, `0 < w < pi/T`.
         prewarp: Option<f64>,
     },
-    /// Matched pole-zero mapping (MATLAB's rule, CONVENTIONS §2).
+    /// Matched pole-zero mapping (MATLAB's rule, docs/CONVENTIONS.md §2).
     Matched,
     /// Forward Euler (left rectangle): `s = (z-1)/T`.
     ForwardEuler,
@@ -83,7 +83,7 @@ pub struct C2dOutput {
     pub warnings: Vec<Warning>,
 }
 
-/// `tau = N T + theta` with `0 <= theta < T` (CONVENTIONS §1): `r = tau/T`; when
+/// `tau = N T + theta` with `0 <= theta < T` (docs/CONVENTIONS.md §1): `r = tau/T`; when
 /// `|r - round(r)| <= 1e-9 max(1, r)` then `N = round(r)`, `theta = 0`, else `N = floor(r)`,
 /// `theta = tau - N T`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -113,7 +113,7 @@ pub fn split_delay(tau: f64, ts: f64) -> DelaySplit {
 }
 
 /// Rounds a continuous delay to whole samples (half away from zero) for the methods that
-/// cannot represent a fraction, with the warning CONVENTIONS §1 asks for.
+/// cannot represent a fraction, with the warning docs/CONVENTIONS.md §1 asks for.
 pub fn rounded_delay(tau: f64, ts: f64) -> (usize, Option<Warning>) {
     let split = split_delay(tau, ts);
     if split.theta == 0.0 {
@@ -139,7 +139,7 @@ pub fn rounded_delay(tau: f64, ts: f64) -> (usize, Option<Warning>) {
     (n, Some(warning))
 }
 
-/// Discretizes a continuous system with sample time `ts` (CONVENTIONS §2).
+/// Discretizes a continuous system with sample time `ts` (docs/CONVENTIONS.md §2).
 ///
 /// Errors: a discrete input, an improper system, `impulse` on a system with a direct term,
 /// `pulse` with a direct term and a fractional delay, a prewarp frequency outside (0, pi/T),

@@ -1,4 +1,4 @@
-//! The substitution methods: `G_d(z) = G(s)` at `s = P(z)/Q(z)` (CONVENTIONS §2).
+//! The substitution methods: `G_d(z) = G(s)` at `s = P(z)/Q(z)` (docs/CONVENTIONS.md §2).
 //!
 //! | method | s = |
 //! |---|---|

@@ -61,7 +61,7 @@ impl Timebase {
     }
 
     /// True when both are continuous or both discrete with sample times equal within
-    /// 1e-12 relative (CONVENTIONS §3).
+    /// 1e-12 relative (docs/CONVENTIONS.md §3).
     pub fn same_as(self, other: Timebase) -> bool {
         match (self, other) {
             (Timebase::Continuous, Timebase::Continuous) => true,

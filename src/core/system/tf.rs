@@ -1,6 +1,6 @@
 //! The transfer function `G(x) = num(x)/den(x)` times a delay, on a [`Timebase`].
 //!
-//! Invariants (established by [`Tf::new`], CONVENTIONS §1): every coefficient finite; `den`
+//! Invariants (established by [`Tf::new`], docs/CONVENTIONS.md §1): every coefficient finite; `den`
 //! monic and not zero; leading `num` coefficients with `|c| <= 1e-14 max|c|` dropped; a
 //! common factor `x^k` (common exact trailing zeros) removed; delay `>= 0` seconds
 //! (continuous) or a whole number of samples (discrete). No other cancellation happens.
@@ -230,7 +230,7 @@ impl Tf {
         }
     }
 
-    /// The gain of the zpk view: `num[0]` of the monic form (CONVENTIONS §1).
+    /// The gain of the zpk view: `num[0]` of the monic form (docs/CONVENTIONS.md §1).
     pub fn gain(&self) -> f64 {
         self.num.leading()
     }

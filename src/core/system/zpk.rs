@@ -1,4 +1,4 @@
-//! Zeros-poles-gain form: `G(x) = k prod(x - z_i) / prod(x - p_i)` (CONVENTIONS §1).
+//! Zeros-poles-gain form: `G(x) = k prod(x - z_i) / prod(x - p_i)` (docs/CONVENTIONS.md §1).
 
 use crate::core::{C64, CoreError};
 
