@@ -39,7 +39,9 @@ pub fn init_tracing(format: LogFormat) -> TracingGuard {
             .with_current_span(true)
             .with_writer(std::io::stderr)
             .boxed(),
+        // colour codes only on a terminal: a log redirected to a file or a pipe stays plain
         LogFormat::Text => tracing_subscriber::fmt::layer()
+            .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
             .with_writer(std::io::stderr)
             .boxed(),
     };

@@ -35,6 +35,20 @@ def generate_stubs(out_dir):
     sys.path.insert(0, out_dir)
 
 
+def to_dict(message):
+    """The message as protobuf's canonical JSON mapping, with every field that has no
+    presence printed even when it holds its default: a zero at the origin is
+    {"re": 0.0, "im": 0.0}, not {}, and `delay: 0` is shown. (Fields with presence, the
+    `optional double`s, are still left out when unset: absent means null.)"""
+    from google.protobuf import json_format
+    try:  # protobuf >= 5.26
+        return json_format.MessageToDict(message, preserving_proto_field_name=True,
+                                         always_print_fields_with_no_presence=True)
+    except TypeError:  # older protobuf names the same option differently
+        return json_format.MessageToDict(message, preserving_proto_field_name=True,
+                                         including_default_value_fields=True)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--addr", default=os.environ.get("PULSO_GRPC_ADDR", "127.0.0.1:50051"),
@@ -69,7 +83,7 @@ def main():
             except grpc.RpcError as e:
                 print(f"C2d failed: {e.code().name}: {e.details()}", file=sys.stderr)
                 return 1
-        answer = json_format.MessageToDict(response, preserving_proto_field_name=True)
+        answer = to_dict(response)
         request_id = dict(call.initial_metadata()).get("x-request-id")
         print(f"request id: {request_id}")
         print(f"G(z) = {response.system.display}")

@@ -64,3 +64,70 @@ fn unreadable_input_file_is_a_nonzero_exit() {
         .unwrap();
     assert!(!st.success());
 }
+
+/// Kills the child process when dropped (also when an assertion fails).
+struct KillOnDrop(std::process::Child);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+#[test]
+fn server_logs_written_to_a_file_carry_no_colour_codes() {
+    use std::time::{Duration, Instant};
+    let free_port = || {
+        std::net::TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port()
+    };
+    let (http, grpc) = (free_port(), free_port());
+    let dir = std::env::temp_dir().join(format!("pulso-log-colour-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let log_path = dir.join("server.log");
+    let log = std::fs::File::create(&log_path).unwrap();
+    let child = Command::new(env!("CARGO_BIN_EXE_pulso"))
+        .args([
+            "serve",
+            "--http-addr",
+            &format!("127.0.0.1:{http}"),
+            "--grpc-addr",
+            &format!("127.0.0.1:{grpc}"),
+        ])
+        .env("PULSO_JOB_STORE", "memory")
+        .env("RUST_LOG", "info")
+        .env_remove("PULSO_LOG_FORMAT")
+        .stdout(Stdio::null())
+        .stderr(log)
+        .spawn()
+        .unwrap();
+    let _server = KillOnDrop(child);
+    let t = Instant::now();
+    let text = loop {
+        let text = std::fs::read_to_string(&log_path).unwrap_or_default();
+        if text.contains("pulso is serving") {
+            break text;
+        }
+        assert!(
+            t.elapsed() < Duration::from_secs(30),
+            "the server did not log its start: {text:?}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    drop(_server);
+    std::fs::remove_dir_all(&dir).ok();
+    // stderr is a file, not a terminal: no ESC byte anywhere, and the fields are written
+    // plainly (with colour on, the key, the `=` and the value are separated by codes)
+    assert!(
+        !text.contains('\u{1b}'),
+        "colour codes in a log file: {text:?}"
+    );
+    assert!(
+        text.contains(&format!("http_addr=127.0.0.1:{http}")),
+        "the start line names its address plainly: {text:?}"
+    );
+}
