@@ -327,7 +327,30 @@ impl Access {
             None => Ok(()),
         }
     }
+
+    /// Waits until `n` items of `caller` fit its item budget (a stream slows to its rate
+    /// limit): a refusal with a retry time sleeps that long, at least 1 s and at most
+    /// [`MAX_ITEM_WAIT_SECS`] at a time, and tries again; a refusal without one (`n` is
+    /// more than the bucket ever holds) is the error.
+    pub async fn wait_for_items(&self, caller: &Caller, n: u64) -> Result<(), ApiError> {
+        loop {
+            match self.admit_items(caller, n) {
+                Ok(()) => return Ok(()),
+                Err(e) => match e.retry_after {
+                    Some(s) => {
+                        let secs = s.clamp(1, MAX_ITEM_WAIT_SECS);
+                        tokio::time::sleep(std::time::Duration::from_secs(secs)).await;
+                    }
+                    None => return Err(e),
+                },
+            }
+        }
+    }
 }
+
+/// Longest single sleep of [`Access::wait_for_items`]: a stream re-checks its budget at
+/// least this often, so a raised limit or a refilled bucket is noticed soon.
+pub const MAX_ITEM_WAIT_SECS: u64 = 5;
 
 #[cfg(test)]
 mod tests {

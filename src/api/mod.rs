@@ -15,6 +15,7 @@ pub mod grid_json_cache;
 pub mod jobs;
 pub mod limits;
 pub mod margins;
+pub mod ndjson;
 pub mod operation;
 pub mod registry;
 pub mod step;

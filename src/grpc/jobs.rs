@@ -2,23 +2,21 @@
 //! `/v1/jobs`. `Results` is a server stream fed by a spawned producer through a bounded
 //! channel (it polls the store while a followed job runs).
 
-use std::time::Duration;
-
+use futures_util::StreamExt;
 use serde_json::Value;
-use tokio::sync::mpsc;
-use tokio_stream::wrappers::ReceiverStream;
-use tonic::{Code, Status};
+use tonic::Status;
 
-use super::analysis::{Call, set_request_id};
+use super::call::unary;
 use super::convert::{batch_item_to_json, json_to_struct, json_to_value};
 use super::pb;
 use super::pb::jobs_service_server::JobsService;
 use super::status::to_status;
 use crate::access::Caller;
-use crate::api::jobs::{JobView, check_idempotency_key};
+use crate::api::jobs::{check_count, check_idempotency_key, empty};
 use crate::error::{ApiError, ErrorKind};
 use crate::jobs::Jobs;
 use crate::jobs::store::now_ms;
+use crate::jobs::view::JobView;
 
 /// Full method paths (the `method` label of metrics and spans).
 pub mod methods {
@@ -32,8 +30,6 @@ pub mod methods {
     pub const CANCEL: &str = "/pulso.v1.JobsService/Cancel";
 }
 
-/// Results buffered between the producer and the HTTP/2 stream.
-const RESULTS_BUFFER: usize = 64;
 /// Rows read from the store at a time.
 const PAGE: u64 = 1_000;
 
@@ -59,27 +55,11 @@ impl JobsDoor {
     where
         Fut: Future<Output = Result<R, ApiError>>,
     {
-        let call = Call::begin(method, "jobs", request.metadata());
-        let caller = request
-            .extensions()
-            .get::<Caller>()
-            .cloned()
-            .unwrap_or_default();
-        let result = work(self.jobs.clone(), caller, request.into_inner()).await;
-        match result {
-            Ok(r) => {
-                call.finish(Code::Ok, "ok");
-                let mut resp = tonic::Response::new(r);
-                set_request_id(resp.metadata_mut(), call.request_id());
-                Ok(resp)
-            }
-            Err(e) => {
-                let mut status = to_status(&e);
-                call.finish(status.code(), e.kind.code());
-                set_request_id(status.metadata_mut(), call.request_id());
-                Err(status)
-            }
-        }
+        let jobs = self.jobs.clone();
+        unary(method, "jobs", request, |caller, msg| {
+            work(jobs, caller, msg)
+        })
+        .await
     }
 }
 
@@ -136,14 +116,7 @@ impl JobsService for JobsDoor {
             if let Some(k) = &msg.idempotency_key {
                 check_idempotency_key(k).map_err(|e| e.with_field("/idempotency_key"))?;
             }
-            let max = jobs.config().max_items;
-            if msg.requests.len() > max {
-                return Err(ApiError::new(
-                    ErrorKind::ResourceExhausted,
-                    format!("a job holds at most {max} items (configurable: --max-job-items)"),
-                )
-                .with_field("/requests"));
-            }
+            check_count(msg.requests.len(), jobs.config().max_items, "/requests")?;
             let mut lines = Vec::with_capacity(msg.requests.len());
             for (i, item) in msg.requests.into_iter().enumerate() {
                 let v = batch_item_to_json(item)
@@ -151,11 +124,7 @@ impl JobsService for JobsDoor {
                 lines.push(serde_json::to_vec(&v).unwrap_or_default());
             }
             if lines.is_empty() {
-                return Err(ApiError::new(
-                    ErrorKind::InvalidArgument,
-                    "a job needs at least one item",
-                )
-                .with_field("/requests"));
+                return Err(empty("/requests"));
             }
             access.admit_items(&caller, lines.len() as u64)?;
             let digest = Jobs::digest(&lines.join(&b'\n'));
@@ -194,7 +163,8 @@ impl JobsService for JobsDoor {
         .await
     }
 
-    type ResultsStream = ReceiverStream<Result<pb::BatchResult, Status>>;
+    type ResultsStream =
+        std::pin::Pin<Box<dyn futures_util::Stream<Item = Result<pb::BatchResult, Status>> + Send>>;
 
     async fn results(
         &self,
@@ -204,36 +174,19 @@ impl JobsService for JobsDoor {
             require_id(&msg.id)?;
             let who = caller.label;
             jobs.get(&who, &msg.id).await?; // NOT_FOUND before the stream starts
-            let (tx, rx) = mpsc::channel(RESULTS_BUFFER);
-            tokio::spawn(async move {
-                let mut offset = msg.offset;
-                loop {
-                    let (job, rows) = match jobs.results(&who, &msg.id, offset, PAGE).await {
-                        Ok(r) => r,
-                        Err(e) => {
-                            let _ = tx.send(Err(to_status(&e))).await;
-                            return;
-                        }
+            let results = jobs
+                .follow(who, msg.id, msg.offset, PAGE, msg.follow)
+                .flat_map(|page| {
+                    let items: Vec<Result<pb::BatchResult, Status>> = match page {
+                        Ok(rows) => rows
+                            .iter()
+                            .map(|(_, body)| Ok(stored_result_to_pb(body)))
+                            .collect(),
+                        Err(e) => vec![Err(to_status(&e))],
                     };
-                    let got = rows.len();
-                    for (idx, body) in rows {
-                        offset = idx + 1;
-                        if tx.send(Ok(stored_result_to_pb(&body))).await.is_err() {
-                            return; // the client went away
-                        }
-                    }
-                    if got == 0 && job.status.is_terminal() {
-                        offset = offset.saturating_add(PAGE);
-                    }
-                    if offset >= job.total || (!msg.follow && got == 0) {
-                        return;
-                    }
-                    if got == 0 {
-                        tokio::time::sleep(Duration::from_millis(100)).await;
-                    }
-                }
-            });
-            Ok(ReceiverStream::new(rx))
+                    futures_util::stream::iter(items)
+                });
+            Ok(Box::pin(results) as Self::ResultsStream)
         })
         .await
     }

@@ -36,6 +36,7 @@
 //! `INVALID_ARGUMENT`, ...).
 
 pub mod analysis;
+pub mod call;
 pub mod convert;
 pub mod jobs;
 pub mod status;

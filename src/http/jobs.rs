@@ -9,17 +9,19 @@ use axum::extract::{Path, Query, Request, State};
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use bytes::Bytes;
+use futures_util::StreamExt;
 use http_body_util::BodyExt;
 use sha2::{Digest, Sha256};
-use tokio::sync::mpsc;
 
 use super::AppState;
 use super::extract::{is_json, is_ndjson, media_type};
 use super::problem::{Outcome, ProblemResponse};
-use crate::api::jobs::{JobView, check_idempotency_key, items_from_json};
+use crate::api::jobs::{check_count, check_idempotency_key, empty, items_from_json};
+use crate::api::ndjson::{Line, LineSplitter};
 use crate::error::{ApiError, ErrorKind};
 use crate::jobs::Jobs;
 use crate::jobs::store::now_ms;
+use crate::jobs::view::JobView;
 
 /// Results per JSON page by default, and at most.
 pub const DEFAULT_PAGE: u64 = 1_000;
@@ -130,6 +132,9 @@ async fn read_upload(
     let mut hasher = Sha256::new();
     let mut seen = 0usize;
     let mut pending: Vec<u8> = Vec::new();
+    // NDJSON is cut into lines as it arrives (the whole upload is bounded by max_bytes)
+    let mut splitter = ndjson.then(|| LineSplitter::new(usize::MAX));
+    let mut lines: Vec<Line> = Vec::new();
     let mut items: Vec<Vec<u8>> = Vec::new();
     let too_large = || {
         ApiError::new(
@@ -164,14 +169,12 @@ async fn read_upload(
             return Err(too_large());
         }
         hasher.update(&data);
-        pending.extend_from_slice(&data);
-        if ndjson {
-            let mut start = 0;
-            while let Some(i) = pending[start..].iter().position(|&b| b == b'\n') {
-                push_line(&mut items, &pending[start..start + i], max_items)?;
-                start += i + 1;
+        match splitter.as_mut() {
+            Some(s) => {
+                s.push(&data, &mut lines);
+                count_items(&mut lines, &mut items, max_items)?;
             }
-            pending.drain(..start);
+            None => pending.extend_from_slice(&data),
         }
     }
     let digest: String = hasher
@@ -179,15 +182,11 @@ async fn read_upload(
         .iter()
         .map(|b| format!("{b:02x}"))
         .collect();
-    if ndjson {
-        let tail = std::mem::take(&mut pending);
-        push_line(&mut items, &tail, max_items)?;
+    if let Some(s) = splitter {
+        s.finish(&mut lines);
+        count_items(&mut lines, &mut items, max_items)?;
         if items.is_empty() {
-            return Err(ApiError::new(
-                ErrorKind::InvalidArgument,
-                "a job needs at least one item (one JSON request per line)",
-            )
-            .with_field(""));
+            return Err(empty(""));
         }
         Ok((digest, items))
     } else {
@@ -195,20 +194,18 @@ async fn read_upload(
     }
 }
 
-fn push_line(items: &mut Vec<Vec<u8>>, line: &[u8], max_items: usize) -> Result<(), ApiError> {
-    let line = line.strip_suffix(b"\r").unwrap_or(line);
-    if crate::api::batch::is_blank(line) {
-        return Ok(());
+/// Moves the lines cut so far into `items`, within the job's item limit.
+fn count_items(
+    lines: &mut Vec<Line>,
+    items: &mut Vec<Vec<u8>>,
+    max_items: usize,
+) -> Result<(), ApiError> {
+    for line in lines.drain(..) {
+        if let Line::Item { bytes, .. } = line {
+            items.push(bytes);
+            check_count(items.len(), max_items, "")?;
+        }
     }
-    if items.len() >= max_items {
-        return Err(ApiError::new(
-            ErrorKind::PayloadTooLarge,
-            format!(
-                "a job holds at most {max_items} items (configurable: --max-job-items / PULSO_MAX_JOB_ITEMS)"
-            ),
-        ));
-    }
-    items.push(line.to_vec());
     Ok(())
 }
 
@@ -333,41 +330,27 @@ pub async fn results(
     Ok(resp)
 }
 
-/// Streams results from `offset` on, polling the store while the job runs; ends when the
-/// job is over and everything stored was sent (or the job expired, or the client left).
-fn follow(jobs: Jobs, who: String, id: String, mut offset: u64) -> Response {
-    let (tx, rx) = mpsc::channel::<Result<Bytes, std::io::Error>>(4);
-    tokio::spawn(async move {
-        let poll = Duration::from_millis(100);
-        loop {
-            let Ok((job, rows)) = jobs.results(&who, &id, offset, MAX_PAGE).await else {
-                return; // expired or the store failed: end the stream
-            };
-            let got = rows.len();
-            if let Some((last, _)) = rows.last() {
-                offset = last + 1;
-                let mut buf = Vec::with_capacity(rows.iter().map(|(_, b)| b.len() + 1).sum());
-                for (_, body) in &rows {
-                    buf.extend_from_slice(body.as_bytes());
-                    buf.push(b'\n');
-                }
-                if tx.send(Ok(Bytes::from(buf))).await.is_err() {
-                    return;
-                }
+/// Streams results from `offset` on as NDJSON ([`Jobs::follow`]); ends when the job is over
+/// and everything stored was sent (or the job expired, or the client left).
+fn follow(jobs: Jobs, who: String, id: String, offset: u64) -> Response {
+    let pages = jobs.follow(who, id, offset, MAX_PAGE, true);
+    let stream = pages
+        .take_while(|page| {
+            if let Err(e) = page {
+                // the status line is sent: all that is left is to end the stream
+                tracing::warn!(error = %e.message, "a job's result stream ended early");
             }
-            if got == 0 && job.status.is_terminal() {
-                // a cancelled job's holes are permanent: skip past them
-                offset = offset.saturating_add(MAX_PAGE);
+            std::future::ready(page.is_ok())
+        })
+        .map(|page| {
+            let rows = page.unwrap_or_default();
+            let mut buf = Vec::with_capacity(rows.iter().map(|(_, b)| b.len() + 1).sum());
+            for (_, body) in &rows {
+                buf.extend_from_slice(body.as_bytes());
+                buf.push(b'\n');
             }
-            if offset >= job.total {
-                return;
-            }
-            if got == 0 && !job.status.is_terminal() {
-                tokio::time::sleep(poll).await;
-            }
-        }
-    });
-    let stream = tokio_stream::wrappers::ReceiverStream::new(rx);
+            Ok::<_, std::io::Error>(Bytes::from(buf))
+        });
     let mut resp = (StatusCode::OK, Body::from_stream(stream)).into_response();
     resp.headers_mut().insert(
         header::CONTENT_TYPE,

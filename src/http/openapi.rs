@@ -6,8 +6,8 @@ use utoipa::OpenApi;
 use super::problem::Problem;
 use crate::api::Op;
 use crate::api::batch::{BatchRequest, BatchResponse};
-use crate::api::jobs::JobView;
 use crate::api::system::SystemSpec;
+use crate::jobs::view::JobView;
 use crate::plot::{C2dOverlay, PlotOptions};
 
 /// The 200 answer and the problem statuses of an operation route.

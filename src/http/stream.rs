@@ -12,15 +12,16 @@ use std::time::Duration;
 use axum::body::Body;
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
-use bytes::{Bytes, BytesMut};
+use bytes::Bytes;
 use futures_util::StreamExt;
 use futures_util::stream::FuturesOrdered;
 use tokio::sync::mpsc;
 
 use super::AppState;
 use crate::access::{Access, Caller};
-use crate::api::batch::{BatchResult, is_blank};
-use crate::error::{ErrorBody, ErrorKind};
+use crate::api::batch::BatchResult;
+use crate::api::ndjson::{Line, LineSplitter, line_too_long};
+use crate::error::{ApiError, ErrorKind};
 use crate::service::Service;
 
 /// Lines computed together on the pool.
@@ -32,19 +33,10 @@ pub const PIPELINE: usize = 2;
 pub const NDJSON: &str = "application/x-ndjson";
 
 fn error_line(kind: ErrorKind, message: String) -> Bytes {
-    let r = BatchResult {
-        id: serde_json::Value::Null,
-        ok: false,
-        result: None,
-        error: Some(ErrorBody {
-            code: kind.code().into(),
-            message,
-            field: None,
-        }),
-    };
-    let mut v = serde_json::to_vec(&r).unwrap_or_default();
-    v.push(b'\n');
-    Bytes::from(v)
+    encode(&[BatchResult::failed(
+        serde_json::Value::Null,
+        &ApiError::new(kind, message),
+    )])
 }
 
 fn encode(results: &[BatchResult]) -> Bytes {
@@ -57,74 +49,32 @@ fn encode(results: &[BatchResult]) -> Bytes {
     Bytes::from(out)
 }
 
-/// Splits complete lines off the front of `buf` (over-long ones become `None`).
-fn take_lines(
-    buf: &mut BytesMut,
-    max_line: usize,
-    out: &mut Vec<Option<Vec<u8>>>,
-    skipping: &mut bool,
-) {
-    while let Some(i) = buf.iter().position(|&b| b == b'\n') {
-        let line = buf.split_to(i + 1);
-        if *skipping {
-            *skipping = false;
-            out.push(None);
-            continue;
-        }
-        let body = &line[..i];
-        if !is_blank(body) {
-            out.push(Some(body.to_vec()));
-        }
-    }
-    if buf.len() > max_line {
-        // the current line is already too long: drop its bytes up to the next newline
-        buf.clear();
-        *skipping = true;
-    }
-}
-
 /// Waits for the caller's item budget (a stream slows to its rate limit), then computes.
 async fn compute(
     service: Service,
     access: std::sync::Arc<Access>,
     caller: Caller,
-    group: Vec<Option<Vec<u8>>>,
+    group: Vec<Line>,
+    max_line: usize,
 ) -> Bytes {
-    loop {
-        match access.admit_items(&caller, group.len() as u64) {
-            Ok(()) => break,
-            Err(e) => match e.retry_after {
-                Some(s) => tokio::time::sleep(Duration::from_secs(s.min(5))).await,
-                None => {
-                    let lines: Vec<Bytes> = group
-                        .iter()
-                        .map(|_| error_line(e.kind, e.message.clone()))
-                        .collect();
-                    return Bytes::from(lines.concat());
-                }
-            },
-        }
+    if let Err(e) = access.wait_for_items(&caller, group.len() as u64).await {
+        let failed: Vec<BatchResult> = group
+            .iter()
+            .map(|_| BatchResult::failed(serde_json::Value::Null, &e))
+            .collect();
+        return encode(&failed);
     }
     let mut lines = Vec::with_capacity(group.len());
     let mut too_long = Vec::new();
     for (i, l) in group.into_iter().enumerate() {
         match l {
-            Some(l) => lines.push(l),
-            None => too_long.push(i),
+            Line::Item { bytes, .. } => lines.push(bytes),
+            Line::TooLong { number } => too_long.push((i, number)),
         }
     }
     let mut results = service.lines(lines).await;
-    for i in too_long {
-        let r = BatchResult {
-            id: serde_json::Value::Null,
-            ok: false,
-            result: None,
-            error: Some(ErrorBody {
-                code: ErrorKind::PayloadTooLarge.code().into(),
-                message: "the line is longer than the body limit".into(),
-                field: None,
-            }),
-        };
+    for (i, number) in too_long {
+        let r = BatchResult::failed(serde_json::Value::Null, &line_too_long(number, max_line));
         results.insert(i.min(results.len()), r);
     }
     encode(&results)
@@ -139,9 +89,8 @@ pub async fn batch_ndjson(app: AppState, caller: Caller, req: axum::extract::Req
     let access = app.access.clone();
     let mut body = req.into_body().into_data_stream();
     tokio::spawn(async move {
-        let mut buf = BytesMut::new();
-        let mut skipping = false;
-        let mut pending: Vec<Option<Vec<u8>>> = Vec::new();
+        let mut splitter = Some(LineSplitter::new(max_line));
+        let mut pending: Vec<Line> = Vec::new();
         let mut inflight = FuturesOrdered::new();
         let mut done = false;
         loop {
@@ -154,6 +103,7 @@ pub async fn batch_ndjson(app: AppState, caller: Caller, req: axum::extract::Req
                     access.clone(),
                     caller.clone(),
                     group,
+                    max_line,
                 ));
                 if inflight.len() >= PIPELINE {
                     break;
@@ -188,8 +138,9 @@ pub async fn batch_ndjson(app: AppState, caller: Caller, req: axum::extract::Req
                     return;
                 }
                 Ok(Some(Ok(chunk))) => {
-                    buf.extend_from_slice(&chunk);
-                    take_lines(&mut buf, max_line, &mut pending, &mut skipping);
+                    if let Some(s) = splitter.as_mut() {
+                        s.push(&chunk, &mut pending);
+                    }
                     if !pending.is_empty() && pending.len() < GROUP && inflight.is_empty() {
                         let group: Vec<_> = std::mem::take(&mut pending);
                         inflight.push_back(compute(
@@ -197,6 +148,7 @@ pub async fn batch_ndjson(app: AppState, caller: Caller, req: axum::extract::Req
                             access.clone(),
                             caller.clone(),
                             group,
+                            max_line,
                         ));
                     }
                 }
@@ -213,13 +165,8 @@ pub async fn batch_ndjson(app: AppState, caller: Caller, req: axum::extract::Req
                     return;
                 }
                 Ok(None) => {
-                    if !buf.is_empty() && !skipping {
-                        let last = buf.split().to_vec();
-                        if !is_blank(&last) {
-                            pending.push(Some(last));
-                        }
-                    } else if skipping {
-                        pending.push(None);
+                    if let Some(s) = splitter.take() {
+                        s.finish(&mut pending);
                     }
                     done = true;
                 }

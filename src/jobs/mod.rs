@@ -7,6 +7,7 @@
 pub mod postgres;
 pub mod sqlite;
 pub mod store;
+pub mod view;
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -117,6 +118,9 @@ struct Inner {
     wake: Notify,
     worker_prefix: String,
 }
+
+/// How often [`Jobs::follow`] looks for new results of a running job.
+pub const FOLLOW_POLL: Duration = Duration::from_millis(100);
 
 fn store_error(e: StoreError) -> ApiError {
     tracing::error!(error = %e, "job store failure");
@@ -341,6 +345,65 @@ impl Jobs {
             rows.truncate(run);
         }
         Ok((job, rows))
+    }
+
+    /// The results of a job of `owner` from `offset` on, page by page (at most `page` rows
+    /// each, in index order), as they become stored: with `follow`, polling every
+    /// [`FOLLOW_POLL`] while the job runs and ending when it is over and everything stored
+    /// was read; without, ending at the first empty page. A cancelled job's holes are
+    /// skipped. A store error is the last item.
+    pub fn follow(
+        &self,
+        owner: String,
+        id: String,
+        offset: u64,
+        page: u64,
+        follow: bool,
+    ) -> impl futures_util::Stream<Item = Result<Vec<(u64, String)>, ApiError>> + Send + 'static
+    {
+        struct State {
+            jobs: Jobs,
+            owner: String,
+            id: String,
+            offset: u64,
+            over: bool,
+        }
+        let start = State {
+            jobs: self.clone(),
+            owner,
+            id,
+            offset,
+            over: false,
+        };
+        futures_util::stream::unfold(start, move |mut st| async move {
+            loop {
+                if st.over {
+                    return None;
+                }
+                let (job, rows) = match st.jobs.results(&st.owner, &st.id, st.offset, page).await {
+                    Ok(r) => r,
+                    Err(e) => {
+                        st.over = true;
+                        return Some((Err(e), st));
+                    }
+                };
+                let got = rows.len();
+                if let Some((last, _)) = rows.last() {
+                    st.offset = last + 1;
+                }
+                if got == 0 && job.status.is_terminal() {
+                    // a cancelled job's holes are permanent: skip past them
+                    st.offset = st.offset.saturating_add(page);
+                }
+                st.over = st.offset >= job.total || (!follow && got == 0);
+                if got > 0 {
+                    return Some((Ok(rows), st));
+                }
+                if !st.over {
+                    tokio::time::sleep(FOLLOW_POLL).await;
+                }
+            }
+        })
     }
 
     /// Cancels a job of `owner`.

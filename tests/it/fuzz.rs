@@ -7,6 +7,7 @@ use std::sync::OnceLock;
 use proptest::prelude::*;
 use pulso::api::batch::run_line;
 use pulso::api::{Limits, Op, Request, execute};
+use pulso::error::ErrorKind;
 use serde_json::{Value, json};
 
 fn fixture_requests() -> &'static Vec<(String, Value)> {
@@ -111,8 +112,11 @@ proptest! {
         let op = Op::from_name(op).unwrap();
         if let Ok(r) = Request::from_value(op, body.clone()) {
             let t = std::time::Instant::now();
-            let _ = execute(&r, &Limits::default());
+            let out = execute(&r, &Limits::default());
             prop_assert!(t.elapsed().as_secs_f64() < 20.0, "{} s for {}", t.elapsed().as_secs_f64(), body);
+            if let Err(e) = out {
+                prop_assert!(e.kind != ErrorKind::Internal, "an internal error (a bug) for {}: {}", body, e.message);
+            }
         }
     }
 
@@ -129,8 +133,11 @@ proptest! {
         };
         if let Ok(r) = Request::from_value(Op::ALL[op], body.clone()) {
             let t = std::time::Instant::now();
-            let _ = execute(&r, &Limits::default());
+            let out = execute(&r, &Limits::default());
             prop_assert!(t.elapsed().as_secs_f64() < 20.0, "{} s for {}", t.elapsed().as_secs_f64(), body);
+            if let Err(e) = out {
+                prop_assert!(e.kind != ErrorKind::Internal, "an internal error (a bug) for {}: {}", body, e.message);
+            }
         }
     }
 
@@ -138,6 +145,9 @@ proptest! {
     fn random_batch_lines_never_panic(line in prop::collection::vec(any::<u8>(), 0..200)) {
         let r = run_line(&line, &Limits::default());
         prop_assert!(!r.ok || r.result.is_some());
+        if let Some(e) = &r.error {
+            prop_assert!(e.code != ErrorKind::Internal.code(), "an internal error (a bug): {}", e.message);
+        }
     }
 }
 

@@ -24,13 +24,14 @@ fn temp_dir(tag: &str) -> std::path::PathBuf {
     d
 }
 
-fn postgres_url() -> Option<String> {
+/// The PostgreSQL of the ignored tests (`cargo test -- --ignored postgres`, as `.ci/run`
+/// does with a throwaway cluster): without it they fail, saying so, rather than pass.
+fn postgres_url() -> String {
     match std::env::var("PULSO_TEST_POSTGRES_URL") {
-        Ok(u) if !u.is_empty() => Some(u),
-        _ => {
-            eprintln!("PULSO_TEST_POSTGRES_URL is not set: PostgreSQL job tests skipped");
-            None
-        }
+        Ok(u) if !u.is_empty() => u,
+        _ => panic!(
+            "the PostgreSQL tests need PULSO_TEST_POSTGRES_URL (e.g. postgres://user@127.0.0.1:5432/db); scripts/postgres.sh starts a throwaway cluster"
+        ),
     }
 }
 
@@ -251,8 +252,9 @@ async fn sqlite_store_contract() {
 }
 
 #[tokio::test]
+#[ignore = "needs PostgreSQL: PULSO_TEST_POSTGRES_URL=... cargo test -- --ignored postgres"]
 async fn postgres_store_contract() {
-    let Some(url) = postgres_url() else { return };
+    let url = postgres_url();
     let store = PgStore::connect(&url)
         .await
         .expect("PostgreSQL at PULSO_TEST_POSTGRES_URL");
@@ -680,8 +682,9 @@ async fn a_job_survives_kill_9_of_its_sqlite_server() {
 }
 
 #[tokio::test]
+#[ignore = "needs PostgreSQL: PULSO_TEST_POSTGRES_URL=... cargo test -- --ignored postgres"]
 async fn two_replicas_on_postgres_one_killed_mid_job() {
-    let Some(url) = postgres_url() else { return };
+    let url = postgres_url();
     let dir = temp_dir("pg");
     let items = mixed_items(20_000);
     let c = client();
