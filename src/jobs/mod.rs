@@ -119,6 +119,58 @@ struct Inner {
     worker_prefix: String,
 }
 
+/// Tries of a chunk's computation when the service cannot take it yet (saturated).
+const COMPUTE_ATTEMPTS: u32 = 3;
+/// Tries of storing a chunk's results.
+const STORE_ATTEMPTS: u32 = 5;
+
+/// The item lines of a stored chunk payload (lines joined by `\n`).
+fn chunk_lines(payload: &[u8]) -> Vec<Vec<u8>> {
+    if payload.is_empty() {
+        return Vec::new();
+    }
+    payload.split(|&b| b == b'\n').map(<[u8]>::to_vec).collect()
+}
+
+/// Computes a chunk's lines, retrying [`COMPUTE_ATTEMPTS`] times with doubling pauses when
+/// the service cannot take them yet; after the last, every line gets that error.
+async fn compute_with_retries(service: &Service, lines: Vec<Vec<u8>>) -> Vec<BatchResult> {
+    let n = lines.len();
+    let mut attempt = 0;
+    loop {
+        match service.try_lines(lines.clone()).await {
+            Ok(r) => return r,
+            Err(e) if attempt + 1 < COMPUTE_ATTEMPTS => {
+                tracing::warn!(error = %e.message, "a job chunk could not run yet; retrying");
+                tokio::time::sleep(Duration::from_millis(500 << attempt)).await;
+                attempt += 1;
+            }
+            Err(e) => {
+                return (0..n)
+                    .map(|_| BatchResult::failed(serde_json::Value::Null, &e))
+                    .collect();
+            }
+        }
+    }
+}
+
+/// The results as stored rows, indexed from `first_idx`.
+fn item_results(first_idx: u64, results: &[BatchResult]) -> Vec<ItemResult> {
+    results
+        .iter()
+        .enumerate()
+        .map(|(k, r)| ItemResult {
+            idx: first_idx + k as u64,
+            ok: r.ok,
+            body: serde_json::to_string(r).unwrap_or_else(|e| {
+                format!(
+                    "{{\"id\":null,\"ok\":false,\"error\":{{\"code\":\"internal\",\"message\":\"the result could not be encoded: {e}\"}}}}"
+                )
+            }),
+        })
+        .collect()
+}
+
 /// How often [`Jobs::follow`] looks for new results of a running job.
 pub const FOLLOW_POLL: Duration = Duration::from_millis(100);
 
@@ -477,105 +529,19 @@ impl Jobs {
         }
     }
 
+    /// Runs one claimed chunk: computes its lines while renewing the lease, stores the
+    /// results (retrying), records the metrics.
     async fn run_chunk(&self, worker: &str, service: &Service, chunk: ClaimedChunk) {
-        let cfg = &self.inner.cfg;
         let start = Instant::now();
-        let lines: Vec<Vec<u8>> = if chunk.payload.is_empty() {
-            Vec::new()
-        } else {
-            chunk
-                .payload
-                .split(|&b| b == b'\n')
-                .map(<[u8]>::to_vec)
-                .collect()
-        };
+        let lines = chunk_lines(&chunk.payload);
         let n = lines.len();
-        // keep the lease while the chunk computes
         let renewing = CancellationToken::new();
-        let renewer = {
-            let jobs = self.clone();
-            let chunk = chunk.clone();
-            let worker = worker.to_string();
-            let done = renewing.clone();
-            let every = cfg.lease / 3;
-            tokio::spawn(async move {
-                loop {
-                    tokio::select! {
-                        _ = tokio::time::sleep(every) => {}
-                        _ = done.cancelled() => return,
-                    }
-                    let until = now_ms() + jobs.inner.cfg.lease.as_millis() as i64;
-                    match jobs.store().renew(&chunk, &worker, until).await {
-                        Ok(true) => {}
-                        Ok(false) => {
-                            tracing::warn!(
-                                "the chunk's lease was lost; another worker may re-run it"
-                            );
-                            return;
-                        }
-                        Err(e) => tracing::warn!(error = %e, "renewing a lease failed"),
-                    }
-                }
-            })
-        };
-        let mut results = None;
-        for attempt in 0..3u32 {
-            match service.try_lines(lines.clone()).await {
-                Ok(r) => {
-                    results = Some(r);
-                    break;
-                }
-                Err(e) if attempt < 2 => {
-                    tracing::warn!(error = %e.message, "a job chunk could not run yet; retrying");
-                    tokio::time::sleep(Duration::from_millis(500 << attempt)).await;
-                }
-                Err(e) => {
-                    results = Some(
-                        (0..n)
-                            .map(|_| BatchResult::failed(serde_json::Value::Null, &e))
-                            .collect(),
-                    );
-                }
-            }
-        }
-        let results = results.unwrap_or_default();
-        let items: Vec<ItemResult> = results
-            .iter()
-            .enumerate()
-            .map(|(k, r)| ItemResult {
-                idx: chunk.first_idx + k as u64,
-                ok: r.ok,
-                body: serde_json::to_string(r).unwrap_or_else(|e| {
-                    format!(
-                        "{{\"id\":null,\"ok\":false,\"error\":{{\"code\":\"internal\",\"message\":\"the result could not be encoded: {e}\"}}}}"
-                    )
-                }),
-            })
-            .collect();
+        let renewer = self.keep_lease(&chunk, worker, renewing.clone());
+        let results = compute_with_retries(service, lines).await;
+        let items = item_results(chunk.first_idx, &results);
         let failed = items.iter().filter(|r| !r.ok).count() as u64;
         let compute = start.elapsed();
-        let mut stored = false;
-        for attempt in 0..5u32 {
-            match self
-                .store()
-                .complete(
-                    &chunk,
-                    items.clone(),
-                    now_ms(),
-                    cfg.retention.as_millis() as i64,
-                )
-                .await
-            {
-                Ok(()) => {
-                    stored = true;
-                    break;
-                }
-                Err(e) => {
-                    tracing::warn!(error = %e, attempt, "storing a chunk's results failed");
-                    tokio::time::sleep(Duration::from_millis(200 << attempt)).await;
-                }
-            }
-        }
+        let stored = self.store_results(&chunk, items).await;
         renewing.cancel();
         let _ = renewer.await;
         if stored {
@@ -593,6 +559,57 @@ impl Jobs {
                 "a chunk's results could not be stored; its lease will expire and it will re-run"
             );
         }
+    }
+
+    /// Renews the chunk's lease every third of the lease until `done` (or the lease is
+    /// lost), so it stays ours while it computes.
+    fn keep_lease(
+        &self,
+        chunk: &ClaimedChunk,
+        worker: &str,
+        done: CancellationToken,
+    ) -> JoinHandle<()> {
+        let jobs = self.clone();
+        let chunk = chunk.clone();
+        let worker = worker.to_string();
+        let every = self.inner.cfg.lease / 3;
+        tokio::spawn(async move {
+            loop {
+                tokio::select! {
+                    _ = tokio::time::sleep(every) => {}
+                    _ = done.cancelled() => return,
+                }
+                let until = now_ms() + jobs.inner.cfg.lease.as_millis() as i64;
+                match jobs.store().renew(&chunk, &worker, until).await {
+                    Ok(true) => {}
+                    Ok(false) => {
+                        tracing::warn!("the chunk's lease was lost; another worker may re-run it");
+                        return;
+                    }
+                    Err(e) => tracing::warn!(error = %e, "renewing a lease failed"),
+                }
+            }
+        })
+    }
+
+    /// Stores a chunk's results, retrying a failing store [`STORE_ATTEMPTS`] times with
+    /// doubling pauses; false when it never succeeded.
+    async fn store_results(&self, chunk: &ClaimedChunk, items: Vec<ItemResult>) -> bool {
+        let retention = self.inner.cfg.retention.as_millis() as i64;
+        for attempt in 0..STORE_ATTEMPTS {
+            match self
+                .store()
+                .complete(chunk, items.clone(), now_ms(), retention)
+                .await
+            {
+                Ok(()) => return true,
+                Err(e) => {
+                    tracing::warn!(error = %e, attempt, "storing a chunk's results failed");
+                    tokio::time::sleep(Duration::from_millis(200 << attempt)).await;
+                }
+            }
+        }
+        false
     }
 
     async fn janitor(&self, stop: CancellationToken) {
