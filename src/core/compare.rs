@@ -43,8 +43,8 @@
 use crate::core::freqresp::{auto_grid, log_grid};
 use crate::core::interconnect::minreal;
 use crate::core::poly::Poly;
-use crate::core::system::Tf;
 use crate::core::system::display::format_sig;
+use crate::core::system::{Tf, Timebase};
 use crate::core::{C64, CoreError};
 
 /// Default relative tolerance of a comparison: a rounding to about 4 significant digits.
@@ -624,7 +624,9 @@ fn samples(n: f64) -> String {
     }
 }
 
-/// Compares `candidate` with `reference` (see the module documentation).
+/// Compares `candidate` with `reference` (see the module documentation): each aspect (timebase,
+/// sample time, delay, order, properness, gain, poles, zeros) is checked by its own
+/// `*_finding` function, which detects the difference and then words it.
 pub fn compare(
     reference: &Tf,
     candidate: &Tf,
@@ -632,39 +634,79 @@ pub fn compare(
 ) -> Result<Comparison, CoreError> {
     let r = reduce(reference, o.cancel_tolerance)?;
     let c = reduce(candidate, o.cancel_tolerance)?;
-    let kr = r.tf.gain();
-    let kc = c.tf.gain();
+    let (kr, kc) = (r.tf.gain(), c.tf.gain());
     let gain_ratio = (kr != 0.0).then(|| kc / kr).filter(|x| x.is_finite());
-    let mut findings = Vec::new();
     let (tr, tc) = (reference.timebase(), candidate.timebase());
-    if tr.is_discrete() != tc.is_discrete() {
-        let name = |t: crate::core::system::Timebase| match t.ts() {
-            Some(ts) => format!("discrete (ts = {} s)", format_sig(ts, 6)),
-            None => "continuous".to_string(),
-        };
-        findings.push(Finding {
-            code: FindingCode::TimebaseDiffers,
-            message: format!(
-                "the reference is {} but the answer is {}",
-                name(tr),
-                name(tc)
-            ),
-            reference: None,
-            candidate: None,
-            difference: None,
-            ratio: None,
-            roots: Vec::new(),
-        });
+    if let Some(f) = timebase_finding(tr, tc) {
+        // nothing else is comparable across timebases
         return Ok(Comparison {
             equivalent: false,
-            findings,
+            findings: vec![f],
             reference: r.tf,
             candidate: c.tf,
             gain_ratio,
             response: None,
         });
     }
-    let scalar = |code, message, reference: f64, candidate: f64, ratio: Option<f64>| Finding {
+    let pair = Pair {
+        r: &r,
+        c: &c,
+        discrete: tr.is_discrete(),
+        // the zero system has no delay, order or roots to compare: only its gain
+        dynamics: !(r.tf.num().is_zero() || c.tf.num().is_zero()),
+        o,
+    };
+    let mut findings: Vec<Finding> = [
+        sample_time_finding(tr, tc, o),
+        delay_finding(&pair),
+        order_finding(&pair),
+        properness_finding(&pair),
+        gain_finding(kr, kc, gain_ratio, o),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    findings.extend(root_findings(&pair));
+    let scale = if o.up_to_gain {
+        gain_ratio.filter(|q| *q != 0.0).map_or(1.0, |q| 1.0 / q)
+    } else {
+        1.0
+    };
+    let response = response_difference(&r.tf, &c.tf, scale, GRID_POINTS)?;
+    Ok(Comparison {
+        equivalent: findings.is_empty(),
+        findings,
+        reference: r.tf,
+        candidate: c.tf,
+        gain_ratio,
+        response,
+    })
+}
+
+/// Relative difference below which two sample times or delays are the same whatever the
+/// options say (and a gain ratio is exactly −1): a few thousand ulps, the rounding of a value
+/// computed as 1/f or as a sum of steps.
+const SAME_VALUE_REL: f64 = 1e-12;
+
+/// The reduced reference and candidate of one comparison, and what applies to both.
+struct Pair<'a> {
+    r: &'a Reduced,
+    c: &'a Reduced,
+    discrete: bool,
+    /// Neither is the zero system.
+    dynamics: bool,
+    o: &'a CompareOptions,
+}
+
+/// A finding about one number (reference, candidate, their difference and ratio).
+fn scalar_finding(
+    code: FindingCode,
+    message: String,
+    reference: f64,
+    candidate: f64,
+    ratio: Option<f64>,
+) -> Finding {
+    Finding {
         code,
         message,
         reference: Some(reference),
@@ -672,133 +714,194 @@ pub fn compare(
         difference: Some(candidate - reference),
         ratio,
         roots: Vec::new(),
+    }
+}
+
+/// A finding with a message only (and optionally the difference).
+fn plain_finding(code: FindingCode, message: String, difference: Option<f64>) -> Finding {
+    Finding {
+        code,
+        message,
+        reference: None,
+        candidate: None,
+        difference,
+        ratio: None,
+        roots: Vec::new(),
+    }
+}
+
+/// One continuous and one discrete system.
+fn timebase_finding(tr: Timebase, tc: Timebase) -> Option<Finding> {
+    if tr.is_discrete() == tc.is_discrete() {
+        return None;
+    }
+    let name = |t: Timebase| match t.ts() {
+        Some(ts) => format!("discrete (ts = {} s)", format_sig(ts, 6)),
+        None => "continuous".to_string(),
     };
-    if let (Some(a), Some(b)) = (tr.ts(), tc.ts())
-        && (b - a).abs() > o.rel.max(1e-12) * a
-    {
-        findings.push(scalar(
-            FindingCode::SampleTimeDiffers,
-            format!(
-                "the answer's sample time is {} s, the reference's {} s",
-                format_sig(b, 6),
-                format_sig(a, 6)
-            ),
-            a,
-            b,
-            Some(b / a),
-        ));
+    Some(plain_finding(
+        FindingCode::TimebaseDiffers,
+        format!(
+            "the reference is {} but the answer is {}",
+            name(tr),
+            name(tc)
+        ),
+        None,
+    ))
+}
+
+/// Sample times that differ by more than the relative tolerance.
+fn sample_time_finding(tr: Timebase, tc: Timebase, o: &CompareOptions) -> Option<Finding> {
+    let (a, b) = (tr.ts()?, tc.ts()?);
+    if (b - a).abs() <= o.rel.max(SAME_VALUE_REL) * a {
+        return None;
     }
-    let discrete = tr.is_discrete();
-    // the zero system has no delay, order or roots to compare: only its gain
-    let dynamics = !(r.tf.num().is_zero() || c.tf.num().is_zero());
-    if !dynamics {
-    } else if discrete {
-        let d = c.delay - r.delay;
-        if d != 0.0 {
-            let hint = if d < 0.0 {
-                format!(
-                    "{} too few (a z^-{} factor is missing)",
-                    samples(d),
-                    d.abs()
-                )
-            } else {
-                format!("{} too many (an extra z^-{} factor)", samples(d), d)
-            };
-            findings.push(scalar(
-                FindingCode::DelayDiffers,
-                format!(
-                    "the answer's delay is {} samples, the reference's {} (z^-N and poles at z = 0 count as delay, zeros at z = 0 as negative delay): {hint}",
-                    c.delay,
-                    r.delay
-                ),
-                r.delay,
-                c.delay,
-                None,
-            ));
-        }
+    Some(scalar_finding(
+        FindingCode::SampleTimeDiffers,
+        format!(
+            "the answer's sample time is {} s, the reference's {} s",
+            format_sig(b, 6),
+            format_sig(a, 6)
+        ),
+        a,
+        b,
+        Some(b / a),
+    ))
+}
+
+/// Delays that differ: by any sample (discrete), beyond the tolerance (continuous).
+fn delay_finding(p: &Pair) -> Option<Finding> {
+    if !p.dynamics {
+        return None;
+    }
+    let (rd, cd) = (p.r.delay, p.c.delay);
+    let d = cd - rd;
+    let differs = if p.discrete {
+        d != 0.0
     } else {
-        let d = c.delay - r.delay;
-        if d.abs() > (o.rel * r.delay).max(1e-12 * r.delay.max(1.0)) {
-            findings.push(scalar(
-                FindingCode::DelayDiffers,
-                format!(
-                    "the answer's delay is {} s, the reference's {} s ({} s too {})",
-                    format_sig(c.delay, 6),
-                    format_sig(r.delay, 6),
-                    format_sig(d.abs(), 4),
-                    if d < 0.0 { "little" } else { "much" }
-                ),
-                r.delay,
-                c.delay,
-                None,
-            ));
-        }
+        d.abs() > (p.o.rel * rd).max(SAME_VALUE_REL * rd.max(1.0))
+    };
+    if !differs {
+        return None;
     }
-    let (nr, nc) = (r.poles.len(), c.poles.len());
-    if dynamics && nr != nc {
-        let after = match o.cancel_tolerance {
-            Some(t) => format!(
-                " after cancelling pole-zero pairs within {}",
-                format_sig(t, 3)
-            ),
-            None => " (no cancellation)".into(),
-        };
-        let origin = if discrete {
-            ", not counting poles at z = 0 (they count as delay)"
-        } else {
-            ""
-        };
-        findings.push(scalar(
-            FindingCode::OrderDiffers,
-            format!("the answer has order {nc}, the reference order {nr}{after}{origin}"),
-            nr as f64,
-            nc as f64,
-            None,
-        ));
+    let message = if p.discrete {
+        discrete_delay_sentence(rd, cd)
+    } else {
+        format!(
+            "the answer's delay is {} s, the reference's {} s ({} s too {})",
+            format_sig(cd, 6),
+            format_sig(rd, 6),
+            format_sig(d.abs(), 4),
+            if d < 0.0 { "little" } else { "much" }
+        )
+    };
+    Some(scalar_finding(
+        FindingCode::DelayDiffers,
+        message,
+        rd,
+        cd,
+        None,
+    ))
+}
+
+fn discrete_delay_sentence(rd: f64, cd: f64) -> String {
+    let d = cd - rd;
+    let hint = if d < 0.0 {
+        format!(
+            "{} too few (a z^-{} factor is missing)",
+            samples(d),
+            d.abs()
+        )
+    } else {
+        format!("{} too many (an extra z^-{} factor)", samples(d), d)
+    };
+    format!(
+        "the answer's delay is {cd} samples, the reference's {rd} (z^-N and poles at z = 0 count as delay, zeros at z = 0 as negative delay): {hint}"
+    )
+}
+
+/// Orders (after the cancellation of the options) that differ.
+fn order_finding(p: &Pair) -> Option<Finding> {
+    let (nr, nc) = (p.r.poles.len(), p.c.poles.len());
+    if !p.dynamics || nr == nc {
+        return None;
     }
-    if dynamics && c.excess_degree > 0 && r.excess_degree <= 0 {
-        findings.push(Finding {
-            code: FindingCode::NotProper,
-            message: format!(
-                "the answer is not proper: its numerator degree exceeds the denominator degree by {}{}, so it is not causal",
-                c.excess_degree,
-                if discrete { " (delays folded)" } else { "" }
-            ),
-            reference: None,
-            candidate: None,
-            difference: Some(c.excess_degree as f64),
-            ratio: None,
-            roots: Vec::new(),
-        });
+    let after = match p.o.cancel_tolerance {
+        Some(t) => format!(
+            " after cancelling pole-zero pairs within {}",
+            format_sig(t, 3)
+        ),
+        None => " (no cancellation)".into(),
+    };
+    let origin = if p.discrete {
+        ", not counting poles at z = 0 (they count as delay)"
+    } else {
+        ""
+    };
+    Some(scalar_finding(
+        FindingCode::OrderDiffers,
+        format!("the answer has order {nc}, the reference order {nr}{after}{origin}"),
+        nr as f64,
+        nc as f64,
+        None,
+    ))
+}
+
+/// An improper answer to a proper reference.
+fn properness_finding(p: &Pair) -> Option<Finding> {
+    if !p.dynamics || p.c.excess_degree <= 0 || p.r.excess_degree > 0 {
+        return None;
     }
+    Some(plain_finding(
+        FindingCode::NotProper,
+        format!(
+            "the answer is not proper: its numerator degree exceeds the denominator degree by {}{}, so it is not causal",
+            p.c.excess_degree,
+            if p.discrete { " (delays folded)" } else { "" }
+        ),
+        Some(p.c.excess_degree as f64),
+    ))
+}
+
+/// Gains beyond the tolerances (ignored up to gain, unless exactly one is zero).
+fn gain_finding(kr: f64, kc: f64, gain_ratio: Option<f64>, o: &CompareOptions) -> Option<Finding> {
     let one_zero = (kr == 0.0) != (kc == 0.0);
-    if (!o.up_to_gain || one_zero) && (kc - kr).abs() > o.abs + o.rel * kr.abs() {
-        let message = match gain_ratio {
-            Some(q) if q < 0.0 && (q + 1.0).abs() <= o.rel.max(1e-12) => format!(
-                "the gain has the wrong sign: the answer's is {}, the reference's {}",
-                format_sig(kc, 5),
-                format_sig(kr, 5)
-            ),
-            Some(q) => format!(
-                "the gain differs: the answer's {} is {} times the reference's {}",
-                format_sig(kc, 5),
-                format_sig(q, 5),
-                format_sig(kr, 5)
-            ),
-            None => format!(
-                "the gain differs: the answer's is {}, the reference's 0",
-                format_sig(kc, 5)
-            ),
-        };
-        findings.push(scalar(
-            FindingCode::GainDiffers,
-            message,
-            kr,
-            kc,
-            gain_ratio,
-        ));
+    if (o.up_to_gain && !one_zero) || (kc - kr).abs() <= o.abs + o.rel * kr.abs() {
+        return None;
     }
-    for (code, what, p, q, a, b) in [
+    let message = match gain_ratio {
+        Some(q) if q < 0.0 && (q + 1.0).abs() <= o.rel.max(SAME_VALUE_REL) => format!(
+            "the gain has the wrong sign: the answer's is {}, the reference's {}",
+            format_sig(kc, 5),
+            format_sig(kr, 5)
+        ),
+        Some(q) => format!(
+            "the gain differs: the answer's {} is {} times the reference's {}",
+            format_sig(kc, 5),
+            format_sig(q, 5),
+            format_sig(kr, 5)
+        ),
+        None => format!(
+            "the gain differs: the answer's is {}, the reference's 0",
+            format_sig(kc, 5)
+        ),
+    };
+    Some(scalar_finding(
+        FindingCode::GainDiffers,
+        message,
+        kr,
+        kc,
+        gain_ratio,
+    ))
+}
+
+/// Poles, then zeros, that have no match within the tolerances.
+fn root_findings(p: &Pair) -> Vec<Finding> {
+    if !p.dynamics {
+        return Vec::new();
+    }
+    let (r, c) = (p.r, p.c);
+    [
         (
             FindingCode::PolesDiffer,
             "pole",
@@ -815,50 +918,33 @@ pub fn compare(
             &r.zeros,
             &c.zeros,
         ),
-    ] {
-        let bad = if dynamics {
-            root_mismatches(p, q, a, b, o)
-        } else {
-            Vec::new()
-        };
-        if !bad.is_empty() {
-            let count = bad
-                .iter()
-                .map(|m| {
-                    let z = m.reference.or(m.candidate).unwrap_or_default();
-                    if z.im == 0.0 { 1 } else { 2 }
-                })
-                .sum::<usize>();
-            findings.push(Finding {
-                code,
-                message: format!(
-                    "{count} {what}{} differ{}: {}",
-                    if count == 1 { "" } else { "s" },
-                    if count == 1 { "s" } else { "" },
-                    roots_sentence(what, &bad)
-                ),
-                reference: None,
-                candidate: None,
-                difference: None,
-                ratio: None,
-                roots: bad,
-            });
-        }
-    }
-    let scale = if o.up_to_gain {
-        gain_ratio.filter(|q| *q != 0.0).map_or(1.0, |q| 1.0 / q)
-    } else {
-        1.0
-    };
-    let response = response_difference(&r.tf, &c.tf, scale, GRID_POINTS)?;
-    Ok(Comparison {
-        equivalent: findings.is_empty(),
-        findings,
-        reference: r.tf,
-        candidate: c.tf,
-        gain_ratio,
-        response,
+    ]
+    .into_iter()
+    .filter_map(|(code, what, pr, pc, a, b)| {
+        let bad = root_mismatches(pr, pc, a, b, p.o);
+        (!bad.is_empty()).then(|| Finding {
+            roots: bad.clone(),
+            ..plain_finding(code, roots_differ_sentence(what, &bad), None)
+        })
     })
+    .collect()
+}
+
+fn roots_differ_sentence(what: &str, bad: &[RootMatch]) -> String {
+    // a complex pair counts as two roots
+    let count = bad
+        .iter()
+        .map(|m| {
+            let z = m.reference.or(m.candidate).unwrap_or_default();
+            if z.im == 0.0 { 1 } else { 2 }
+        })
+        .sum::<usize>();
+    format!(
+        "{count} {what}{} differ{}: {}",
+        if count == 1 { "" } else { "s" },
+        if count == 1 { "s" } else { "" },
+        roots_sentence(what, bad)
+    )
 }
 
 /// The largest relative difference of the frequency responses (delays included) of
