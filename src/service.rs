@@ -208,6 +208,15 @@ impl Service {
         r
     }
 
+    /// Renders a plot on the compute pool (within the concurrency limit and the compute
+    /// timeout; the metrics name it `plot_step`, `plot_bode`, ...). The plot module takes
+    /// the limits and computes through `api`; it does not know the service.
+    pub async fn plot(&self, req: crate::plot::PlotRequest) -> Result<String, ApiError> {
+        let limits = self.inner.limits.clone();
+        self.compute(req.kind.label(), move || crate::plot::render(&req, &limits))
+            .await
+    }
+
     /// Runs batch items in parallel across the cores; results in input order, one failing
     /// item does not fail the others.
     pub async fn batch(&self, items: Vec<Value>) -> Result<Vec<BatchResult>, ApiError> {

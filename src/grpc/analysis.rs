@@ -444,7 +444,7 @@ impl AnalysisService for Analysis {
     ) -> Result<tonic::Response<pb::PlotResponse>, Status> {
         self.unary(methods::PLOT, "plot", request, |svc, msg| async move {
             let req = crate::plot::PlotRequest::try_from(msg)?;
-            let svg = crate::plot::render_on(&svc, req).await?;
+            let svg = svc.plot(req).await?;
             Ok(pb::PlotResponse {
                 svg: svg.into_bytes(),
                 content_type: crate::plot::SVG_CONTENT_TYPE.to_string(),

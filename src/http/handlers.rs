@@ -56,7 +56,7 @@ pub async fn plot(
     if let (_, Some(n)) = req.request.summary() {
         span.record("order", n);
     }
-    let svg = plot::render_on(&app.service, req).await?;
+    let svg = app.service.plot(req).await?;
     let mut resp = (
         StatusCode::OK,
         [

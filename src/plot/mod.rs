@@ -44,7 +44,6 @@ use crate::api::{Limits, Op, Request, Response, decode_slice, decode_value, exec
 use crate::core::system::Tf;
 use crate::core::system::display::display;
 use crate::error::{ApiError, ErrorKind};
-use crate::service::Service;
 
 /// The media type of every plot.
 pub const SVG_CONTENT_TYPE: &str = "image/svg+xml";
@@ -234,15 +233,6 @@ impl PlotRequest {
     }
 }
 
-/// Renders a plot on the service's compute pool (within its concurrency limit and compute
-/// timeout; the metrics name it `plot_step`, `plot_bode`, ...).
-pub async fn render_on(service: &Service, req: PlotRequest) -> Result<String, ApiError> {
-    let limits = service.limits().clone();
-    service
-        .compute(req.kind.label(), move || render(&req, &limits))
-        .await
-}
-
 fn check_text(s: &str, ptr: &str) -> Result<(), ApiError> {
     if s.chars().count() > MAX_TEXT_LEN {
         return Err(ApiError::invalid(
@@ -335,7 +325,8 @@ fn validate_options(kind: PlotKind, o: &PlotOptions) -> Result<(), ApiError> {
 }
 
 /// Renders a plot: runs the analyses (each through `api::execute`, under the work budget)
-/// and draws them. Pure CPU work; callers run it on the compute pool.
+/// and draws them. Pure CPU work; the service runs it on its compute pool
+/// (`Service::plot`): this module does not depend on the service.
 pub fn render(req: &PlotRequest, limits: &Limits) -> Result<String, ApiError> {
     let o = &req.options;
     match (req.kind, &req.request) {
