@@ -673,6 +673,23 @@ pub(crate) fn text_width(s: &str) -> f64 {
     7.4 * s.chars().count() as f64
 }
 
+/// Draws a picture `w`×`h` px on a white background with `f` and returns its SVG (as
+/// plotters writes it, before [`style::decorate`]).
+pub(crate) fn svg_picture(
+    w: u32,
+    h: u32,
+    f: impl FnOnce(&Area) -> Result<(), ApiError>,
+) -> Result<String, ApiError> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
+        root.fill(&style::BACKGROUND).map_err(draw_err)?;
+        f(&root)?;
+        root.present().map_err(draw_err)?;
+    }
+    Ok(svg)
+}
+
 // ---- title and legend ----
 
 /// Height of one legend row.
