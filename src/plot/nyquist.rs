@@ -2,16 +2,15 @@
 //! the direction of increasing ω, its mirror image (ω ≤ 0), the critical point −1 and the
 //! unit circle, on equal axes. Every number comes from the `frequency` operation.
 
-use plotters::backend::SVGBackend;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};
 
 use super::geom::{
-    self, LegendEntry, Shape, equal_axes_chart, extent, legend, legend_height, marker, padded,
+    self, Area, Frame, LegendEntry, Shape, equal_axes_chart, extent, legend, legend_height, marker, padded,
     polyline, text, title,
 };
 use super::style::{self, Meta, Styles, TRACE_COLORS, num};
-use super::{PlotOptions, overlay_grid, run_frequency, sources};
+use super::{PlotOptions, Source, overlay_grid, run_frequency, sources};
 use crate::api::Limits;
 use crate::api::frequency::{FrequencyRequest, FrequencyResponse};
 use crate::error::ApiError;
@@ -36,12 +35,14 @@ fn view_radius(runs: &[FrequencyResponse]) -> f64 {
     }
 }
 
-/// Renders the Nyquist plot of a validated request.
-pub(crate) fn render(
+// ---- compute ----
+
+/// The systems and their frequency responses (overlays on the request's grid).
+fn compute(
     r: &FrequencyRequest,
     o: &PlotOptions,
     limits: &Limits,
-) -> Result<String, ApiError> {
+) -> Result<(Vec<Source>, Vec<FrequencyResponse>), ApiError> {
     let srcs = sources(&r.system, o, limits)?;
     let main = run_frequency(r.clone(), &srcs[0], limits)?;
     let mut runs = vec![main];
@@ -62,10 +63,32 @@ pub(crate) fn render(
         };
         runs.push(run_frequency(req, s, limits)?);
     }
+    Ok((srcs, runs))
+}
 
-    let w = o.width.unwrap_or(super::DEFAULT_WIDTH);
+// ---- lay out ----
+
+/// The picture, the automatic view (before equal axes) and what fits.
+struct NyquistLayout {
+    w: u32,
+    h: u32,
+    title: String,
+    /// `G(jω)`, `G(e^jωT)` or `G` (both kinds).
+    gname: &'static str,
+    /// The view radius.
+    rad: f64,
+    x_auto: (f64, f64),
+    y_auto: (f64, f64),
+    show_legend: bool,
+}
+
+/// The automatic view: the curve within the view radius, −1 and the unit circle.
+fn lay_out(
+    srcs: &[Source],
+    runs: &[FrequencyResponse],
+    o: &PlotOptions,
+) -> Result<NyquistLayout, ApiError> {
     let h = o.height.unwrap_or(super::DEFAULT_HEIGHT);
-    let title_text = o.title.clone().unwrap_or_else(|| "Nyquist diagram".into());
     let discrete = srcs.iter().any(|s| s.discrete());
     let continuous = srcs.iter().any(|s| !s.discrete());
     let gname = match (continuous, discrete) {
@@ -73,9 +96,7 @@ pub(crate) fn render(
         (false, true) => "G(e^jωT)",
         _ => "G",
     };
-
-    // the automatic view: the curve within the view radius, −1 and the unit circle
-    let rad = view_radius(&runs);
+    let rad = view_radius(runs);
     let pts = runs.iter().flat_map(|r| {
         r.real
             .iter()
@@ -88,159 +109,35 @@ pub(crate) fn render(
     let (yabs, _) = extent(xs.iter().map(|p| p.1.abs()).chain([1.0]))
         .map(|(_, hi)| (hi, hi))
         .unwrap_or((1.0, 1.0));
-    let x_auto = padded(xlo, xhi, 0.06);
-    let y_auto = padded(-yabs, yabs, 0.06);
-
-    let mut styles = Styles::new();
-    let colors: Vec<RGBColor> = (0..srcs.len()).map(|i| styles.trace(i)).collect();
-    let mirror: Vec<RGBColor> = (0..srcs.len())
-        .map(|i| {
-            styles.role(
-                format!("mirror mirror-{i}"),
-                style::lighten(TRACE_COLORS[i % TRACE_COLORS.len()], 0.45),
-                Some("3 4"),
-            )
-        })
-        .collect();
-    let entries: Vec<LegendEntry> = srcs
-        .iter()
-        .enumerate()
-        .map(|(i, s)| LegendEntry {
-            color: colors[i],
-            width: style::trace_width(i),
-            shape: None,
-            label: s.label.clone(),
-        })
-        .collect();
-
     let (show_legend, _) = geom::fit(h, srcs.len(), 0, 160)?;
-    let entries = if show_legend { entries } else { Vec::new() };
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
-        root.fill(&style::BACKGROUND).map_err(geom::draw_err)?;
-        title(&root, &mut styles, w, &title_text)?;
-        legend(&root, &mut styles, w, geom::TITLE_BAND, &entries)?;
-        let chart_top = geom::TITLE_BAND + legend_height(entries.len());
-        let area = root.margin(chart_top, 0, 0, 0);
-        let (mut chart, (x0, x1), (y0, y1)) =
-            equal_axes_chart(&area, x_auto, y_auto, &o.x_range, &o.y_range)?;
-        let f = geom::linear_mesh(
-            &mut chart,
-            (x0, x1),
-            (y0, y1),
-            &format!("real axis: Re {gname}"),
-            &format!("imaginary axis: Im {gname}"),
-        )?;
+    Ok(NyquistLayout {
+        w: o.width.unwrap_or(super::DEFAULT_WIDTH),
+        h,
+        title: o.title.clone().unwrap_or_else(|| "Nyquist diagram".into()),
+        gname,
+        rad,
+        x_auto: padded(xlo, xhi, 0.06),
+        y_auto: padded(-yabs, yabs, 0.06),
+        show_legend,
+    })
+}
 
-        // axes through the origin and the unit circle
-        let axc = styles.role("real-axis", (150, 150, 150), None);
-        geom::hline(&root, &f, 0.0, axc, 1)?;
-        let iac = styles.role("imaginary-axis", (150, 150, 150), None);
-        geom::vline(&root, &f, 0.0, iac, 1)?;
-        let uc = styles.role("unit-circle", (120, 120, 120), Some("2 3"));
-        polyline(
-            &root,
-            &f,
-            (0..=360).map(|k| {
-                let a = (k as f64).to_radians();
-                (a.cos(), a.sin())
-            }),
-            uc,
-            1,
-        )?;
+// ---- draw ----
 
-        // mirrors under the curves
-        for (i, run) in runs.iter().enumerate() {
-            polyline(
-                &root,
-                &f,
-                run.real.iter().copied().zip(run.imag.iter().map(|v| -v)),
-                mirror[i],
-                1,
-            )?;
-        }
-        for (i, run) in runs.iter().enumerate() {
-            let pts: Vec<(f64, f64)> = run
-                .real
-                .iter()
-                .copied()
-                .zip(run.imag.iter().copied())
-                .collect();
-            polyline(
-                &root,
-                &f,
-                pts.iter().copied(),
-                colors[i],
-                style::trace_width(i),
-            )?;
-            // arrows (increasing ω) at a third and two thirds of the visible length
-            let ac = styles.role(
-                format!("arrow arrow-{i}"),
-                TRACE_COLORS[i % TRACE_COLORS.len()],
-                None,
-            );
-            let px: Vec<geom::Px> = pts
-                .iter()
-                .map(|(x, y)| f.px(*x, *y))
-                .filter(|p| p.0.is_finite() && p.1.is_finite())
-                .collect();
-            let visible: Vec<usize> = (1..px.len())
-                .filter(|&k| f.contains_px(px[k]) && f.contains_px(px[k - 1]))
-                .collect();
-            let seg = |k: usize| (px[k].0 - px[k - 1].0).hypot(px[k].1 - px[k - 1].1);
-            let total: f64 = visible.iter().map(|&k| seg(k)).sum();
-            if total > 40.0 {
-                let mut acc = 0.0;
-                let mut targets = vec![total / 3.0, 2.0 * total / 3.0];
-                for &k in &visible {
-                    acc += seg(k);
-                    if let Some(&t) = targets.first()
-                        && acc >= t
-                    {
-                        targets.remove(0);
-                        // direction from a few pixels back
-                        let (x, y) = px[k];
-                        let mut j = k - 1;
-                        while j > 0 && (px[j].0 - x).hypot(px[j].1 - y) < 6.0 {
-                            j -= 1;
-                        }
-                        let (dx, dy) = (x - px[j].0, y - px[j].1);
-                        let n = dx.hypot(dy);
-                        if n > 0.0 {
-                            let (ux, uy) = (dx / n, dy / n);
-                            let (l, wd) = (11.0, 5.0);
-                            let tip = (x, y);
-                            let b1 = (x - l * ux - wd * uy, y - l * uy + wd * ux);
-                            let b2 = (x - l * ux + wd * uy, y - l * uy - wd * ux);
-                            let r = |p: geom::Px| (p.0.round() as i32, p.1.round() as i32);
-                            geom::polygon(&root, vec![r(tip), r(b1), r(b2)], ac, 1.0)?;
-                        }
-                    }
-                }
-            }
-        }
-
-        // the critical point
-        let cc = styles.role("critical-point", (200, 0, 0), None);
-        let p = f.px(-1.0, 0.0);
-        marker(&root, &f, p, Shape::Plus, 7, cc, 2)?;
-        marker(&root, &f, p, Shape::Circle, 4, cc, 2)?;
-        if f.contains_px(p) {
-            text(
-                &root,
-                (p.0 - 6.0, p.1 + 6.0),
-                "−1",
-                style::note_font(cc),
-                HPos::Right,
-                VPos::Top,
-            )?;
-        }
-        root.present().map_err(geom::draw_err)?;
-    }
+/// Renders the Nyquist plot of a validated request.
+pub(crate) fn render(
+    r: &FrequencyRequest,
+    o: &PlotOptions,
+    limits: &Limits,
+) -> Result<String, ApiError> {
+    let (srcs, runs) = compute(r, o, limits)?;
+    let l = lay_out(&srcs, &runs, o)?;
+    let mut styles = Styles::new();
+    let svg = draw(&srcs, &runs, &l, o, &mut styles)?;
     let desc = format!(
-        "Nyquist diagram: {gname} for ω ≥ 0 (solid, arrows in the direction of increasing ω) and its mirror for ω ≤ 0 (dotted), the critical point −1 and the unit circle, equal axes, view radius {}. Systems: {}.",
-        num(rad),
+        "Nyquist diagram: {} for ω ≥ 0 (solid, arrows in the direction of increasing ω) and its mirror for ω ≤ 0 (dotted), the critical point −1 and the unit circle, equal axes, view radius {}. Systems: {}.",
+        l.gname,
+        num(l.rad),
         srcs.iter()
             .map(|s| s.label.as_str())
             .collect::<Vec<_>>()
@@ -251,8 +148,175 @@ pub(crate) fn render(
         &styles,
         &Meta {
             kind: "nyquist",
-            title: &title_text,
+            title: &l.title,
             desc: &desc,
         },
     ))
+}
+
+/// Draws the picture: title, legend, the equal-axes chart, the axes and the unit circle,
+/// the mirrors, the curves with their arrows, the critical point.
+fn draw(
+    srcs: &[Source],
+    runs: &[FrequencyResponse],
+    l: &NyquistLayout,
+    o: &PlotOptions,
+    styles: &mut Styles,
+) -> Result<String, ApiError> {
+    let colors: Vec<RGBColor> = (0..srcs.len()).map(|i| styles.trace(i)).collect();
+    let mirror: Vec<RGBColor> = (0..srcs.len())
+        .map(|i| {
+            styles.role(
+                format!("mirror mirror-{i}"),
+                style::lighten(TRACE_COLORS[i % TRACE_COLORS.len()], 0.45),
+                Some("3 4"),
+            )
+        })
+        .collect();
+    let entries: Vec<LegendEntry> = if l.show_legend {
+        srcs.iter()
+            .enumerate()
+            .map(|(i, s)| LegendEntry {
+                color: colors[i],
+                width: style::trace_width(i),
+                shape: None,
+                label: s.label.clone(),
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    geom::svg_picture(l.w, l.h, |root| {
+        title(root, styles, l.w, &l.title)?;
+        legend(root, styles, l.w, geom::TITLE_BAND, &entries)?;
+        let chart_top = geom::TITLE_BAND + legend_height(entries.len());
+        let area = root.margin(chart_top, 0, 0, 0);
+        let (mut chart, (x0, x1), (y0, y1)) =
+            equal_axes_chart(&area, l.x_auto, l.y_auto, &o.x_range, &o.y_range)?;
+        let f = geom::linear_mesh(
+            &mut chart,
+            (x0, x1),
+            (y0, y1),
+            &format!("real axis: Re {}", l.gname),
+            &format!("imaginary axis: Im {}", l.gname),
+        )?;
+        draw_axes(root, &f, styles)?;
+        // mirrors under the curves
+        for (i, run) in runs.iter().enumerate() {
+            polyline(
+                root,
+                &f,
+                run.real.iter().copied().zip(run.imag.iter().map(|v| -v)),
+                mirror[i],
+                1,
+            )?;
+        }
+        for (i, run) in runs.iter().enumerate() {
+            draw_curve(root, &f, run, i, colors[i], styles)?;
+        }
+        draw_critical_point(root, &f, styles)
+    })
+}
+
+/// The axes through the origin and the unit circle.
+fn draw_axes(root: &Area, f: &Frame, styles: &mut Styles) -> Result<(), ApiError> {
+    let axc = styles.role("real-axis", (150, 150, 150), None);
+    geom::hline(root, f, 0.0, axc, 1)?;
+    let iac = styles.role("imaginary-axis", (150, 150, 150), None);
+    geom::vline(root, f, 0.0, iac, 1)?;
+    let uc = styles.role("unit-circle", (120, 120, 120), Some("2 3"));
+    polyline(
+        root,
+        f,
+        (0..=360).map(|k| {
+            let a = (k as f64).to_radians();
+            (a.cos(), a.sin())
+        }),
+        uc,
+        1,
+    )
+}
+
+/// One curve for ω ≥ 0 with arrows (increasing ω) at a third and two thirds of its
+/// visible length.
+fn draw_curve(
+    root: &Area,
+    f: &Frame,
+    run: &FrequencyResponse,
+    i: usize,
+    color: RGBColor,
+    styles: &mut Styles,
+) -> Result<(), ApiError> {
+    let pts: Vec<(f64, f64)> = run
+        .real
+        .iter()
+        .copied()
+        .zip(run.imag.iter().copied())
+        .collect();
+    polyline(root, f, pts.iter().copied(), color, style::trace_width(i))?;
+    let ac = styles.role(
+        format!("arrow arrow-{i}"),
+        TRACE_COLORS[i % TRACE_COLORS.len()],
+        None,
+    );
+    let px: Vec<geom::Px> = pts
+        .iter()
+        .map(|(x, y)| f.px(*x, *y))
+        .filter(|p| p.0.is_finite() && p.1.is_finite())
+        .collect();
+    let visible: Vec<usize> = (1..px.len())
+        .filter(|&k| f.contains_px(px[k]) && f.contains_px(px[k - 1]))
+        .collect();
+    let seg = |k: usize| (px[k].0 - px[k - 1].0).hypot(px[k].1 - px[k - 1].1);
+    let total: f64 = visible.iter().map(|&k| seg(k)).sum();
+    if total <= 40.0 {
+        return Ok(());
+    }
+    let mut acc = 0.0;
+    let mut targets = vec![total / 3.0, 2.0 * total / 3.0];
+    for &k in &visible {
+        acc += seg(k);
+        if let Some(&t) = targets.first()
+            && acc >= t
+        {
+            targets.remove(0);
+            // direction from a few pixels back
+            let (x, y) = px[k];
+            let mut j = k - 1;
+            while j > 0 && (px[j].0 - x).hypot(px[j].1 - y) < 6.0 {
+                j -= 1;
+            }
+            let (dx, dy) = (x - px[j].0, y - px[j].1);
+            let n = dx.hypot(dy);
+            if n > 0.0 {
+                let (ux, uy) = (dx / n, dy / n);
+                let (l, wd) = (11.0, 5.0);
+                let tip = (x, y);
+                let b1 = (x - l * ux - wd * uy, y - l * uy + wd * ux);
+                let b2 = (x - l * ux + wd * uy, y - l * uy - wd * ux);
+                let r = |p: geom::Px| (p.0.round() as i32, p.1.round() as i32);
+                geom::polygon(root, vec![r(tip), r(b1), r(b2)], ac, 1.0)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The critical point −1.
+fn draw_critical_point(root: &Area, f: &Frame, styles: &mut Styles) -> Result<(), ApiError> {
+    let cc = styles.role("critical-point", (200, 0, 0), None);
+    let p = f.px(-1.0, 0.0);
+    marker(root, f, p, Shape::Plus, 7, cc, 2)?;
+    marker(root, f, p, Shape::Circle, 4, cc, 2)?;
+    if f.contains_px(p) {
+        text(
+            root,
+            (p.0 - 6.0, p.1 + 6.0),
+            "−1",
+            style::note_font(cc),
+            HPos::Right,
+            VPos::Top,
+        )?;
+    }
+    Ok(())
 }
