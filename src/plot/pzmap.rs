@@ -6,8 +6,8 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};
 
 use super::geom::{
-    self, Area, Frame, LegendEntry, Shape, equal_axes_chart, extent, legend, legend_height, marker, padded,
-    polyline, text, title,
+    self, Area, Frame, LegendEntry, Shape, equal_axes_chart, extent, legend, legend_height, marker,
+    padded, polyline, text, title,
 };
 use super::style::{self, Meta, Styles, TRACE_COLORS, num};
 use super::{PlotOptions, Source, run_analyze, sources};

@@ -6,8 +6,8 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};
 
 use super::geom::{
-    self, Area, Frame, LegendEntry, Shape, band, extent, footer, footer_height, legend, legend_height,
-    marker, padded, polyline, text, title, user_or,
+    self, Area, Frame, LegendEntry, Shape, band, extent, footer, footer_height, legend,
+    legend_height, marker, padded, polyline, text, title, user_or,
 };
 use super::style::{self, Meta, Styles, TRACE_COLORS, num};
 use super::{PlotOptions, Source, run_step, sources};
