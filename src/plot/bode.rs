@@ -28,6 +28,13 @@ const MAX_PHASE_SPAN: f64 = 1080.0;
 /// Most crossovers marked per system (a delay makes infinitely many).
 const MAX_MARKS: usize = 12;
 
+/// A decade at least this wide (px) gets its 2 and 5 labelled too (plotters labels the
+/// decades only): 45 px from 1 to 2, room for a label like `0.02`.
+const MINOR_LABEL_DECADE_PX: f64 = 150.0;
+
+/// The minor values labelled in a wide decade (× 10^k).
+const MINOR_LABELS: [f64; 2] = [2.0, 5.0];
+
 /// Linear interpolation of `v` over log ω.
 pub(crate) fn interp_log(w: &[f64], v: &[f64], x: f64) -> Option<f64> {
     if w.is_empty() || x.is_nan() || x <= 0.0 {
@@ -277,34 +284,43 @@ fn draw(runs: &[Run], l: &BodeLayout, styles: &mut Styles) -> Result<String, Api
         let chart_top = geom::TITLE_BAND + legend_height(entries.len());
         let (fm, fp) = draw_panes(root, l, chart_top)?;
 
-        // references: 0 dB, −180° + k·360°
+        // references: 0 dB, −180° + k·360° (named after the traces are known)
         geom::hline(root, &fm, 0.0, refc, 1)?;
-        for d in phase_references(runs, l.p) {
-            geom::hline(root, &fp, d, refc, 1)?;
+        let refs = phase_references(runs, l.p);
+        for d in &refs {
+            geom::hline(root, &fp, *d, refc, 1)?;
         }
         draw_nyquist_frequencies(root, &fm, &fp, runs, styles)?;
+        // what a note must not cover: the traces, then the crossover lines and margin bars
+        let mut mag_lines = Vec::new();
+        let mut phase_lines = Vec::new();
         for (i, run) in runs.iter().enumerate() {
             let fr = &run.f;
             let w = || fr.frequencies.iter().copied();
             let width = style::trace_width(i);
-            polyline(
-                root,
-                &fm,
-                w().zip(fr.magnitude_db.iter().copied()),
-                mag_colors[i],
-                width,
-            )?;
-            polyline(
-                root,
-                &fp,
-                w().zip(fr.phase.iter().copied()),
-                phase_colors[i],
-                width,
-            )?;
+            let mag = || w().zip(fr.magnitude_db.iter().copied());
+            let phase = || w().zip(fr.phase.iter().copied());
+            polyline(root, &fm, mag(), mag_colors[i], width)?;
+            polyline(root, &fp, phase(), phase_colors[i], width)?;
+            mag_lines.extend(geom::clip_polyline(&fm, mag().map(|(x, y)| fm.px(x, y))));
+            phase_lines.extend(geom::clip_polyline(&fp, phase().map(|(x, y)| fp.px(x, y))));
         }
+        let mut notes = Vec::new();
         for (i, run) in runs.iter().enumerate() {
-            draw_margins(root, &fm, &fp, run, i, styles)?;
+            let (mut n, bars_m, bars_p) = draw_margins(root, &fm, &fp, run, i, styles)?;
+            notes.append(&mut n);
+            mag_lines.extend(bars_m);
+            phase_lines.extend(bars_p);
         }
+        for n in notes {
+            let (f, lines) = match n.pane {
+                Pane::Magnitude => (&fm, &mag_lines),
+                Pane::Phase => (&fp, &phase_lines),
+            };
+            let at = geom::place_note(f, &n.text, &geom::candidates_beside(f, n.near), lines);
+            geom::draw_note(root, at, &n.text, style::note_font(n.color))?;
+        }
+        name_references(root, &fp, &refs, &phase_lines, refc)?;
         if l.footer_rows > 0 {
             let rows: Vec<_> = runs
                 .iter()
@@ -328,7 +344,6 @@ fn draw_panes(root: &Area, l: &BodeLayout, chart_top: i32) -> Result<(Frame, Fra
     let avail = (l.h as i32 - chart_top - foot).max(100);
     let (upper, lower) = area.split_vertically(avail * 47 / 100);
 
-    let xf = |v: &f64| log_tick(*v);
     let none = |_: &f64| String::new();
     let yf = |v: &f64| tick(*v);
     let mut mag = ChartBuilder::on(&upper)
@@ -359,6 +374,15 @@ fn draw_panes(root: &Area, l: &BodeLayout, chart_top: i32) -> Result<(Frame, Fra
         &mag.plotting_area().get_pixel_range(),
     );
 
+    // both panes span the same pixels horizontally
+    let wide = decade_px(&fm) >= MINOR_LABEL_DECADE_PX;
+    let xf = move |v: &f64| {
+        if wide && !is_decade(*v) {
+            String::new()
+        } else {
+            log_tick(*v)
+        }
+    };
     let mut ph = ChartBuilder::on(&lower)
         .margin(10)
         .margin_right(28)
@@ -386,6 +410,9 @@ fn draw_panes(root: &Area, l: &BodeLayout, chart_top: i32) -> Result<(Frame, Fra
         Axis::linear(p0, p1),
         &ph.plotting_area().get_pixel_range(),
     );
+    if wide {
+        draw_minor_labels(root, &fp)?;
+    }
     // the phase grid in degrees: multiples of 15, 30, 45, 90, 180 or 360
     for d in ticks(p0, p1, 6, &[15.0, 30.0, 45.0, 90.0, 180.0, 360.0, 720.0]) {
         let py = fp.px(x0, d).1;
@@ -407,6 +434,57 @@ fn draw_panes(root: &Area, l: &BodeLayout, chart_top: i32) -> Result<(Frame, Fra
         )?;
     }
     Ok((fm, fp))
+}
+
+/// The width of one decade of a log frequency axis in pixels.
+fn decade_px(f: &Frame) -> f64 {
+    let decades = (f.x.hi / f.x.lo).log10();
+    if decades > 0.0 {
+        (f.right() - f.left()) / decades
+    } else {
+        0.0
+    }
+}
+
+/// `v` is a power of ten.
+fn is_decade(v: f64) -> bool {
+    let e = v.log10();
+    (e - e.round()).abs() < 1e-9
+}
+
+/// The values m·10^k (m in [`MINOR_LABELS`]) inside the axis.
+pub(crate) fn minor_values(lo: f64, hi: f64) -> Vec<f64> {
+    if !(lo > 0.0 && hi > lo && lo.is_finite() && hi.is_finite()) {
+        return Vec::new();
+    }
+    let (k0, k1) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
+    (k0..=k1)
+        .flat_map(|k| MINOR_LABELS.map(|m| m * 10f64.powi(k)))
+        .filter(|v| *v >= lo && *v <= hi)
+        .collect()
+}
+
+/// Labels (and short tick marks) at 2·10^k and 5·10^k under the phase pane, where the
+/// decades are wide enough.
+fn draw_minor_labels(root: &Area, fp: &Frame) -> Result<(), ApiError> {
+    let b = fp.bottom();
+    for v in minor_values(fp.x.lo, fp.x.hi) {
+        let x = fp.px(v, fp.y.lo).0.round() as i32;
+        root.draw(&PathElement::new(
+            vec![(x, b as i32 + 1), (x, b as i32 + 4)],
+            geom::stroke(INK, 1),
+        ))
+        .map_err(geom::draw_err)?;
+        text(
+            root,
+            (f64::from(x), b + 11.0),
+            &log_tick(v),
+            style::tick_font(),
+            HPos::Center,
+            VPos::Top,
+        )?;
+    }
+    Ok(())
 }
 
 /// The Nyquist frequency π/T of each discrete system, across both panes.
@@ -441,7 +519,9 @@ fn draw_nyquist_frequencies(
 
 /// One system's crossovers and margins: every gain crossover (○ on 0 dB and on the
 /// phase) and phase crossover (□), the headline ones with their margin drawn as a bar;
-/// the request's own headline margins labelled.
+/// the request's own headline margins labelled. Returns the labels (placed later, off the
+/// curves) and the lines drawn in the magnitude and the phase pane (pixels).
+#[allow(clippy::type_complexity)]
 fn draw_margins(
     root: &Area,
     fm: &Frame,
@@ -449,8 +529,16 @@ fn draw_margins(
     run: &Run,
     i: usize,
     styles: &mut Styles,
-) -> Result<(), ApiError> {
-    let Some(m) = &run.m else { return Ok(()) };
+) -> Result<(Vec<Note>, Vec<Vec<(i32, i32)>>, Vec<Vec<(i32, i32)>>), ApiError> {
+    let mut notes = Vec::new();
+    let (mut lines_m, mut lines_p) = (Vec::new(), Vec::new());
+    let Some(m) = &run.m else {
+        return Ok((notes, lines_m, lines_p));
+    };
+    let vert = |f: &Frame, x: f64| {
+        let px = f.px(x, f.y.lo).0;
+        geom::clip_polyline(f, [(px, f.top()), (px, f.bottom())])
+    };
     let base = TRACE_COLORS[i % TRACE_COLORS.len()];
     let main = i == 0;
     let fr = &run.f;
@@ -473,6 +561,8 @@ fn draw_margins(
                 vline(root, fm, wc, gcc, 1)?;
                 vline(root, fp, wc, gcc, 1)?;
                 polyline(root, fp, [(wc, refd), (wc, phase)], pmc, 3)?;
+                lines_m.extend(vert(fm, wc));
+                lines_p.extend(vert(fp, wc));
             }
             marker(root, fp, fp.px(wc, phase), Shape::Circle, 3, pmc, 2)?;
             if main && headline {
@@ -480,13 +570,12 @@ fn draw_margins(
                     .delay_margin
                     .map(|d| format!(", DM {} s", num(d)))
                     .unwrap_or_default();
-                geom::label_near(
-                    root,
-                    fp,
-                    fp.px(wc, 0.5 * (refd + phase)),
-                    &format!("PM = {}° at {} rad/s{dm}", num(pmo.value), num(wc)),
-                    style::note_font(pmc),
-                )?;
+                notes.push(Note {
+                    pane: Pane::Phase,
+                    near: fp.px(wc, 0.5 * (refd + phase)),
+                    text: format!("PM = {}° at {} rad/s{dm}", num(pmo.value), num(wc)),
+                    color: pmc,
+                });
             }
         }
     }
@@ -505,6 +594,8 @@ fn draw_margins(
         if headline {
             vline(root, fm, wp, pcc, 1)?;
             vline(root, fp, wp, pcc, 1)?;
+            lines_m.extend(vert(fm, wp));
+            lines_p.extend(vert(fp, wp));
         }
         if let Some(phase) = interp_log(&fr.frequencies, &fr.phase, wp) {
             marker(root, fp, fp.px(wp, phase), Shape::Square, 4, pcc, 2)?;
@@ -514,14 +605,70 @@ fn draw_margins(
         }
         marker(root, fm, fm.px(wp, -g.db), Shape::Square, 3, gmc, 2)?;
         if main && headline {
-            geom::label_near(
-                root,
-                fm,
-                fm.px(wp, -0.5 * g.db),
-                &format!("GM = {} dB at {} rad/s", num(g.db), num(wp)),
-                style::note_font(gmc),
-            )?;
+            notes.push(Note {
+                pane: Pane::Magnitude,
+                near: fm.px(wp, -0.5 * g.db),
+                text: format!("GM = {} dB at {} rad/s", num(g.db), num(wp)),
+                color: gmc,
+            });
         }
+    }
+    Ok((notes, lines_m, lines_p))
+}
+
+/// The two panes of the picture.
+#[derive(Clone, Copy)]
+enum Pane {
+    Magnitude,
+    Phase,
+}
+
+/// A margin's label: its text, the pixel it is about, its pane and colour.
+struct Note {
+    pane: Pane,
+    near: geom::Px,
+    text: String,
+    color: RGBColor,
+}
+
+/// The name of a phase reference line: `−180°`, `−540°`, `+180°` (the line a phase margin
+/// is measured from, −180° + k·360°).
+pub(crate) fn reference_name(d: f64) -> String {
+    let v = d.round() as i64;
+    match v.signum() {
+        -1 => format!("−{}°", -v),
+        1 => format!("+{v}°"),
+        _ => "0°".into(),
+    }
+}
+
+/// Names each phase reference line at one of its ends (right first), above or below it,
+/// where it covers the fewest curve segments.
+fn name_references(
+    root: &Area,
+    fp: &Frame,
+    refs: &[f64],
+    lines: &[Vec<(i32, i32)>],
+    color: RGBColor,
+) -> Result<(), ApiError> {
+    for &d in refs {
+        if !fp.y.contains(d) {
+            continue;
+        }
+        let py = fp.px(fp.x.lo, d).1;
+        let name = reference_name(d);
+        let (r, l) = (fp.right() - 4.0, fp.left() + 4.0);
+        let mid = 0.5 * (fp.left() + fp.right());
+        let candidates = [
+            ((r, py - 2.0), HPos::Right, VPos::Bottom),
+            ((r, py + 2.0), HPos::Right, VPos::Top),
+            ((l, py - 2.0), HPos::Left, VPos::Bottom),
+            ((l, py + 2.0), HPos::Left, VPos::Top),
+            ((mid, py - 2.0), HPos::Center, VPos::Bottom),
+            ((mid, py + 2.0), HPos::Center, VPos::Top),
+        ];
+        let at = geom::place_note(fp, &name, &candidates, lines);
+        geom::draw_note(root, at, &name, style::note_font(color))?;
     }
     Ok(())
 }

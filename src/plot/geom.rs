@@ -668,6 +668,101 @@ pub(crate) fn label_near(
     text(area, (x, y), s, font, h, v)
 }
 
+/// The pixel box `(left, top, right, bottom)` a note-font text takes when drawn at `p`
+/// with anchor `h`/`v` (estimated: 7.6 px a character, 16 px high).
+pub(crate) fn note_box(p: Px, s: &str, h: HPos, v: VPos) -> (f64, f64, f64, f64) {
+    let w = 7.6 * s.chars().count() as f64;
+    let (l, r) = match h {
+        HPos::Left => (p.0, p.0 + w),
+        HPos::Right => (p.0 - w, p.0),
+        HPos::Center => (p.0 - w / 2.0, p.0 + w / 2.0),
+    };
+    let (t, b) = match v {
+        VPos::Top => (p.1, p.1 + 16.0),
+        VPos::Bottom => (p.1 - 16.0, p.1),
+        VPos::Center => (p.1 - 8.0, p.1 + 8.0),
+    };
+    (l, t, r, b)
+}
+
+/// How many segments of the pixel polylines `lines` cross the box (Liang–Barsky).
+pub(crate) fn box_hits(bx: (f64, f64, f64, f64), lines: &[Vec<(i32, i32)>]) -> usize {
+    let (l, t, r, b) = bx;
+    let rect = Frame {
+        x: Axis::linear(0.0, 1.0),
+        y: Axis::linear(0.0, 1.0),
+        p0: (l, b),
+        p1: (r, t),
+    };
+    let px = |q: (i32, i32)| (f64::from(q.0), f64::from(q.1));
+    lines
+        .iter()
+        .flat_map(|run| run.windows(2))
+        .filter(|w| clip_segment(px(w[0]), px(w[1]), &rect).is_some())
+        .count()
+}
+
+/// A place for a note among `candidates` (position and anchor, in order of preference)
+/// whose box lies inside the frame and crosses the fewest segments of `lines` (the
+/// curves it must not cover); the first candidate when none lies inside.
+pub(crate) fn place_note(
+    f: &Frame,
+    s: &str,
+    candidates: &[(Px, HPos, VPos)],
+    lines: &[Vec<(i32, i32)>],
+) -> (Px, HPos, VPos) {
+    let inside = |bx: (f64, f64, f64, f64)| {
+        bx.0 >= f.left() + 2.0
+            && bx.2 <= f.right() - 2.0
+            && bx.1 >= f.top() + 2.0
+            && bx.3 <= f.bottom() - 2.0
+    };
+    let mut best: Option<(usize, usize)> = None;
+    for (k, &(p, h, v)) in candidates.iter().enumerate() {
+        let bx = note_box(p, s, h, v);
+        if !inside(bx) {
+            continue;
+        }
+        let hits = box_hits(bx, lines);
+        if best.is_none_or(|(bh, _)| hits < bh) {
+            best = Some((hits, k));
+        }
+        if hits == 0 {
+            break;
+        }
+    }
+    let k = best.map_or(0, |b| b.1);
+    let (p, h, v) = candidates[k];
+    (p, h, v)
+}
+
+/// Candidate places for a note about pixel `p`: beside it (right, then left, 6 px away),
+/// stepping up and down from its height to the frame's edges.
+pub(crate) fn candidates_beside(f: &Frame, p: Px) -> Vec<(Px, HPos, VPos)> {
+    let mut out = Vec::new();
+    let reach = f.height().max(0.0);
+    let mut dy = 0.0;
+    while dy <= reach {
+        for d in if dy == 0.0 { vec![0.0] } else { vec![-dy, dy] } {
+            out.push(((p.0 + 6.0, p.1 + d), HPos::Left, VPos::Center));
+            out.push(((p.0 - 6.0, p.1 + d), HPos::Right, VPos::Center));
+        }
+        dy += 12.0;
+    }
+    out
+}
+
+/// Draws a note at a place [`place_note`] chose.
+pub(crate) fn draw_note(
+    area: &Area,
+    at: (Px, HPos, VPos),
+    s: &str,
+    font: TextStyle,
+) -> Result<(), ApiError> {
+    let (p, h, v) = at;
+    text(area, p, s, font, h, v)
+}
+
 /// Estimated width in px of a text in the tick/legend font.
 pub(crate) fn text_width(s: &str) -> f64 {
     7.4 * s.chars().count() as f64

@@ -64,6 +64,20 @@ fn stairs(r: &StepResponse) -> Vec<(f64, f64)> {
     out
 }
 
+/// How far below the peak the response must end for the peak to count as an extremum
+/// (relative): the float noise of a plateau is far smaller, a visible overshoot far larger.
+const PEAK_SLACK: f64 = 1e-6;
+
+/// The peak (max |y| at its first time, from the `step` operation) when it is a real
+/// extremum: reached before the horizon's last sample, with |y| lower again at the end.
+/// A response that still rises at the end of the horizon has no peak (its largest value is
+/// only where the horizon cut it): `None`, shown as "—".
+pub(crate) fn real_peak(r: &StepResponse) -> Option<(f64, f64)> {
+    let (pk, tp) = (r.info.peak?, r.info.peak_time?);
+    let (&t_end, &y_end) = (r.t.last()?, r.y.last()?);
+    (tp < t_end && y_end.abs() < pk * (1.0 - PEAK_SLACK)).then_some((pk, tp))
+}
+
 /// One line of the values box.
 fn values_line(r: &StepResponse) -> String {
     if !r.stable {
@@ -74,8 +88,9 @@ fn values_line(r: &StepResponse) -> String {
     let s = |v: Option<f64>| v.map_or("—".to_string(), num);
     parts.push(format!("Tr {} s", s(i.rise_time)));
     parts.push(format!("Ts {} s", s(i.settling_time)));
-    if let (Some(p), Some(t)) = (i.peak, i.peak_time) {
-        parts.push(format!("peak {} at {} s", num(p), num(t)));
+    match real_peak(r) {
+        Some((p, t)) => parts.push(format!("peak {} at {} s", num(p), num(t))),
+        None => parts.push("peak —".into()),
     }
     if let Some(o) = i.overshoot {
         parts.push(format!("OS {} %", num(o)));
@@ -93,14 +108,16 @@ fn describe(src: &Source, r: &StepResponse, tol: f64) -> String {
     }
     let i = &r.info;
     let s = |v: Option<f64>| v.map_or("none".to_string(), num);
+    let peak = match real_peak(r) {
+        Some((p, t)) => format!("peak {} at {} s", num(p), num(t)),
+        None => "no peak (still rising at the end of the horizon)".into(),
+    };
     format!(
-        "{}: rise time {} s, settling time {} s (±{} %), peak {} at {} s, overshoot {} %, steady state {}",
+        "{}: rise time {} s, settling time {} s (±{} %), {peak}, overshoot {} %, steady state {}",
         src.label,
         s(i.rise_time),
         s(i.settling_time),
         num(100.0 * tol),
-        s(i.peak),
-        s(i.peak_time),
         s(i.overshoot),
         s(i.steady_state)
     )
@@ -364,8 +381,8 @@ fn draw_traces(
     Ok(())
 }
 
-/// The rise-time, settling-time and peak markers of every stable response; the request's
-/// own carry their values.
+/// The rise-time, settling-time and peak markers of every stable response (the peak only
+/// when it is a real extremum); the request's own carry their values.
 fn draw_markers(
     root: &Area,
     f: &Frame,
@@ -434,7 +451,7 @@ fn draw_markers(
                 )?;
             }
         }
-        if let (Some(pk), Some(tp)) = (run.info.peak, run.info.peak_time) {
+        if let Some((pk, tp)) = real_peak(run) {
             let sign =
                 value_at(run, tp, s.discrete()).map_or(1.0, |v| if v < 0.0 { -1.0 } else { 1.0 });
             let yp = sign * pk;
