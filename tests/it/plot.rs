@@ -113,7 +113,6 @@ async fn every_plot_is_well_formed_svg_with_its_elements() {
         "steady-state",
         "rise-time",
         "settling-time",
-        "peak",
         "samples-1",
         "legend",
         "info",
@@ -129,6 +128,9 @@ async fn every_plot_is_well_formed_svg_with_its_elements() {
     for want in ["time t (s)", "output y(t)", "Tr = ", "Ts = ", "y∞ = 0.5556"] {
         assert!(t.contains(want), "step lacks text {want}: {t}");
     }
+    // both responses rise without overshoot: no peak marker, "peak —" (issue 20 item 16)
+    assert!(!has(&cls, "peak"), "a monotone rise has no peak: {cls:?}");
+    assert_eq!(t.matches("peak —").count(), 2, "{t}");
     // the values are the step op's
     let step: Value = c
         .post(format!("{base}/v1/step"))
@@ -532,4 +534,206 @@ async fn the_playground_is_served_from_the_binary() {
         "application/problem+json"
     );
     srv.shutdown().await;
+}
+
+// ---- the pictures' content (rendered in-process: plot::render is what both doors run) ----
+
+fn render(kind: pulso::plot::PlotKind, body: Value) -> String {
+    let req = pulso::plot::PlotRequest::from_value(kind, body).unwrap();
+    pulso::plot::render(&req, &pulso::api::Limits::default()).unwrap()
+}
+
+/// A text element's pixel box as the SVG places it: `x`/`y` with `text-anchor` and the
+/// baseline shift plotters writes (`dy` 0.76em: top, 0.5ex: centre, -0.5ex: bottom),
+/// 0.62 em a character (wider than the average sans-serif glyph), 1.2 em high.
+fn text_box(n: roxmltree::Node) -> (f64, f64, f64, f64) {
+    let f = |a: &str| n.attribute(a).unwrap().parse::<f64>().unwrap();
+    let (x, y, size) = (f("x"), f("y"), f("font-size"));
+    let w = 0.62 * size * n.text().unwrap_or("").trim().chars().count() as f64;
+    let h = 1.2 * size;
+    let (l, r) = match n.attribute("text-anchor") {
+        Some("end") => (x - w, x),
+        Some("middle") => (x - w / 2.0, x + w / 2.0),
+        _ => (x, x + w),
+    };
+    let (t, b) = match n.attribute("dy") {
+        Some("0.76em") => (y, y + h),
+        Some("-0.5ex") => (y - h, y),
+        _ => (y - h / 2.0, y + h / 2.0),
+    };
+    (l, t, r, b)
+}
+
+/// The segments of every polyline whose class has `class`.
+fn segments(doc: &roxmltree::Document, class: &str) -> Vec<((f64, f64), (f64, f64))> {
+    let mut out = Vec::new();
+    for n in doc.descendants().filter(|n| {
+        n.has_tag_name("polyline")
+            && n.attribute("class")
+                .is_some_and(|c| c.split_whitespace().any(|x| x == class))
+    }) {
+        let pts: Vec<(f64, f64)> = n
+            .attribute("points")
+            .unwrap()
+            .split_whitespace()
+            .map(|p| {
+                let (a, b) = p.split_once(',').unwrap();
+                (a.parse().unwrap(), b.parse().unwrap())
+            })
+            .collect();
+        out.extend(pts.windows(2).map(|w| (w[0], w[1])));
+    }
+    out
+}
+
+/// Segment a→b meets the box (l, t, r, b) (sampled every half pixel: exact enough here).
+fn crosses(s: ((f64, f64), (f64, f64)), bx: (f64, f64, f64, f64)) -> bool {
+    let ((x0, y0), (x1, y1)) = s;
+    let n = ((x1 - x0).hypot(y1 - y0) * 2.0).ceil().max(1.0) as usize;
+    (0..=n).any(|k| {
+        let t = k as f64 / n as f64;
+        let (x, y) = (x0 + t * (x1 - x0), y0 + t * (y1 - y0));
+        x > bx.0 && x < bx.2 && y > bx.1 && y < bx.3
+    })
+}
+
+fn class_of<'a>(n: &roxmltree::Node<'a, '_>) -> &'a str {
+    n.attribute("class").unwrap_or("")
+}
+
+/// Issue 20 item 17: the margin labels and the reference names lie off every curve; the
+/// −180° + k·360° reference lines are named at their height; a wide decade has its 2 and 5
+/// labelled, a narrow one only its decades.
+#[test]
+fn bode_labels_lie_off_the_curves_and_references_are_named() {
+    use pulso::plot::PlotKind::Bode;
+    let loop3 = json!({"num": [25.0], "den": [1.0, 10.0, 10.0, 10.0]});
+    let cases = [
+        json!({"system": {"expr": G}}),
+        json!({"system": {"expr": G}, "plot": {"c2d": {"ts": 1, "method": "pulse"}}}),
+        json!({"system": loop3, "plot": {"c2d": {"ts": 0.2}}}),
+        json!({"system": loop3, "w_min": 0.5, "w_max": 20}),
+        json!({"system": {"expr": "2/(s*(s+4))"}}),
+    ];
+    for body in cases {
+        let svg = render(Bode, body.clone());
+        let doc = roxmltree::Document::parse(&svg).unwrap();
+        let traces = segments(&doc, "trace");
+        assert!(traces.len() > 100, "{body}");
+        let labels: Vec<_> = doc
+            .descendants()
+            .filter(|n| n.has_tag_name("text"))
+            .filter(|n| {
+                let c = class_of(n);
+                c.contains("gain-margin") || c.contains("phase-margin") || c == "reference"
+            })
+            .collect();
+        assert!(!labels.is_empty(), "{body}");
+        for n in &labels {
+            let bx = text_box(*n);
+            let hit = traces.iter().find(|s| crosses(**s, bx));
+            assert!(
+                hit.is_none(),
+                "{body}: label {:?} at {bx:?} covers the curve segment {hit:?}",
+                n.text()
+            );
+        }
+    }
+
+    // the reference lines of a delay's long phase: −180°, −540°, −900°, each named at its
+    // own height (its name's box touches the line)
+    let svg = render(Bode, json!({"system": {"expr": G}}));
+    let doc = roxmltree::Document::parse(&svg).unwrap();
+    let lines = segments(&doc, "reference");
+    for name in ["−180°", "−540°", "−900°"] {
+        let n = doc
+            .descendants()
+            .find(|n| n.has_tag_name("text") && n.text().map(str::trim) == Some(name))
+            .unwrap_or_else(|| panic!("no reference named {name}"));
+        assert_eq!(class_of(&n), "reference");
+        let (_, t, _, b) = text_box(n);
+        let at_height = lines
+            .iter()
+            .filter(|((_, y0), (_, y1))| (y0 - y1).abs() < 0.5)
+            .any(|((_, y), _)| *y >= t - 4.0 && *y <= b + 4.0);
+        assert!(at_height, "{name} is not next to a reference line");
+    }
+    // the GM of that delay system (the issue's 7.389 dB) is labelled
+    assert!(texts(&doc).contains("GM = 7.389 dB at 1.645 rad/s"));
+
+    // frequency labels: 800 px over 3.6 decades (about 190 px each) labels 2 and 5 too;
+    // 300 px over the same range (about 50 px a decade) the decades only
+    let freq_labels = |svg: &str| -> Vec<String> {
+        let doc = roxmltree::Document::parse(svg).unwrap();
+        let bottom = doc
+            .descendants()
+            .filter(|n| n.has_tag_name("text") && n.attribute("dy") == Some("0.76em"))
+            .filter_map(|n| n.attribute("y").and_then(|y| y.parse::<f64>().ok()))
+            .fold(0.0f64, f64::max);
+        doc.descendants()
+            .filter(|n| n.has_tag_name("text") && n.attribute("dy") == Some("0.76em"))
+            .filter(|n| n.attribute("y").and_then(|y| y.parse::<f64>().ok()) == Some(bottom))
+            .filter_map(|n| n.text().map(|t| t.trim().to_string()))
+            .filter(|t| !t.is_empty() && t.parse::<f64>().is_ok())
+            .collect()
+    };
+    let wide = freq_labels(&render(Bode, json!({"system": loop3})));
+    for want in ["0.2", "0.5", "1", "2", "5", "10", "20", "50", "100"] {
+        assert!(wide.iter().any(|t| t == want), "{want} not in {wide:?}");
+    }
+    let narrow = freq_labels(&render(
+        Bode,
+        json!({"system": loop3, "plot": {"width": 300, "height": 300}}),
+    ));
+    assert!(narrow.iter().all(|t| ["1", "10", "100"].contains(&t.as_str())), "{narrow:?}");
+}
+
+/// Issue 20 item 16: the step plot marks and states a peak only where the response has a
+/// real extremum (its value and time are the step operation's); a response still rising at
+/// the end of the horizon shows "peak —" and no marker.
+#[test]
+fn step_peak_only_when_it_is_an_extremum() {
+    use pulso::api::{Request, Response, execute};
+    use pulso::plot::PlotKind::Step;
+    let limits = pulso::api::Limits::default();
+    let step = |sys: Value| -> pulso::api::step::StepResponse {
+        let req = Request::from_value(pulso::api::Op::Step, json!({ "system": sys })).unwrap();
+        match execute(&req, &limits).unwrap() {
+            Response::Step(r) => r,
+            other => panic!("{other:?}"),
+        }
+    };
+    // underdamped: a real peak (ζ = 0.3, ωn = 2: 1 + e^(−πζ/√(1−ζ²)) = 1.3723 at π/ωd)
+    let sys = json!({"expr": "4/(s^2+1.2*s+4)"});
+    let r = step(sys.clone());
+    let (pk, tp) = (r.info.peak.unwrap(), r.info.peak_time.unwrap());
+    let zeta: f64 = 0.3;
+    let want = 1.0 + (-std::f64::consts::PI * zeta / (1.0 - zeta * zeta).sqrt()).exp();
+    assert!((pk - want).abs() <= 1e-6 * want + 1e-9, "{pk} vs {want}");
+    let wd = 2.0 * (1.0 - zeta * zeta).sqrt();
+    assert!((tp - std::f64::consts::PI / wd).abs() <= 1e-6, "{tp}");
+    let svg = render(Step, json!({ "system": sys }));
+    let doc = roxmltree::Document::parse(&svg).unwrap();
+    assert_eq!(count(&doc, "polygon", "peak-0"), 1);
+    let t = texts(&doc);
+    let num = pulso::plot::style::num;
+    assert!(t.contains(&format!("peak {} at {} s", num(pk), num(tp))), "{t}");
+
+    // critically damped 5/(s+3)^2 and first order 1/(s+1): monotone, the largest value is
+    // the horizon's last sample
+    for sys in [json!({"expr": "5/(s+3)^2"}), json!({"expr": "1/(s+1)"})] {
+        let r = step(sys.clone());
+        assert_eq!(r.info.peak_time, r.t.last().copied(), "{sys}");
+        let svg = render(Step, json!({ "system": sys }));
+        let doc = roxmltree::Document::parse(&svg).unwrap();
+        assert_eq!(count(&doc, "polygon", "peak-0"), 0, "{sys}");
+        let t = texts(&doc);
+        assert!(t.contains("peak —") && !t.contains("peak 0") && !t.contains("peak 1"), "{t}");
+        let desc = doc
+            .descendants()
+            .find(|n| n.has_tag_name("desc"))
+            .and_then(|n| n.text())
+            .unwrap();
+        assert!(desc.contains("no peak (still rising"), "{desc}");
+    }
 }
