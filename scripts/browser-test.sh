@@ -9,6 +9,12 @@
 #     the four plots (inline SVG with their classes);
 #   * for an invalid expression: the service's problem detail next to the input, with its
 #     field pointer and column.
+#   * one horizon: the step table's peaks are the step plot's (4/(s^2+1.2s+4), zoh), and a
+#     response that rises without overshoot shows "—" as its peak, in the table and the plot;
+#   * load to a complete page: chromedriver (WebDriver, driven from Python's standard
+#     library) loads the playground LOADS times on loopback in real time; the median time
+#     from navigation start to data-state="done" (every table and plot filled) must stay
+#     below LOAD_BUDGET_MS (default 1000 ms; printed either way).
 # Then it writes the README screenshots to docs/ (two of the playground, one per plot
 # kind) and prints the size and render time of each plot kind.
 #
@@ -22,12 +28,15 @@ DOCS=${PULSO_DOCS_DIR:-$ROOT/docs}
 CASES=$ROOT/tests/fixtures/public.jsonl
 EXPR='5*exp(-1.3*s)/(s+3)^2'
 BAD_EXPR='5*exp(-1.3*s)/(s+3^2'
+OS_EXPR='4/(s^2+1.2*s+4)'
+LOADS=${LOADS:-5}
+LOAD_BUDGET_MS=${LOAD_BUDGET_MS:-1000}
 
 if [ ! -x "$BIN" ]; then
   echo "browser-test: no binary at $BIN (cargo build --release, or set PULSO_BIN)" >&2
   exit 1
 fi
-if ! command -v chromium >/dev/null 2>&1; then
+if ! command -v chromium >/dev/null 2>&1 || ! command -v chromedriver >/dev/null 2>&1; then
   echo "browser-test: installing chromium"
   apt-get update -qq
   DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver >/dev/null
@@ -36,7 +45,12 @@ mkdir -p "$DOCS"
 
 TMP=$(mktemp -d)
 SERVER_PID=
+DRIVER_PID=
 cleanup() {
+  if [ -n "$DRIVER_PID" ]; then
+    kill "$DRIVER_PID" 2>/dev/null || true
+    wait "$DRIVER_PID" 2>/dev/null || true
+  fi
   if [ -n "$SERVER_PID" ]; then
     kill "$SERVER_PID" 2>/dev/null || true
     wait "$SERVER_PID" 2>/dev/null || true
@@ -100,13 +114,110 @@ grep -qF "<code id=\"display\">$EXPECTED</code>" "$TMP/good.html" \
 for kind in step bode pzmap nyquist; do
   grep -q "class=\"pulso-plot pulso-$kind\"" "$TMP/good.html" || fail "no $kind plot in the DOM"
 done
-for cls in settling-band rise-time peak gain-margin phase-crossover unit-circle critical-point; do
+for cls in settling-band rise-time gain-margin phase-crossover unit-circle critical-point; do
   grep -q "class=\"[^\"]*\\b$cls\\b" "$TMP/good.html" || fail "no element of class $cls in the plots"
 done
 grep -q '<th scope="row">rise time</th><td>[0-9.]* s</td><td>[0-9.]* s</td>' "$TMP/good.html" \
   || fail "the step information table is missing: $(grep -o '<table id="step-info">.\{0,300\}' "$TMP/good.html")"
 grep -q '<th scope="row">gain margin</th><td>[0-9.]* dB</td>' "$TMP/good.html" || fail "the margins table is missing"
 echo "browser-test: ok: the playground shows $EXPECTED, step information, margins and 4 plots"
+
+# 1b. peaks: a monotone rise has none (table and plot); an overshoot's peaks are the same
+# numbers in the table and in the plot (one horizon for both)
+OS="$BASE/?expr=$(urlencode "$OS_EXPR")&ts=0.3&method=zoh&run=1"
+chrome --dump-dom "$OS" >"$TMP/os.html" || fail "chromium could not load $OS"
+grep -q '<body data-state="done"' "$TMP/os.html" || fail "the overshoot page did not finish"
+python3 - "$TMP/good.html" "$TMP/os.html" <<'EOF' || fail "the peaks of the table and the plot (above)"
+import html, re, sys
+def cells(dom, label):
+    m = re.search(r'<th scope="row">' + re.escape(label) + r'</th><td>([^<]*)</td><td>([^<]*)</td>', dom)
+    if not m:
+        sys.exit("no table row " + label)
+    return [html.unescape(c) for c in m.groups()]
+def step_svg(dom):
+    m = re.search(r'<figure[^>]*id="fig-step".*?</figure>', dom, re.S)
+    return m.group(0) if m else sys.exit("no step figure")
+def footer_peaks(svg):
+    return [html.unescape(r) for r in re.findall(r'<text class="info"[^>]*>\s*([^<]*)</text>', svg)]
+good, os_ = open(sys.argv[1]).read(), open(sys.argv[2]).read()
+# monotone: "—" in both columns, no peak marker, "peak —" in both footer rows
+if cells(good, "peak") != ["—", "—"] or cells(good, "peak time") != ["—", "—"]:
+    sys.exit("a monotone rise shows a peak in the table: %s %s" % (cells(good, "peak"), cells(good, "peak time")))
+svg = step_svg(good)
+if re.search(r'class="peak\b', svg):
+    sys.exit("a monotone rise has a peak marker in the plot")
+rows = footer_peaks(svg)
+if len(rows) != 2 or not all("peak —" in r for r in rows):
+    sys.exit("the plot's values do not say 'peak —': %s" % rows)
+# overshoot: the table's peaks are the plot's, for G(s) and G(z)
+rows = footer_peaks(step_svg(os_))
+peaks, times = cells(os_, "peak"), cells(os_, "peak time")
+for i, row in enumerate(rows[:2]):
+    m = re.search(r"peak ([-0-9.e]+) at ([-0-9.e]+) s", row)
+    if not m:
+        sys.exit("plot row %d has no peak: %s" % (i, row))
+    p, t = float(m.group(1)), float(m.group(2))
+    tp, tt = float(peaks[i]), float(times[i].split()[0])
+    if abs(p - tp) > 1e-3 * abs(p) or abs(t - tt) > 1e-3 * max(abs(t), 1):
+        sys.exit("column %d: table peak %s at %s, plot peak %s at %s s" % (i, peaks[i], times[i], p, t))
+print("browser-test: ok: one horizon: table peaks %s at %s = the plot's (%s)" % (peaks, times, " | ".join(rows[:2])))
+EOF
+
+# 1c. load to a complete page, in real time, through WebDriver (chromedriver on loopback)
+DRIVER_PORT=$(free_port)
+chromedriver --port="$DRIVER_PORT" >"$TMP/chromedriver.log" 2>&1 &
+DRIVER_PID=$!
+python3 - "$DRIVER_PORT" "$GOOD" "$LOADS" "$LOAD_BUDGET_MS" "$TMP/profile-wd" <<'EOF' || fail "load to complete (above)"
+import json, statistics, sys, time, urllib.request
+port, url, loads, budget, profile = sys.argv[1], sys.argv[2], int(sys.argv[3]), float(sys.argv[4]), sys.argv[5]
+wd = "http://127.0.0.1:%s" % port
+def call(method, path, body=None):
+    data = None if body is None else json.dumps(body).encode()
+    req = urllib.request.Request(wd + path, data=data, method=method,
+                                 headers={"Content-Type": "application/json"})
+    with urllib.request.urlopen(req, timeout=60) as r:
+        return json.load(r)["value"]
+for _ in range(100):
+    try:
+        call("GET", "/status")
+        break
+    except Exception:
+        time.sleep(0.1)
+caps = {"capabilities": {"alwaysMatch": {"browserName": "chrome", "goog:chromeOptions": {
+    "binary": "/usr/bin/chromium",
+    "args": ["--headless", "--no-sandbox", "--disable-gpu", "--user-data-dir=" + profile,
+             "--window-size=1400,1880", "--no-first-run"]}}}}
+sid = call("POST", "/session", caps)["sessionId"]
+try:
+    def js(script):
+        return call("POST", "/session/%s/execute/sync" % sid, {"script": script, "args": []})
+    times, ready = [], []
+    for i in range(loads + 1):
+        call("POST", "/session/%s/url" % sid, {"url": url})  # returns after the load event
+        deadline = time.time() + 10
+        while js("return document.body.dataset.state") not in ("done", "error"):
+            if time.time() > deadline:
+                sys.exit("the page did not complete within 10 s")
+            time.sleep(0.005)
+        state = js("return document.body.dataset.state")
+        if state != "done":
+            sys.exit("the page ended in state " + state)
+        ms = float(js("return document.body.dataset.completeMs"))
+        dom = js("return performance.getEntriesByType('navigation')[0].domContentLoadedEventEnd")
+        if i > 0:  # the first load warms the browser (profile, cache of the page's files)
+            times.append(ms)
+            ready.append(dom)
+    med = statistics.median(times)
+    print("browser-test: load to complete page (%d loads, real time, loopback): median %.0f ms, min %.0f, max %.0f (skeleton shown at DOM ready, median %.0f ms)"
+          % (len(times), med, min(times), max(times), statistics.median(ready)))
+    if med >= budget:
+        sys.exit("the playground took %.0f ms (median) from load to complete; the budget is %.0f ms" % (med, budget))
+finally:
+    call("DELETE", "/session/%s" % sid)
+EOF
+kill "$DRIVER_PID" 2>/dev/null || true
+wait "$DRIVER_PID" 2>/dev/null || true
+DRIVER_PID=
 
 # 2. an invalid expression: the problem next to the input, with its column
 chrome --dump-dom "$BAD" >"$TMP/bad.html" || fail "chromium could not load $BAD"

@@ -10,8 +10,8 @@
 //!
 //! | kind | body (besides `plot`) | drawn |
 //! |---|---|---|
-//! | `step` | a `step` request | y(t) (discrete: stairs + samples), steady-state line, settling band, rise-time, settling-time and peak markers with their values |
-//! | `bode` | a `frequency` request | magnitude (dB) and phase (deg) over log ω, 0 dB and −180° lines, gain and phase crossovers, GM / PM / DM (from `margins`), ω = π/T for discrete systems |
+//! | `step` | a `step` request | y(t) (discrete: stairs + samples), steady-state line, settling band, rise-time, settling-time and peak markers with their values (the peak only when it is a real extremum, else "peak —") |
+//! | `bode` | a `frequency` request | magnitude (dB) and phase (deg) over log ω (2 and 5 × 10^k labelled where a decade is wide), 0 dB and named −180° + k·360° lines, gain and phase crossovers, GM / PM / DM (from `margins`; labels placed off the curves), ω = π/T for discrete systems |
 //! | `nyquist` | a `frequency` request | G(jω) for ω ≥ 0 with arrows, its mirror (ω ≤ 0), the −1 point, the unit circle; equal axes |
 //! | `pzmap` | an `analyze` request | poles ×, zeros ○ (multiplicities), the unit circle (discrete) or the imaginary axis (continuous), the stable region shaded; equal axes |
 //!

@@ -685,7 +685,12 @@ fn bode_labels_lie_off_the_curves_and_references_are_named() {
         Bode,
         json!({"system": loop3, "plot": {"width": 300, "height": 300}}),
     ));
-    assert!(narrow.iter().all(|t| ["1", "10", "100"].contains(&t.as_str())), "{narrow:?}");
+    assert!(
+        narrow
+            .iter()
+            .all(|t| ["1", "10", "100"].contains(&t.as_str())),
+        "{narrow:?}"
+    );
 }
 
 /// Issue 20 item 16: the step plot marks and states a peak only where the response has a
@@ -717,7 +722,10 @@ fn step_peak_only_when_it_is_an_extremum() {
     assert_eq!(count(&doc, "polygon", "peak-0"), 1);
     let t = texts(&doc);
     let num = pulso::plot::style::num;
-    assert!(t.contains(&format!("peak {} at {} s", num(pk), num(tp))), "{t}");
+    assert!(
+        t.contains(&format!("peak {} at {} s", num(pk), num(tp))),
+        "{t}"
+    );
 
     // critically damped 5/(s+3)^2 and first order 1/(s+1): monotone, the largest value is
     // the horizon's last sample
@@ -728,7 +736,10 @@ fn step_peak_only_when_it_is_an_extremum() {
         let doc = roxmltree::Document::parse(&svg).unwrap();
         assert_eq!(count(&doc, "polygon", "peak-0"), 0, "{sys}");
         let t = texts(&doc);
-        assert!(t.contains("peak —") && !t.contains("peak 0") && !t.contains("peak 1"), "{t}");
+        assert!(
+            t.contains("peak —") && !t.contains("peak 0") && !t.contains("peak 1"),
+            "{t}"
+        );
         let desc = doc
             .descendants()
             .find(|n| n.has_tag_name("desc"))

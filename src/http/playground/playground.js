@@ -153,11 +153,23 @@
     }
   }
 
+  // The peak is shown only when it is a real extremum: reached before the horizon's last
+  // sample, with |y| lower again at the end (the plot's rule, src/plot/step.rs real_peak).
+  // A response still rising at the end of the horizon has no peak: "—".
+  const PEAK_SLACK = 1e-6;
+  function realPeak(r) {
+    const pk = r.info.peak, tp = r.info.peak_time;
+    if (pk === null || pk === undefined || tp === null || tp === undefined || !r.t.length) return false;
+    const tEnd = r.t[r.t.length - 1], yEnd = r.y[r.y.length - 1];
+    return tp < tEnd && Math.abs(yEnd) < pk * (1 - PEAK_SLACK);
+  }
+
   function stepRows(c, d) {
     const f = (r, k, unit, none) => {
       if (r instanceof Problem) return "error: " + r.message;
       if (!r) return "…";
       if (!r.stable) return "unstable";
+      if ((k === "peak" || k === "peak_time") && !realPeak(r)) return "—";
       const v = num(r.info[k]);
       return v === null ? none : v + unit;
     };
@@ -238,82 +250,97 @@
     history.replaceState(null, "", "?" + q.toString());
   }
 
+  // Everything that needs only the form starts at once (the continuous step, margins and
+  // analysis, the step, Bode and Nyquist plots, which discretise themselves); what needs
+  // G(z) starts when /v1/c2d answers. Each part is shown as soon as it arrives.
   async function run() {
     const gen = ++generation;
     clearErrors();
     const f = readForm();
     syncUrl(f);
     document.body.dataset.state = "running";
+    delete document.body.dataset.completeMs;
     text($("status"), "Asking the service…");
     // the sample time goes to the service as typed: it answers for a bad one
     const tsNum = Number(f.tsText);
     const ts = f.tsText !== "" && isFinite(tsNum) ? tsNum : f.tsText;
     const cont = { expr: f.expr };
-    let d;
-    try {
-      d = await post("/v1/c2d", { system: cont, ts: ts, method: f.method });
-    } catch (e) {
-      if (gen !== generation) return;
-      if (!(e instanceof Problem)) throw e;
-      showProblem(e);
-      $("result").hidden = true;
-      document.body.dataset.state = "error";
-      text($("status"), "The service rejected the input: " + (e.body.detail || e.message));
-      return;
-    }
-    if (gen !== generation) return;
-    const sys = d.system;
-    text($("display"), sys.display);
-    text($("method-name"), "(" + d.method + ", T = " + num(sys.ts) + " s)");
-    text($("poles"), roots(sys.poles));
-    text($("zeros"), roots(sys.zeros));
+    const current = () => gen === generation;
+    const settle = (p) => p.then((v) => v, (e) => (e instanceof Problem ? e : new Problem("?", 0, { detail: String(e) })));
+
+    // the page's skeleton right away: placeholders where answers will go
+    text($("display"), "…");
+    text($("method-name"), "");
+    for (const id of ["poles", "zeros", "delay"]) text($(id), "…");
     text($("display-c"), f.expr);
-    text($("delay"), sys.delay ? sys.delay + " sample" + (sys.delay === 1 ? "" : "s") + " (z^-" + sys.delay + ")" : "none");
-    const wl = $("warnings");
-    wl.textContent = "";
-    for (const w of d.warnings || []) {
-      const li = document.createElement("li");
-      li.textContent = w.message;
-      wl.appendChild(li);
-    }
-    fillTable("step-info", stepRows(null, null));
-    fillTable("margins", marginRows(null, null));
+    $("warnings").textContent = "";
+    let sc = null, sd = null, mc = null, md = null;
+    const tables = () => {
+      fillTable("step-info", stepRows(sc, sd));
+      fillTable("margins", marginRows(mc, md));
+    };
+    tables();
     for (const k of PLOTS) {
       $("fig-" + k).querySelector(".svg").textContent = "";
       $("fig-" + k).dataset.state = "running";
     }
     $("result").hidden = false;
 
+    const c2d = settle(post("/v1/c2d", { system: cont, ts: ts, method: f.method }));
     const size = only ? { width: 800, height: 500 } : {};
     const overlay = { c2d: { ts: ts, method: f.method }, ...size };
-    const settle = (p) => p.then((v) => v, (e) => (e instanceof Problem ? e : new Problem("?", 0, { detail: String(e) })));
-    const jobs = {
-      stepC: settle(post("/v1/step", { system: cont })),
-      stepD: settle(post("/v1/step", { system: sys })),
-      marC: settle(post("/v1/margins", { system: cont })),
-      marD: settle(post("/v1/margins", { system: sys })),
-      anaC: settle(post("/v1/analyze", { system: cont })),
-    };
-    jobs.anaC.then((a) => {
-      if (gen === generation) text($("display-c"), a instanceof Problem ? f.expr : a.system.display);
-    });
+    const wanted = only ? [only] : PLOTS;
+    const plot = (k, body) =>
+      settle(post("/v1/plot/" + k, body)).then((v) => { if (current()) showPlot(k, v); });
     const plotBodies = {
       step: { system: cont, plot: { ...overlay, title: "Step response" } },
       bode: { system: cont, plot: { ...overlay, title: "Bode diagram" } },
-      pzmap: { system: sys, plot: { ...size, title: "Pole-zero map of G(z)" } },
       nyquist: { system: cont, plot: { ...overlay, title: "Nyquist diagram" } },
     };
-    const wanted = only ? [only] : PLOTS;
-    const plotDone = wanted.map((k) =>
-      settle(post("/v1/plot/" + k, plotBodies[k])).then((v) => {
-        if (gen === generation) showPlot(k, v);
-      }));
-    const [sc, sd, mc, md] = await Promise.all([jobs.stepC, jobs.stepD, jobs.marC, jobs.marD]);
-    if (gen !== generation) return;
-    fillTable("step-info", stepRows(sc, sd));
-    fillTable("margins", marginRows(mc, md));
-    await Promise.all(plotDone);
-    if (gen !== generation) return;
+    const parts = wanted.filter((k) => k !== "pzmap").map((k) => plot(k, plotBodies[k]));
+    const stepC = settle(post("/v1/step", { system: cont }));
+    parts.push(stepC.then((r) => { if (current()) { sc = r; tables(); } }));
+    parts.push(settle(post("/v1/margins", { system: cont })).then((r) => { if (current()) { mc = r; tables(); } }));
+    settle(post("/v1/analyze", { system: cont })).then((a) => {
+      if (current() && !(a instanceof Problem)) text($("display-c"), a.system.display);
+    });
+
+    const d = await c2d;
+    if (!current()) return;
+    if (d instanceof Problem) {
+      showProblem(d);
+      $("result").hidden = true;
+      document.body.dataset.state = "error";
+      text($("status"), "The service rejected the input: " + (d.body.detail || d.message));
+      return;
+    }
+    const sys = d.system;
+    text($("display"), sys.display);
+    text($("method-name"), "(" + d.method + ", T = " + num(sys.ts) + " s)");
+    text($("poles"), roots(sys.poles));
+    text($("zeros"), roots(sys.zeros));
+    text($("delay"), sys.delay ? sys.delay + " sample" + (sys.delay === 1 ? "" : "s") + " (z^-" + sys.delay + ")" : "none");
+    for (const w of d.warnings || []) {
+      const li = document.createElement("li");
+      li.textContent = w.message;
+      $("warnings").appendChild(li);
+    }
+    if (wanted.includes("pzmap")) {
+      parts.push(plot("pzmap", { system: sys, plot: { ...size, title: "Pole-zero map of G(z)" } }));
+    }
+    parts.push(settle(post("/v1/margins", { system: sys })).then((r) => { if (current()) { md = r; tables(); } }));
+    // one horizon for the table and the plot: G(z) on G(s)'s horizon, as the step plot
+    // draws its c2d overlay
+    parts.push(stepC.then((c) => {
+      const body = { system: sys };
+      if (!(c instanceof Problem) && c.t.length) body.t_final = c.t[c.t.length - 1];
+      return settle(post("/v1/step", body));
+    }).then((r) => { if (current()) { sd = r; tables(); } }));
+
+    await Promise.all(parts);
+    if (!current()) return;
+    const ms = Math.round(performance.now());
+    document.body.dataset.completeMs = String(ms);
     document.body.dataset.state = "done";
     text($("status"), "Done: " + sys.display);
   }
