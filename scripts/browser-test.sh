@@ -138,7 +138,7 @@ def step_svg(dom):
     m = re.search(r'<figure[^>]*id="fig-step".*?</figure>', dom, re.S)
     return m.group(0) if m else sys.exit("no step figure")
 def footer_peaks(svg):
-    return [html.unescape(r) for r in re.findall(r'<text class="info"[^>]*>\s*([^<]*)</text>', svg)]
+    return [html.unescape(r).strip() for r in re.findall(r'<text class="info"[^>]*>\s*([^<]*)</text>', svg)]
 good, os_ = open(sys.argv[1]).read(), open(sys.argv[2]).read()
 # monotone: "—" in both columns, no peak marker, "peak —" in both footer rows
 if cells(good, "peak") != ["—", "—"] or cells(good, "peak time") != ["—", "—"]:
