@@ -100,88 +100,16 @@ pub const MAX_NYQUIST_TURNS: f64 = 20_000.0;
 /// Largest folded degree (order + discrete delay) handled exactly for discrete loops.
 pub const MAX_FOLDED_DEGREE: usize = 400;
 
-/// Computes the margins of the open loop `l` (see the module documentation).
+/// Computes the margins of the open loop `l` (see the module documentation): the loop is
+/// checked, its crossings found, each crossing turned into a margin, and the headline
+/// margins chosen.
 pub fn margins(l: &Tf) -> Result<Margins, CoreError> {
-    if !l.is_proper() {
-        return Err(CoreError::invalid(format!(
-            "the loop is improper (numerator degree {} > denominator degree {}); margins need a proper open loop",
-            l.num().degree(),
-            l.den().degree()
-        )));
-    }
-    if l.num().is_zero() {
-        return Err(CoreError::invalid(
-            "the open loop is zero; margins are undefined",
-        ));
-    }
+    check_loop(l)?;
     let tb = l.timebase();
     let cont_delay = !tb.is_discrete() && l.delay() > 0.0;
-    if cont_delay && !l.is_strictly_proper() {
-        return Err(CoreError::invalid(
-            "a continuous loop with a delay must be strictly proper (its Nyquist curve must end at 0)",
-        ));
-    }
-    if tb.is_discrete() && l.order() + l.delay_samples() > MAX_FOLDED_DEGREE {
-        return Err(CoreError::not_computable(format!(
-            "order plus delay ({} samples) exceed {MAX_FOLDED_DEGREE}; margins of such a long discrete delay are not computed",
-            l.delay_samples()
-        )));
-    }
-    let eval = |w: f64| l.freq_response(w);
     let wgc = magnitude_crossings(l, 1.0, false)?;
-    let mut wpc = if cont_delay {
-        delayed_phase_crossings(l, &wgc)?
-    } else {
-        rational_phase_crossings(l)?
-    };
-    // w = 0 and (discrete) w = pi/T
-    let mut gms: Vec<GainMargin> = Vec::new();
-    if let Some(l0) = l.dc_gain()
-        && l0 < 0.0
-    {
-        gms.push(gm_at(0.0, l0.abs()));
-    }
-    if let Timebase::Discrete(t) = tb {
-        let m1 = C64::new(-1.0, 0.0);
-        let d = l.den().eval_c(m1);
-        if d.norm() != 0.0 {
-            let sign = if l.delay_samples().is_multiple_of(2) {
-                1.0
-            } else {
-                -1.0
-            };
-            let v = l.num().eval(-1.0) / l.den().eval(-1.0) * sign;
-            if v < 0.0 && v.is_finite() {
-                let nyq = std::f64::consts::PI / t.get();
-                wpc.retain(|&w| (w - nyq).abs() > 1e-9 * nyq);
-                gms.push(gm_at(nyq, v.abs()));
-            }
-        }
-    }
-    for &w in &wpc {
-        let v = eval(w);
-        gms.push(gm_at(w, v.norm()));
-    }
-    gms.sort_by(|a, b| a.frequency.total_cmp(&b.frequency));
-    let mut pms = Vec::new();
-    let mut dms = Vec::new();
-    for &w in &wgc {
-        let v = eval(w);
-        let deg = v.arg().to_degrees().rem_euclid(360.0);
-        let mut pm = deg - 180.0;
-        if pm >= 180.0 {
-            pm -= 360.0;
-        }
-        pms.push(PhaseMargin {
-            value: pm,
-            frequency: w,
-        });
-        let pmp = if pm >= 0.0 { pm } else { pm + 360.0 };
-        dms.push(DelayMargin {
-            value: pmp.to_radians() / w,
-            frequency: w,
-        });
-    }
+    let gms = gain_margins(l, &wgc, cont_delay)?;
+    let (pms, dms) = phase_and_delay_margins(l, &wgc);
     let head_gm = gms
         .iter()
         .min_by(|a, b| {
@@ -231,6 +159,105 @@ pub fn margins(l: &Tf) -> Result<Margins, CoreError> {
         phase_margins: pms,
         delay_margins: dms,
     })
+}
+
+/// The loops whose margins are defined and computed: proper, not zero, strictly proper
+/// when continuous with a delay, and not too long a discrete delay.
+fn check_loop(l: &Tf) -> Result<(), CoreError> {
+    if !l.is_proper() {
+        return Err(CoreError::invalid(format!(
+            "the loop is improper (numerator degree {} > denominator degree {}); margins need a proper open loop",
+            l.num().degree(),
+            l.den().degree()
+        )));
+    }
+    if l.num().is_zero() {
+        return Err(CoreError::invalid(
+            "the open loop is zero; margins are undefined",
+        ));
+    }
+    let tb = l.timebase();
+    if !tb.is_discrete() && l.delay() > 0.0 && !l.is_strictly_proper() {
+        return Err(CoreError::invalid(
+            "a continuous loop with a delay must be strictly proper (its Nyquist curve must end at 0)",
+        ));
+    }
+    if tb.is_discrete() && l.order() + l.delay_samples() > MAX_FOLDED_DEGREE {
+        return Err(CoreError::not_computable(format!(
+            "order plus delay ({} samples) exceed {MAX_FOLDED_DEGREE}; margins of such a long discrete delay are not computed",
+            l.delay_samples()
+        )));
+    }
+    Ok(())
+}
+
+/// Relative distance below which a phase crossover found by the search is the Nyquist
+/// frequency π/T itself (kept once, from its exact value).
+const SAME_FREQUENCY_REL: f64 = 1e-9;
+
+/// The gain margins 1/|L| at every phase crossover (L real and negative), by frequency:
+/// w = 0 when L(0) < 0, discrete w = π/T when L(−1) < 0 (exact, from the coefficients), and
+/// the crossings of the rational or delayed phase.
+fn gain_margins(l: &Tf, wgc: &[f64], cont_delay: bool) -> Result<Vec<GainMargin>, CoreError> {
+    let mut wpc = if cont_delay {
+        delayed_phase_crossings(l, wgc)?
+    } else {
+        rational_phase_crossings(l)?
+    };
+    let mut gms: Vec<GainMargin> = Vec::new();
+    if let Some(l0) = l.dc_gain()
+        && l0 < 0.0
+    {
+        gms.push(gm_at(0.0, l0.abs()));
+    }
+    if let Timebase::Discrete(t) = l.timebase() {
+        let m1 = C64::new(-1.0, 0.0);
+        let d = l.den().eval_c(m1);
+        if d.norm() != 0.0 {
+            // z^-N at z = -1 is (-1)^N
+            let sign = if l.delay_samples().is_multiple_of(2) {
+                1.0
+            } else {
+                -1.0
+            };
+            let v = l.num().eval(-1.0) / l.den().eval(-1.0) * sign;
+            if v < 0.0 && v.is_finite() {
+                let nyq = std::f64::consts::PI / t.get();
+                wpc.retain(|&w| (w - nyq).abs() > SAME_FREQUENCY_REL * nyq);
+                gms.push(gm_at(nyq, v.abs()));
+            }
+        }
+    }
+    for &w in &wpc {
+        gms.push(gm_at(w, l.freq_response(w).norm()));
+    }
+    gms.sort_by(|a, b| a.frequency.total_cmp(&b.frequency));
+    Ok(gms)
+}
+
+/// The phase margin (180° + arg L, wrapped to (−180°, 180°]) and the delay margin
+/// (the positive phase margin in radians over w) at every gain crossover.
+fn phase_and_delay_margins(l: &Tf, wgc: &[f64]) -> (Vec<PhaseMargin>, Vec<DelayMargin>) {
+    wgc.iter()
+        .map(|&w| {
+            let deg = l.freq_response(w).arg().to_degrees().rem_euclid(360.0);
+            let mut pm = deg - 180.0;
+            if pm >= 180.0 {
+                pm -= 360.0;
+            }
+            let pmp = if pm >= 0.0 { pm } else { pm + 360.0 };
+            (
+                PhaseMargin {
+                    value: pm,
+                    frequency: w,
+                },
+                DelayMargin {
+                    value: pmp.to_radians() / w,
+                    frequency: w,
+                },
+            )
+        })
+        .unzip()
 }
 
 fn gm_at(w: f64, mag: f64) -> GainMargin {
