@@ -42,7 +42,8 @@
 
 use crate::core::freqresp::{auto_grid, log_grid};
 use crate::core::interconnect::minreal;
-use crate::core::poly::Poly;
+use crate::core::poly::{Poly, monic_from_roots};
+use crate::core::roots::single_linkage;
 use crate::core::system::display::format_sig;
 use crate::core::system::{Tf, Timebase};
 use crate::core::{C64, CoreError};
@@ -416,8 +417,7 @@ pub fn backward_error(p: &Poly, q: C64) -> f64 {
     if v == 0.0 {
         return 0.0;
     }
-    let r = q.norm();
-    let bound = p.coeffs().iter().fold(0.0, |acc, &c| acc * r + c.abs());
+    let bound = p.abs_horner_bound(q.norm());
     if bound == 0.0 {
         f64::INFINITY
     } else {
@@ -442,38 +442,10 @@ pub fn coefficients_close(p: &Poly, q: &Poly, rel: f64, abs: f64) -> bool {
 /// with `|p_i - p_j| <= 2 sqrt(rel) max(|p_i|, |p_j|)` (a perturbation `rel` of the
 /// coefficients moves an m-fold root by about `rel^(1/m)`). Returns a group label per root.
 fn root_groups(roots: &[C64], rel: f64) -> Vec<usize> {
-    let n = roots.len();
-    let mut label: Vec<usize> = (0..n).collect();
     let reach = 2.0 * rel.sqrt();
-    for i in 0..n {
-        for j in (i + 1)..n {
-            if (roots[i] - roots[j]).norm() <= reach * roots[i].norm().max(roots[j].norm()) {
-                let (a, b) = (label[i], label[j]);
-                if a != b {
-                    for l in label.iter_mut() {
-                        if *l == b {
-                            *l = a;
-                        }
-                    }
-                }
-            }
-        }
-    }
-    label
-}
-
-/// The monic complex polynomial with the given roots (coefficients highest power first).
-fn monic_from_roots(roots: &[C64]) -> Vec<C64> {
-    let mut c = vec![C64::new(1.0, 0.0)];
-    for r in roots {
-        let mut next = vec![C64::new(0.0, 0.0); c.len() + 1];
-        for (k, &a) in c.iter().enumerate() {
-            next[k] += a;
-            next[k + 1] -= a * r;
-        }
-        c = next;
-    }
-    c
+    single_linkage(roots, |a, b| {
+        (a - b).norm() <= reach * a.norm().max(b.norm())
+    })
 }
 
 /// The pairs of an optimal assignment of `cand` (roots of `q`) to `reference` (roots of

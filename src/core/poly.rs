@@ -293,14 +293,46 @@ impl Poly {
     }
 }
 
-/// Complex polynomial evaluation with coefficients highest power first.
-pub fn eval_complex_coeffs(c: &[C64], x: C64) -> C64 {
-    c.iter().fold(C64::new(0.0, 0.0), |acc, &v| acc * x + v)
+/// The monic complex polynomial `prod_i (x - z_i)`, coefficients highest power first, in
+/// complex arithmetic (no pairing of conjugates, unlike [`Poly::from_roots`]: it serves to
+/// compare root sets coefficient by coefficient).
+pub fn monic_from_roots(roots: &[C64]) -> Vec<C64> {
+    let mut acc = vec![C64::new(1.0, 0.0)];
+    for &r in roots {
+        acc.push(C64::new(0.0, 0.0));
+        for k in (1..acc.len()).rev() {
+            let prev = acc[k - 1];
+            acc[k] -= r * prev;
+        }
+    }
+    acc
+}
+
+impl Poly {
+    /// `sum_i |c_i| r^(n-i)` by Horner's rule: `|p|` evaluated with absolute coefficients at
+    /// modulus `r`. Times eps, the typical rounding error of evaluating `p` at a point of
+    /// modulus `r` (Higham, *Accuracy and Stability of Numerical Algorithms*, §5.1; the worst
+    /// case is `2n` times that).
+    pub fn abs_horner_bound(&self, r: f64) -> f64 {
+        self.c.iter().fold(0.0, |acc, &c| acc * r + c.abs())
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn monic_product_and_horner_bound_match_hand_values() {
+        // (x - 1)(x - 2i) = x^2 - (1 + 2i) x + 2i
+        let c = monic_from_roots(&[C64::new(1.0, 0.0), C64::new(0.0, 2.0)]);
+        assert_eq!(
+            c,
+            vec![C64::new(1.0, 0.0), C64::new(-1.0, -2.0), C64::new(0.0, 2.0)]
+        );
+        // |1| 2^2 + |-3| 2 + |2| = 12
+        assert_eq!(Poly::new(vec![1.0, -3.0, 2.0]).abs_horner_bound(2.0), 12.0);
+    }
 
     #[test]
     fn arithmetic_matches_hand_values() {

@@ -9,7 +9,7 @@
 
 use super::C64;
 use super::linalg::{self, LinalgError, Mat};
-use super::poly::Poly;
+use super::poly::{Poly, monic_from_roots};
 
 /// Roots of `p`, with multiplicity (exact zeros first, then the rest unordered).
 /// The zero polynomial and constants have no roots.
@@ -59,16 +59,8 @@ pub fn roots(p: &Poly) -> Result<Vec<C64>, LinalgError> {
 fn backward_error(p: &Poly, z: &[C64]) -> f64 {
     let c = p.coeffs();
     let floor = f64::EPSILON * p.max_abs();
-    // prod (x - z_i), highest power first, in complex arithmetic
-    let mut acc = vec![C64::new(1.0, 0.0)];
-    for &r in z {
-        acc.push(C64::new(0.0, 0.0));
-        for k in (1..acc.len()).rev() {
-            let prev = acc[k - 1];
-            acc[k] -= r * prev;
-        }
-    }
-    acc.iter()
+    monic_from_roots(z)
+        .iter()
         .zip(c)
         .map(|(r, &ck)| ((r * c[0]).re - ck).abs() / (ck.abs() + floor))
         .fold(0.0, f64::max)
@@ -148,34 +140,57 @@ fn push_root(out: &mut Vec<C64>, z: C64, with_conjugate: bool) {
     }
 }
 
-/// Single-linkage clusters (distance <= rel max(1,|z|)) with their means.
-fn clusters_of(z: &[C64], rel: f64) -> Vec<(Vec<C64>, C64)> {
-    let n = z.len();
-    let mut label: Vec<usize> = (0..n).collect();
-    let mut changed = true;
-    while changed {
-        changed = false;
-        for i in 0..n {
-            for j in (i + 1)..n {
-                let scale = 1f64.max(z[i].norm()).max(z[j].norm());
-                if (z[i] - z[j]).norm() <= rel * scale && label[i] != label[j] {
-                    let l = label[i].min(label[j]);
-                    label[i] = l;
-                    label[j] = l;
-                    changed = true;
+/// Single-linkage clustering: the partition of `points` into the connected components of
+/// the graph whose edges are the pairs with `linked(z_i, z_j)` (union-find with path halving).
+/// Returns one label per point; points share a label exactly when they are in one component.
+pub fn single_linkage(points: &[C64], linked: impl Fn(C64, C64) -> bool) -> Vec<usize> {
+    let n = points.len();
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn find(parent: &mut [usize], i: usize) -> usize {
+        let mut i = i;
+        while parent[i] != i {
+            parent[i] = parent[parent[i]];
+            i = parent[i];
+        }
+        i
+    }
+    for i in 0..n {
+        for j in (i + 1)..n {
+            if linked(points[i], points[j]) {
+                let (a, b) = (find(&mut parent, i), find(&mut parent, j));
+                if a != b {
+                    parent[b] = a;
                 }
             }
         }
     }
+    (0..n).map(|i| find(&mut parent, i)).collect()
+}
+
+/// Linked when `|a - b| <= rel max(1, |a|, |b|)`: a relative distance with an absolute floor
+/// of `rel` near the origin.
+fn near(rel: f64) -> impl Fn(C64, C64) -> bool {
+    move |a, b| (a - b).norm() <= rel * 1f64.max(a.norm()).max(b.norm())
+}
+
+/// The members of each cluster of [`single_linkage`] labels, in order of first appearance
+/// (members in input order).
+fn groups(points: &[C64], labels: &[usize]) -> Vec<Vec<C64>> {
     let mut out: Vec<(usize, Vec<C64>)> = Vec::new();
-    for i in 0..n {
-        match out.iter_mut().find(|g| g.0 == label[i]) {
-            Some(g) => g.1.push(z[i]),
-            None => out.push((label[i], vec![z[i]])),
+    for (&z, &l) in points.iter().zip(labels) {
+        match out.iter_mut().find(|g| g.0 == l) {
+            Some(g) => g.1.push(z),
+            None => out.push((l, vec![z])),
         }
     }
-    out.into_iter()
-        .map(|(_, members)| {
+    out.into_iter().map(|(_, m)| m).collect()
+}
+
+/// Clusters of estimates at relative distance `rel` ([`near`]) with their means.
+fn clusters_of(z: &[C64], rel: f64) -> Vec<(Vec<C64>, C64)> {
+    groups(z, &single_linkage(z, near(rel)))
+        .into_iter()
+        .map(|members| {
             let mut c = members.iter().sum::<C64>() / members.len() as f64;
             // a cluster that contains conjugate pairs only is centred on the real axis
             let conj_closed = members
@@ -204,8 +219,7 @@ fn multiple_root(p: &Poly, c: C64, m: usize) -> Option<C64> {
         polish_complex(q, &dq, c)
     };
     for d in &derivs {
-        let abs_coeffs = Poly::new(d.coeffs().iter().map(|v| v.abs()).collect::<Vec<_>>());
-        let bound = abs_coeffs.eval(x.norm()) * f64::EPSILON * 1e3 * (p.degree() as f64);
+        let bound = d.abs_horner_bound(x.norm()) * f64::EPSILON * 1e3 * (p.degree() as f64);
         if d.eval_c(x).norm() > bound {
             return None;
         }
@@ -220,7 +234,7 @@ const NEWTON_STEPS: usize = 8;
 /// Stability*, §5.1). Below it the value of `p` is noise, and a Newton step would move an
 /// ill-conditioned root at random instead of improving it.
 fn horner_noise(p: &Poly, r: f64) -> f64 {
-    f64::EPSILON * p.coeffs().iter().fold(0.0, |acc, &c| acc * r + c.abs())
+    f64::EPSILON * p.abs_horner_bound(r)
 }
 
 fn polish_real(p: &Poly, dp: &Poly, x0: f64) -> f64 {
@@ -294,42 +308,11 @@ pub fn sort_roots(r: &mut [C64]) {
 /// the cluster mean (the mean of a perturbed multiple root is far more accurate than any of
 /// its members). Clusters keep conjugate symmetry because the input has it.
 pub fn cluster_roots(r: &[C64], rel: f64) -> Vec<(C64, usize)> {
-    let n = r.len();
-    let mut label: Vec<usize> = (0..n).collect();
-    fn find(label: &mut [usize], i: usize) -> usize {
-        let mut i = i;
-        while label[i] != i {
-            label[i] = label[label[i]];
-            i = label[i];
-        }
-        i
-    }
-    for i in 0..n {
-        for j in (i + 1)..n {
-            let scale = 1f64.max(r[i].norm()).max(r[j].norm());
-            if (r[i] - r[j]).norm() <= rel * scale {
-                let (a, b) = (find(&mut label, i), find(&mut label, j));
-                if a != b {
-                    label[b] = a;
-                }
-            }
-        }
-    }
-    let mut groups: Vec<(usize, C64, usize)> = Vec::new();
-    for i in 0..n {
-        let root = find(&mut label, i);
-        match groups.iter_mut().find(|g| g.0 == root) {
-            Some(g) => {
-                g.1 += r[i];
-                g.2 += 1;
-            }
-            None => groups.push((root, r[i], 1)),
-        }
-    }
-    groups
+    groups(r, &single_linkage(r, near(rel)))
         .into_iter()
-        .map(|(_, sum, m)| {
-            let mut c = sum / m as f64;
+        .map(|members| {
+            let m = members.len();
+            let mut c = members[1..].iter().fold(members[0], |acc, &z| acc + z) / m as f64;
             if c.im.abs() <= 1e-300 {
                 c.im = 0.0;
             }
