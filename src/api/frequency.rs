@@ -17,7 +17,7 @@ pub const DEFAULT_POINTS: usize = 400;
 pub struct FrequencyRequest {
     /// The system.
     pub system: SystemSpec,
-    /// Frequencies in rad/s, used as they are (> 0).
+    /// Frequencies in rad/s, used as they are (>= 0; 0 is the DC point G(0), discrete G(1)).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub frequencies: Option<Vec<f64>>,
     /// Lowest frequency of a log grid (rad/s).
@@ -37,16 +37,16 @@ pub struct FrequencyResponse {
     /// rad/s.
     #[serde(serialize_with = "super::grid_json_cache::serialize")]
     pub frequencies: Vec<f64>,
-    /// |G|.
-    pub magnitude: Vec<f64>,
-    /// dB.
-    pub magnitude_db: Vec<f64>,
-    /// Degrees, unwrapped from the lowest frequency.
-    pub phase: Vec<f64>,
-    /// Re G (delay included).
-    pub real: Vec<f64>,
-    /// Im G (delay included).
-    pub imag: Vec<f64>,
+    /// |G| (null where |G| is infinite: a pole on the axis, an integrator at w = 0).
+    pub magnitude: Vec<Option<f64>>,
+    /// dB (null where |G| is infinite or 0).
+    pub magnitude_db: Vec<Option<f64>>,
+    /// Degrees, unwrapped from the lowest frequency (null where |G| is infinite).
+    pub phase: Vec<Option<f64>>,
+    /// Re G (delay included; null where |G| is infinite).
+    pub real: Vec<Option<f64>>,
+    /// Im G (delay included; null where |G| is infinite).
+    pub imag: Vec<Option<f64>>,
     /// Bandwidth in rad/s (null when undefined).
     pub bandwidth: Option<f64>,
     /// Conventions applied.
@@ -83,10 +83,10 @@ pub fn grid(
                 ),
             ));
         }
-        if let Some(i) = w.iter().position(|x| !(x.is_finite() && *x > 0.0)) {
+        if let Some(i) = w.iter().position(|x| !(x.is_finite() && *x >= 0.0)) {
             return Err(ApiError::invalid(
                 format!("/frequencies/{i}"),
-                "frequencies must be finite numbers > 0 (rad/s)",
+                "frequencies must be finite numbers >= 0 (rad/s; 0 is the DC point)",
             ));
         }
         return Ok(w.clone());

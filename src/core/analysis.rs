@@ -8,7 +8,9 @@
 //! * Modes: continuous `s = p`, discrete `s = ln(z)/T` (principal branch);
 //!   `natural_frequency = |s|`, `damping = -Re s/|s|` (None when s = 0),
 //!   `time_constant = -1/Re s` (None when Re s = 0); a discrete pole at z = 0 has
-//!   natural frequency None, damping 1, time constant 0.
+//!   natural frequency None, damping 1, time constant 0. A pole on the boundary (above) is
+//!   exactly on it here too: `Re s = 0`, and `s = 0` at s = 0 / z = 1, so `stable`,
+//!   `marginal` and `modes` never disagree about a pole.
 //! * Partial fractions: continuous `G = sum_p sum_{k<=m} r_{p,k}/(s-p)^k + direct(s)` with
 //!   `direct` the polynomial quotient; discrete: the expansion of `G(z)/z` (the lecture
 //!   notes' method: `G(z) = sum r z/(z-p)^k`). For a pole p of multiplicity m with
@@ -86,7 +88,8 @@ pub struct Analysis {
     pub impulse_samples: Option<Vec<f64>>,
 }
 
-fn on_boundary(p: C64, discrete: bool) -> bool {
+/// A root on the stability boundary by the tolerance `1e-6 max(1, |p|)` (module docs).
+pub(crate) fn on_boundary(p: C64, discrete: bool) -> bool {
     let tol = BOUNDARY_TOL * p.norm().max(1.0);
     if discrete {
         (p.norm() - 1.0).abs() <= tol
@@ -148,8 +151,20 @@ pub fn analyze(g: &Tf, n_samples: usize) -> Result<Analysis, CoreError> {
     })
 }
 
-/// The mode of one pole (module documentation).
+/// The mode of one pole (module documentation). A pole on the boundary by the tolerance of
+/// `stable` / `marginal` (docs/CONVENTIONS.md §4b) is taken as exactly on it: `Re s = 0`
+/// (time constant None, damping 0), and `s = 0` at s = 0 / z = 1 (natural frequency 0,
+/// damping None), so that a residual of 1e-17 never shows as a time constant of 1e17.
 pub fn mode(p: C64, tb: Timebase) -> Mode {
+    let discrete = tb.is_discrete();
+    if at_dc_point(p, discrete) {
+        return Mode {
+            pole: p,
+            natural_frequency: Some(0.0),
+            damping: None,
+            time_constant: None,
+        };
+    }
     let s = match tb {
         Timebase::Continuous => p,
         Timebase::Discrete(t) => {
@@ -166,8 +181,14 @@ pub fn mode(p: C64, tb: Timebase) -> Mode {
             z.ln() / t.get()
         }
     };
+    // on the imaginary axis / unit circle: exactly Re s = 0 (0.0, never -0.0)
+    let s = if on_boundary(p, discrete) {
+        C64::new(0.0, s.im)
+    } else {
+        s
+    };
     let wn = s.norm();
-    let damping = (wn != 0.0).then(|| -s.re / wn);
+    let damping = (wn != 0.0).then(|| if s.re == 0.0 { 0.0 } else { -s.re / wn });
     let time_constant = (s.re != 0.0).then(|| -1.0 / s.re);
     Mode {
         pole: p,
@@ -293,6 +314,54 @@ pub fn impulse_samples(g: &Tf, n: usize) -> Vec<f64> {
 mod tests {
     use super::*;
     use crate::core::system::SampleTime;
+
+    #[test]
+    fn modes_agree_with_the_boundary_tolerance() {
+        // continuous poles on both sides of the tolerance 1e-6 max(1, |p|)
+        let c = Timebase::Continuous;
+        let d = Timebase::Discrete(SampleTime::new(0.5).unwrap());
+        let cases: Vec<(C64, Timebase)> = vec![
+            (C64::new(1e-17, 0.0), c),
+            (C64::new(-4.7e-17, 0.0), c),
+            (C64::new(-5e-18, 2.0), c),
+            (C64::new(3e-7, -40.0), c),
+            (C64::new(-3e-5, 40.0), c),
+            (C64::new(2e-6, 0.0), c),
+            (C64::new(-0.25, 1.0), c),
+            (C64::new(1.0 + 1e-12, 0.0), d),
+            (C64::new(1.0 - 3e-7, 0.0), d),
+            (C64::from_polar(1.0 + 5e-7, 0.8), d),
+            (C64::from_polar(1.0 - 2e-6, 0.8), d),
+            (C64::new(-1.0, 0.0), d),
+            (C64::new(0.5, 0.0), d),
+        ];
+        for (p, tb) in cases {
+            let disc = tb.is_discrete();
+            let m = mode(p, tb);
+            let boundary = on_boundary(p, disc);
+            assert_eq!(m.time_constant.is_none(), boundary, "{p} {m:?}");
+            assert_eq!(m.damping.is_none(), at_dc_point(p, disc), "{p} {m:?}");
+            if at_dc_point(p, disc) {
+                assert_eq!(m.natural_frequency, Some(0.0), "{p}");
+            } else if boundary {
+                assert_eq!(m.damping, Some(0.0), "{p} {m:?}");
+                // |s| = |Im s|: |w| (continuous) or |arg z|/T (discrete)
+                let w = if disc {
+                    p.arg().abs() / 0.5
+                } else {
+                    p.im.abs()
+                };
+                assert!(
+                    (m.natural_frequency.unwrap() - w).abs() <= 1e-12 * w,
+                    "{p} {m:?}"
+                );
+            } else {
+                // off the boundary: the sign of the time constant is stability
+                let tc = m.time_constant.unwrap();
+                assert_eq!(tc > 0.0, pole_is_stable(p, disc), "{p} {m:?}");
+            }
+        }
+    }
 
     #[test]
     fn seed_example_discrete() {

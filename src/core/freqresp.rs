@@ -14,28 +14,31 @@
 //! `0 < w < pi/T` onto the imaginary axis `0 < v < inf`. Candidate roots of those
 //! polynomials are polished by Brent's method on the directly evaluated response.
 
-use crate::core::analysis::at_dc_point;
+use crate::core::analysis::{at_dc_point, on_boundary};
+use crate::core::brent::brent;
+use crate::core::interconnect::BOUNDARY_TOL;
 use crate::core::poly::Poly;
 use crate::core::roots::positive_real_roots;
-use crate::core::brent::brent;
 use crate::core::system::{Tf, Timebase};
 use crate::core::{C64, CoreError};
 
-/// Frequency-response data on a grid.
+/// Frequency-response data on a grid; `None` where the value does not exist: every part
+/// at a point where |G| is infinite (a pole on the axis, an integrator at w = 0), and the
+/// dB value where |G| = 0 (a zero at the point).
 #[derive(Clone, Debug, PartialEq)]
 pub struct FreqData {
     /// Frequencies in rad/s.
     pub w: Vec<f64>,
     /// |G|.
-    pub magnitude: Vec<f64>,
+    pub magnitude: Vec<Option<f64>>,
     /// 20 log10 |G|.
-    pub magnitude_db: Vec<f64>,
+    pub magnitude_db: Vec<Option<f64>>,
     /// Unwrapped phase in degrees.
-    pub phase: Vec<f64>,
+    pub phase: Vec<Option<f64>>,
     /// Re G.
-    pub real: Vec<f64>,
+    pub real: Vec<Option<f64>>,
     /// Im G.
-    pub imag: Vec<f64>,
+    pub imag: Vec<Option<f64>>,
 }
 
 /// `P(jw) = re(w) + j im(w)`: the two real polynomials in `w`.
@@ -156,10 +159,23 @@ fn wrap180(deg: f64) -> f64 {
     x
 }
 
-/// The frequency response on the given frequencies (used as they are).
+/// The frequency response on the given frequencies (used as they are; `w = 0` is the DC
+/// point G(0), discrete G(1)). docs/CONVENTIONS.md §4b:
+///
+/// * a point where |G| is infinite has every part `None`: w = 0 with integrators (q > 0),
+///   or a pole on the boundary (by the tolerance of `stable`, [`crate::core::analysis`])
+///   within that tolerance of `jw` / `e^{jwT}` and not cancelled by as many zeros there, or
+///   a value that is not finite;
+/// * `magnitude_db` is `None` where |G| = 0;
+/// * phase: at the first point where G is finite, `-90 q` plus the principal value of the
+///   phase of G without its q integrators (at w = 0 evaluated exactly: the numerator
+///   deflated by its q zeros at the DC point when q < 0); then each point adds the
+///   increment of arg G wrapped into (-180, 180] from the last finite point. A delay adds
+///   `-w tau` (discrete `-w T N`), and nothing at w = 0.
 pub fn freqresp(g: &Tf, w: &[f64]) -> Result<FreqData, CoreError> {
     let q = integrator_count(g)?;
     let tb = g.timebase();
+    let disc = tb.is_discrete();
     crate::core::budget::charge(
         (w.len() * 8 * (g.num().coeffs().len() + g.den().coeffs().len())) as u64,
     )?;
@@ -175,32 +191,83 @@ pub fn freqresp(g: &Tf, w: &[f64]) -> Result<FreqData, CoreError> {
         Timebase::Continuous => wk * g.delay(),
         Timebase::Discrete(t) => wk * t.get() * g.delay_samples() as f64,
     };
-    let mut prev_arg = 0.0;
+    // the roots on the boundary: the only ones that can make |G| infinite on the axis
+    let boundary =
+        |r: Vec<C64>| -> Vec<C64> { r.into_iter().filter(|&p| on_boundary(p, disc)).collect() };
+    let (bpoles, bzeros) = (boundary(g.poles()?), boundary(g.zeros()?));
+    let near = |r: &[C64], x: C64| {
+        r.iter()
+            .filter(|&&p| (p - x).norm() <= BOUNDARY_TOL * p.norm().max(1.0))
+            .count()
+    };
+    let mut prev_arg: Option<f64> = None;
     let mut rational_phase = 0.0;
-    for (k, &wk) in w.iter().enumerate() {
+    for &wk in w {
         let x = match tb {
             Timebase::Continuous => C64::new(0.0, wk),
             Timebase::Discrete(t) => C64::from_polar(1.0, wk * t.get()),
         };
         let gr = g.eval_rational(x);
-        let arg = gr.arg().to_degrees();
-        if k == 0 {
-            // the branch of arg G that starts at -90 q (G without its q integrators has its
-            // principal value); for s^-q exactly arg(G s^q) - 90 q
-            rational_phase = -90.0 * q as f64 + wrap180(arg + 90.0 * q as f64);
+        let infinite = if wk == 0.0 {
+            q > 0
         } else {
-            rational_phase += wrap180(arg - prev_arg);
+            near(&bpoles, x) > near(&bzeros, x)
+        };
+        if infinite || !(gr.re.is_finite() && gr.im.is_finite()) {
+            for v in [
+                &mut out.magnitude,
+                &mut out.magnitude_db,
+                &mut out.phase,
+                &mut out.real,
+                &mut out.imag,
+            ] {
+                v.push(None);
+            }
+            continue;
         }
-        prev_arg = arg;
+        let arg = gr.arg().to_degrees();
+        match prev_arg {
+            None => {
+                // the branch of arg G that starts at -90 q (G without its q integrators has
+                // its principal value); for s^-q exactly arg(G s^q) - 90 q
+                let reduced = if wk == 0.0 && q < 0 {
+                    dc_without_zeros(g, (-q) as usize).arg().to_degrees()
+                } else {
+                    arg + 90.0 * q as f64
+                };
+                rational_phase = -90.0 * q as f64 + wrap180(reduced);
+                // the increments continue from the phase itself (G(0) = 0 has no arg)
+                prev_arg = Some(if wk == 0.0 { rational_phase } else { arg });
+            }
+            Some(prev) => {
+                rational_phase += wrap180(arg - prev);
+                prev_arg = Some(arg);
+            }
+        }
         let full = gr * C64::from_polar(1.0, -delay_rad(wk));
         let mag = gr.norm();
-        out.magnitude.push(mag);
-        out.magnitude_db.push(20.0 * mag.log10());
-        out.phase.push(rational_phase - delay_rad(wk).to_degrees());
-        out.real.push(full.re);
-        out.imag.push(full.im);
+        let db = 20.0 * mag.log10();
+        out.magnitude.push(Some(mag));
+        out.magnitude_db.push(db.is_finite().then_some(db));
+        out.phase
+            .push(Some(rational_phase - delay_rad(wk).to_degrees()));
+        out.real.push(Some(full.re));
+        out.imag.push(Some(full.im));
     }
     Ok(out)
+}
+
+/// `lim G(x) / (x - x0)^m` at the DC point x0 (s = 0 / z = 1) for a G with m zeros there:
+/// the numerator deflated m times by `x - x0` (synthetic division, remainder dropped) over
+/// the denominator at x0.
+fn dc_without_zeros(g: &Tf, m: usize) -> C64 {
+    let x0 = crate::core::system::dc_point(g.timebase());
+    let mut num = g.num().clone();
+    let f = Poly::new(vec![1.0, -x0]);
+    for _ in 0..m.min(num.degree()) {
+        num = num.div_rem(&f).0;
+    }
+    C64::new(num.eval(x0) / g.den().eval(x0), 0.0)
 }
 
 /// An automatic log grid: decades chosen from the poles and zeros (one below the slowest,
@@ -402,6 +469,7 @@ mod tests {
         let g = ctf(&[1.0], &[1.0, 0.0, 0.0, 0.0]);
         let f = freqresp(&g, &[0.1, 1.0, 10.0]).unwrap();
         for p in f.phase {
+            let p = p.unwrap();
             assert!((p + 270.0).abs() < 1e-12, "{p}");
         }
     }
@@ -411,7 +479,66 @@ mod tests {
         let g = ctf(&[1.0], &[1.0, 1.0]).with_delay(0.5).unwrap();
         let f = freqresp(&g, &[1.0, 20.0]).unwrap();
         let want = -(20f64.atan()).to_degrees() - (10.0f64).to_degrees();
-        assert!((f.phase[1] - want).abs() < 1e-9);
+        assert!((f.phase[1].unwrap() - want).abs() < 1e-9);
+    }
+
+    #[test]
+    fn dc_point_and_poles_on_the_axis() {
+        // 2/(s+1) at 0: G(0) = 2, phase 0; -3/(s+2): phase 180 (principal branch)
+        let f = freqresp(&ctf(&[2.0], &[1.0, 1.0]), &[0.0, 1.0]).unwrap();
+        assert_eq!(f.magnitude[0], Some(2.0));
+        assert_eq!(
+            (f.phase[0], f.real[0], f.imag[0]),
+            (Some(0.0), Some(2.0), Some(0.0))
+        );
+        let f = freqresp(&ctf(&[-3.0], &[1.0, 2.0]), &[0.0, 2.0]).unwrap();
+        assert_eq!(f.phase[0], Some(180.0));
+        assert!((f.phase[1].unwrap() - 135.0).abs() < 1e-12);
+        // integrators: nothing at 0; the branch starts at the first finite point
+        let f = freqresp(&ctf(&[1.0], &[1.0, 1.0, 0.0, 0.0]), &[0.0, 0.1]).unwrap();
+        assert!(
+            [&f.magnitude, &f.magnitude_db, &f.phase, &f.real, &f.imag]
+                .iter()
+                .all(|v| v[0].is_none())
+        );
+        let want = -180.0 - 0.1f64.atan().to_degrees();
+        assert!((f.phase[1].unwrap() - want).abs() < 1e-12);
+        // a double zero at 0: |G| = 0, dB undefined, phase +180 (the limit from the right)
+        let f = freqresp(&ctf(&[1.0, 0.0, 0.0], &[1.0, 2.0, 1.0]), &[0.0, 1.0]).unwrap();
+        assert_eq!(
+            (f.magnitude[0], f.magnitude_db[0], f.phase[0]),
+            (Some(0.0), None, Some(180.0))
+        );
+        // G(j) = j^2/(1+j)^2 = -1/(2j): phase 90 after 180 (continuous, decreasing)
+        assert!((f.phase[1].unwrap() - 90.0).abs() < 1e-12, "{:?}", f.phase);
+        // a pole pair a residual off the axis at w = 3 (1e-12 s): infinite there by the
+        // boundary tolerance, as analyze calls it marginal
+        let f = freqresp(&ctf(&[1.0], &[1.0, 1e-12, 9.0]), &[2.0, 3.0, 4.0]).unwrap();
+        assert_eq!(f.magnitude[1], None);
+        assert!((f.magnitude[0].unwrap() - 0.2).abs() < 1e-12);
+        assert!(
+            (f.phase[2].unwrap() - 180.0).abs() < 1e-9
+                || (f.phase[2].unwrap() + 180.0).abs() < 1e-9
+        );
+        // discrete: G(1), and a pole at z = 1 from coefficients that do not sum to 0
+        let tb = Timebase::Discrete(SampleTime::new(0.1).unwrap());
+        let h = Tf::new(
+            Poly::new(vec![0.7]),
+            Poly::new(vec![1.0, -1.3, 0.3]),
+            tb,
+            0.0,
+        )
+        .unwrap();
+        assert!(h.den().eval(1.0) != 0.0);
+        let f = freqresp(&h, &[0.0, 1.0]).unwrap();
+        assert_eq!(f.magnitude[0], None);
+        assert!(f.magnitude[1].unwrap().is_finite());
+        let h = Tf::new(Poly::new(vec![0.25]), Poly::new(vec![1.0, -0.75]), tb, 3.0).unwrap();
+        let f = freqresp(&h, &[0.0]).unwrap();
+        assert_eq!(
+            (f.magnitude[0], f.phase[0], f.imag[0]),
+            (Some(1.0), Some(0.0), Some(0.0))
+        );
     }
 
     #[test]

@@ -52,20 +52,45 @@ pub fn eigenvalues(a: &Mat) -> Result<Vec<C64>, LinalgError> {
 /// approximants of degree 3..13, "The scaling and squaring method for the matrix
 /// exponential revisited", SIAM J. Matrix Anal. Appl. 26(4), 2005).
 ///
+/// A matrix of large norm (a stable system sampled slowly: `A T` with `|A T|` of 1e6 and
+/// more) is scaled here first by an exact power of two, `e^A = (e^{A/2^k})^{2^k}` with
+/// `|A/2^k|_1 <= 2^10`, so that nalgebra's own scaling stays small; the `k` squarings then
+/// let a decaying exponential underflow to its true tiny value (e^{-1e6} = 0) instead of
+/// being refused. Only a result that exceeds the double range (an unstable mode with
+/// `Re(p) T > 709`) is reported, as [`LinalgError::NonFinite`].
+///
 /// Rejects non-finite input and reports overflow of the result.
 pub fn expm(a: &Mat) -> Result<Mat, LinalgError> {
     if !a.iter().all(|v| v.is_finite()) {
         return Err(LinalgError::NonFinite);
     }
-    // e^A overflows long before the 1-norm reaches this; refusing early also keeps the
-    // number of squarings (log2 of the norm) bounded.
-    if a.iter().map(|v| v.abs()).sum::<f64>() > 1e6 {
-        return Err(LinalgError::NonFinite);
-    }
     if a.iter().all(|&v| v == 0.0) {
         return Ok(Mat::identity(a.nrows(), a.ncols()));
     }
-    let e = a.exp();
+    // 1-norm (max column sum); at most 2^1024, so k <= 1014 squarings
+    let norm = (0..a.ncols())
+        .map(|j| a.column(j).iter().map(|v| v.abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    if !norm.is_finite() {
+        return Err(LinalgError::NonFinite);
+    }
+    let k = if norm > 1024.0 {
+        (norm / 1024.0).log2().ceil().max(0.0) as i32
+    } else {
+        0
+    };
+    if k > 0 {
+        let n = a.nrows() as u64;
+        crate::core::budget::charge(k as u64 * n * n * n).map_err(|_| LinalgError::NonFinite)?;
+    }
+    let scaled = if k > 0 { a * 2f64.powi(-k) } else { a.clone() };
+    let mut e = scaled.exp();
+    for _ in 0..k {
+        if !e.iter().all(|v| v.is_finite()) {
+            return Err(LinalgError::NonFinite);
+        }
+        e = &e * &e;
+    }
     if e.iter().all(|v| v.is_finite()) {
         Ok(e)
     } else {
@@ -161,5 +186,41 @@ mod tests {
     fn expm_rejects_overflow() {
         let a = Mat::from_row_slice(1, 1, &[1e7]);
         assert_eq!(expm(&a), Err(LinalgError::NonFinite));
+        // e^{710} exceeds the double range, e^{700} does not
+        assert_eq!(
+            expm(&Mat::from_row_slice(1, 1, &[710.0])),
+            Err(LinalgError::NonFinite)
+        );
+        let e = expm(&Mat::from_row_slice(1, 1, &[700.0])).unwrap();
+        assert!((e[(0, 0)] - 700f64.exp()).abs() <= 1e-12 * 700f64.exp());
+    }
+
+    #[test]
+    fn expm_of_large_stable_matrices_closed_forms() {
+        // [[a, b], [0, 0]] t: e = [[e^{at}, b (e^{at} - 1)/a], [0, 1]] (the zoh pair)
+        for (a, b, t) in [
+            (-1.0, 1.0, 1e6),
+            (-1.0, 1.0, 3e3),
+            (-1e3, 1e3, 1.0),
+            (-2.0, 5.0, 1e300),
+            (-1.0, 1.0, 20.0),
+            (-0.5, 2.0, 1500.0),
+        ] {
+            let m = Mat::from_row_slice(2, 2, &[a * t, b * t, 0.0, 0.0]);
+            let e = expm(&m).unwrap();
+            let ea = (a * t).exp();
+            let want = [ea, b * (ea - 1.0) / a, 0.0, 1.0];
+            let got = [e[(0, 0)], e[(0, 1)], e[(1, 0)], e[(1, 1)]];
+            for (g, w) in got.iter().zip(want) {
+                assert!(
+                    (g - w).abs() <= 1e-12 * w.abs().max(1e-300),
+                    "{a} {b} {t}: {got:?} vs {want:?}"
+                );
+            }
+        }
+        // a rotation-decay block of huge norm: e^{-1e5 t}(cos, sin) underflows to 0
+        let m = Mat::from_row_slice(2, 2, &[-1e5, 3e5, -3e5, -1e5]);
+        let e = expm(&m).unwrap();
+        assert!(e.iter().all(|v| *v == 0.0), "{e}");
     }
 }

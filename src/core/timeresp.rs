@@ -14,13 +14,18 @@
 //! grid instant: the grid brackets it, then Brent's method runs on the Taylor polynomial
 //! of `y` around the bracket's left end (`y^(j) = c A^(j-1)(A x + b u)`; the interval is
 //! split so that `|A| h <= 1`, where 30 terms reach double precision), so the answer does
-//! not depend on the grid. Discrete events are sample instants. Systems that are not
-//! strictly stable get `stable = false` and every info field `None`.
+//! not depend on the grid. The bracketing grid is the output grid when that is fine
+//! enough, else an internal one of the automatic step over the same horizon
+//! ([`event_grid`]): a coarse `n_points` changes the samples returned, never the peak,
+//! rise or settling figures. The jump of a biproper system at `tau` (`y(tau) = amplitude
+//! D`) is a value of y like any other: it can be the peak, `t_hi` (when it lands beyond
+//! `y_hi`) and the settling extremes. Discrete events are sample instants. Systems that
+//! are not strictly stable get `stable = false` and every info field `None`.
 
+use crate::core::brent::brent;
 use crate::core::interconnect::pole_is_stable;
 use crate::core::linalg::{self, Mat};
 use crate::core::roots::cluster_roots;
-use crate::core::brent::brent;
 use crate::core::system::convert::realize;
 use crate::core::system::{Tf, Timebase};
 use crate::core::{C64, CoreError};
@@ -335,6 +340,34 @@ pub fn step_grid(g: &Tf, o: &StepOptions) -> Result<(f64, f64, usize), CoreError
     }
 }
 
+/// The grid on which the events of a continuous step (extrema, level and band crossings)
+/// are bracketed, when the output grid is coarser than the response needs: the automatic
+/// step of [`auto_dt`] over the same horizon `[0, t_last]` (about 1000 intervals, 25 per
+/// period of the fastest oscillation), so that the step information is that of the exact
+/// response whatever `n_points` or `dt` the caller chose (docs/CONVENTIONS.md §5: exact
+/// event times, not grid points). `None` when the output grid is at least that fine.
+fn event_grid(
+    g: &Tf,
+    run: &Run,
+    dt: f64,
+    o: &StepOptions,
+) -> Result<Option<(Vec<f64>, f64)>, CoreError> {
+    let t_last = run.t[run.t.len() - 1];
+    if t_last <= 0.0 {
+        return Ok(None);
+    }
+    let target = auto_dt(g, t_last, o.max_points)?;
+    if dt <= target * (1.0 + 1e-9) {
+        return Ok(None);
+    }
+    let m = ((t_last / target).ceil() as usize).clamp(1, o.max_points.max(2) - 1);
+    let h = t_last / m as f64;
+    let te = (0..=m)
+        .map(|k| if k == m { t_last } else { k as f64 * h })
+        .collect();
+    Ok(Some((te, h)))
+}
+
 fn too_many(n: f64, max: usize) -> CoreError {
     CoreError::invalid(format!(
         "the time grid would have {n} points, above the limit of {max}; use a larger dt, fewer n_points or a shorter t_final"
@@ -373,7 +406,12 @@ pub fn step(g: &Tf, o: &StepOptions) -> Result<StepResponse, CoreError> {
             let t: Vec<f64> = (0..count).map(|k| k as f64 * dt).collect();
             let run = sim.run(t, dt)?;
             let info = if stable {
-                continuous_info(&sim, &run, y_final.unwrap_or(0.0), o)?
+                let yf = y_final.unwrap_or(0.0);
+                match event_grid(g, &run, dt, o)? {
+                    // the output grid is as fine as the events need
+                    None => continuous_info(&sim, &run, yf, o)?,
+                    Some((te, h)) => continuous_info(&sim, &sim.run(te, h)?, yf, o)?,
+                }
             } else {
                 StepInfo::default()
             };
@@ -394,27 +432,76 @@ pub fn step(g: &Tf, o: &StepOptions) -> Result<StepResponse, CoreError> {
 
 /// The response of a discrete system to the input sequence `u` (u_k at k T), by its
 /// difference equation `y_k = sum b_i u_{k-i-lag} - sum a_i y_{k-i}` (den monic), delay
-/// included.
+/// included, on the system's own coefficients.
+///
+/// The recursion runs in double-double arithmetic: each `y_k` is kept as an unevaluated sum
+/// `hi + lo`, every product `c x` is split exactly (`fma`) and the sum is compensated
+/// (Knuth's TwoSum), so the samples are those of the exact recursion rounded once, to
+/// within ~1e-30 relative times the recursion's growth. On clustered poles near z = 1
+/// (a servo sampled fast, where `sum a_i` is 1e-7) the plain double recursion loses
+/// digits that this keeps: the result is never less accurate than the direct form.
 pub fn discrete_response(g: &Tf, u: &[f64]) -> Vec<f64> {
     let den = g.den().coeffs();
     let num = g.num().coeffs();
     let n = den.len() - 1;
     let lag = g.delay_samples() + (n + 1 - num.len().min(n + 1));
-    let mut y = vec![0.0; u.len()];
+    let mut hi = vec![0.0; u.len()];
+    let mut lo = vec![0.0; u.len()];
     for k in 0..u.len() {
-        let mut acc = 0.0;
+        let mut acc = Dd::ZERO;
         for (i, &b) in num.iter().enumerate() {
             let j = k as i64 - (lag + i) as i64;
             if j >= 0 {
-                acc += b * u[j as usize];
+                acc.add_product(b, u[j as usize], 0.0);
             }
         }
         for i in 1..=n.min(k) {
-            acc -= den[i] * y[k - i];
+            acc.add_product(-den[i], hi[k - i], lo[k - i]);
         }
-        y[k] = acc;
+        (hi[k], lo[k]) = acc.normalized();
     }
-    y
+    hi
+}
+
+/// A compensated accumulator: the running sum `s + c` of products `a (x + x_lo)`, each
+/// `a x` split exactly into `p + e` by a fused multiply-add and `s + p` by TwoSum
+/// (Ogita, Rump & Oishi, "Accurate sum and dot product", SIAM J. Sci. Comput. 26(6), 2005).
+#[derive(Clone, Copy, Debug)]
+struct Dd {
+    s: f64,
+    c: f64,
+}
+
+impl Dd {
+    const ZERO: Dd = Dd { s: 0.0, c: 0.0 };
+
+    /// Adds `a (x + x_lo)`: `a x` exactly, `a x_lo` to first order.
+    #[inline]
+    fn add_product(&mut self, a: f64, x: f64, x_lo: f64) {
+        let p = a * x;
+        let e = a.mul_add(x, -p);
+        // TwoSum: s + p = t + r exactly
+        let t = self.s + p;
+        let z = t - self.s;
+        let r = (self.s - (t - z)) + (p - z);
+        self.s = t;
+        // near overflow the error terms are not finite: keep the plain sum then
+        let extra = r + e + a * x_lo;
+        if extra.is_finite() {
+            self.c += extra;
+        }
+    }
+
+    /// `(hi, lo)` with `hi = fl(s + c)` and `lo` the rest (FastTwoSum).
+    #[inline]
+    fn normalized(self) -> (f64, f64) {
+        let hi = self.s + self.c;
+        if !hi.is_finite() {
+            return (hi, 0.0);
+        }
+        let lo = self.c - (hi - self.s);
+        (hi, if lo.is_finite() { lo } else { 0.0 })
+    }
 }
 
 fn discrete_info(y: &[f64], ts: f64, yf: f64, o: &StepOptions) -> StepInfo {
@@ -1009,16 +1096,17 @@ fn continuous_info(
     let beta = o.settling_tolerance * yf.abs();
     let g_hi = move |v: f64| sgn * (v - yh);
     let g_lo = move |v: f64| sgn * (v - yl);
-    // t_hi: first t with sgn (y - yh) >= 0
+    // t_hi: first t with sgn (y - yh) >= 0, and y there: the jump y(tau) = amplitude D
+    // when it lands beyond yh, else yh itself (a continuous crossing)
     let hi = if g_hi(segs[0].ya) >= 0.0 {
-        Some((segs[0].a, 0))
+        Some((segs[0].a, 0, segs[0].ya))
     } else {
         match segs.iter().position(|s| g_hi(s.yb) >= 0.0) {
-            Some(i) => Some((sg.root(segs[i], g_hi)?, i)),
+            Some(i) => Some((sg.root(segs[i], g_hi)?, i, yh)),
             None => None,
         }
     };
-    if let Some((thi, ihi)) = hi {
+    if let Some((thi, ihi, y_thi)) = hi {
         // t_lo: the last rise through yl before t_hi (tau when above it from tau on)
         let mut t_lo = sim.tau;
         for i in (0..=ihi).rev() {
@@ -1033,9 +1121,11 @@ fn continuous_info(
             }
         }
         info.rise_time = Some(thi - t_lo);
-        let (mut lo, mut hi) = (yh, yh);
+        // min / max of y over [t_hi, t_final], y(t_hi) included (segments are monotone:
+        // their ends are the candidates)
+        let (mut lo, mut hi) = (y_thi, y_thi);
         for (t, y) in points() {
-            if t > thi {
+            if t >= thi {
                 if y < lo {
                     lo = y;
                 }
@@ -1307,6 +1397,102 @@ mod tests {
             let (x, y) = (x.unwrap(), y.unwrap());
             assert!((x - y).abs() <= 1e-9 * y.abs(), "{x} vs {y}");
         }
+    }
+
+    #[test]
+    fn biproper_jump_is_a_value_of_y() {
+        // (6.25 s + 7.54)/(s + 2): y = 3.77 + 2.48 e^{-2t}, jumping to 6.25 at t = 0 (beyond
+        // y_hi): t_hi = 0, settling extremes over [0, t_final] are y(t_final) and 6.25
+        let g = ctf(&[6.25, 7.54], &[1.0, 2.0], 0.0);
+        let r = step(&g, &opts(5.0, 0.1)).unwrap();
+        let y = |t: f64| 3.77 + 2.48 * (-2.0 * t).exp();
+        let i = &r.info;
+        assert_eq!(i.rise_time, Some(0.0));
+        assert_eq!(i.settling_max, Some(6.25));
+        assert!((i.settling_min.unwrap() - y(5.0)).abs() < 1e-13, "{i:?}");
+        assert_eq!((i.peak, i.peak_time), (Some(6.25), Some(0.0)));
+        let ts = (2.48f64 / (0.02 * 3.77)).ln() / 2.0;
+        assert!((i.settling_time.unwrap() - ts).abs() < 1e-12, "{i:?}");
+        // a pure gain, delayed: every value of y after tau is k
+        let k = ctf(&[2.0], &[1.0], 0.35);
+        let i = step(&k, &opts(2.0, 0.1)).unwrap().info;
+        assert_eq!((i.settling_min, i.settling_max), (Some(2.0), Some(2.0)));
+        assert_eq!((i.rise_time, i.settling_time), (Some(0.0), Some(0.35)));
+        assert_eq!((i.peak, i.peak_time), (Some(2.0), Some(0.35)));
+    }
+
+    #[test]
+    fn info_does_not_depend_on_n_points() {
+        // 1/(s^2 + 0.8 s + 1): the peak at pi/wd with overshoot e^{-zeta pi/sqrt(1-zeta^2)},
+        // on grids of 3 to 9 points as on the default one
+        let g = ctf(&[1.0], &[1.0, 0.8, 1.0], 0.0);
+        let wd = (1.0f64 - 0.16).sqrt();
+        let os = 100.0 * (-0.4 * std::f64::consts::PI / wd).exp();
+        let fine = step(&g, &StepOptions::default()).unwrap().info;
+        for n in 3..10 {
+            let o = StepOptions {
+                n_points: Some(n),
+                ..StepOptions::default()
+            };
+            let r = step(&g, &o).unwrap();
+            assert_eq!(r.t.len(), n);
+            let i = r.info;
+            assert!(
+                (i.peak_time.unwrap() - std::f64::consts::PI / wd).abs() < 1e-9,
+                "{n}: {i:?}"
+            );
+            assert!((i.overshoot.unwrap() - os).abs() < 1e-9, "{n}: {i:?}");
+            for (a, b) in [
+                (i.rise_time, fine.rise_time),
+                (i.settling_time, fine.settling_time),
+                (i.settling_min, fine.settling_min),
+                (i.settling_max, fine.settling_max),
+                (i.peak, fine.peak),
+            ] {
+                let (a, b) = (a.unwrap(), b.unwrap());
+                assert!((a - b).abs() <= 1e-9 * b.abs(), "{n}: {a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn discrete_recursion_on_a_pole_near_one() {
+        // (1-p)/(z-p) with p = 1 - 2^-20 (exact coefficients): y_k = 1 - p^k, evaluated in
+        // closed form as -expm1(k ln p) (a few ulps). The plain double recursion
+        // y_k = (1-p) + p y_(k-1) drifts by several ulps; the compensated one rounds once.
+        let e = 2f64.powi(-20);
+        let p = 1.0 - e;
+        let tb = Timebase::Discrete(SampleTime::new(1.0).unwrap());
+        let g = Tf::new(Poly::new(vec![e]), Poly::new(vec![1.0, -p]), tb, 0.0).unwrap();
+        let n = 4000;
+        let y = discrete_response(&g, &vec![1.0; n]);
+        let lnp = (-e).ln_1p();
+        let (mut plain, mut worst_plain) = (0.0f64, 0.0f64);
+        for (k, &yk) in y.iter().enumerate() {
+            let want = -(k as f64 * lnp).exp_m1();
+            assert!(
+                (yk - want).abs() <= 4.0 * f64::EPSILON * want.abs(),
+                "{k}: {yk} vs {want}"
+            );
+            if k > 0 {
+                plain = e + p * plain;
+            }
+            worst_plain = worst_plain.max((plain - want).abs() / want.abs().max(1e-300));
+        }
+        // (the plain recursion misses the compensated bound: ~8 eps here)
+        assert!(worst_plain > 4.0 * f64::EPSILON, "{worst_plain:e}");
+    }
+
+    #[test]
+    fn compensated_products_are_exact() {
+        // 0.1 * 3 - 0.3 (the doubles): exactly 2^-55, which a plain evaluation returns as 2^-54
+        let mut acc = Dd::ZERO;
+        acc.add_product(0.1, 3.0, 0.0);
+        acc.add_product(-1.0, 0.3, 0.0);
+        let (hi, lo) = acc.normalized();
+        assert_eq!(hi, 2f64.powi(-55));
+        assert_eq!(lo, 0.0);
+        assert_eq!(0.1 * 3.0 - 0.3, 2f64.powi(-54));
     }
 
     #[test]

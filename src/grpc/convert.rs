@@ -356,15 +356,29 @@ impl TryFrom<pb::FrequencyRequest> for FrequencyRequest {
     }
 }
 
+/// A list whose elements may be JSON null, as `google.protobuf.Value`s (number or null):
+/// the canonical JSON mapping of the message is then the HTTP body, nulls included.
+fn nullable(v: Vec<Option<f64>>) -> Vec<prost_types::Value> {
+    use prost_types::value::Kind;
+    v.into_iter()
+        .map(|x| prost_types::Value {
+            kind: Some(match x {
+                Some(x) => Kind::NumberValue(x),
+                None => Kind::NullValue(prost_types::NullValue::NullValue as i32),
+            }),
+        })
+        .collect()
+}
+
 impl From<FrequencyResponse> for pb::FrequencyResponse {
     fn from(r: FrequencyResponse) -> Self {
         pb::FrequencyResponse {
             frequencies: r.frequencies,
-            magnitude: r.magnitude,
-            magnitude_db: r.magnitude_db,
-            phase: r.phase,
-            real: r.real,
-            imag: r.imag,
+            magnitude: nullable(r.magnitude),
+            magnitude_db: nullable(r.magnitude_db),
+            phase: nullable(r.phase),
+            real: nullable(r.real),
+            imag: nullable(r.imag),
             bandwidth: finite(r.bandwidth),
             conventions: conventions_pb(r.conventions),
         }

@@ -16,7 +16,7 @@ use super::style::{
 };
 use super::{PlotOptions, Source, overlay_grid, run_frequency, run_margins, sources};
 use crate::api::Limits;
-use crate::api::frequency::{FrequencyRequest, FrequencyResponse};
+use crate::api::frequency::FrequencyRequest;
 use crate::api::margins::MarginsResponse;
 use crate::error::ApiError;
 
@@ -73,7 +73,7 @@ fn margins_line(m: &Option<MarginsResponse>) -> String {
 
 struct Run<'a> {
     src: &'a Source,
-    f: FrequencyResponse,
+    f: super::Curve,
     m: Option<MarginsResponse>,
 }
 
@@ -85,7 +85,8 @@ pub(crate) fn render(
 ) -> Result<String, ApiError> {
     let srcs = sources(&r.system, o, limits)?;
     let show_margins = o.margins != Some(false);
-    let main = run_frequency(r.clone(), &srcs[0], limits)?;
+    // the log-frequency axis: points at ω = 0 (allowed in the request) are not drawn
+    let main = run_frequency(r.clone(), &srcs[0], limits)?.positive();
     let mut runs: Vec<Run> = Vec::with_capacity(srcs.len());
     for (i, s) in srcs.iter().enumerate() {
         let f = if i == 0 {

@@ -507,14 +507,70 @@ pub(crate) fn run_step(
     }
 }
 
-/// Runs a frequency request for one source.
+/// A frequency response as drawn: the answer's points where G is finite, in the answer's
+/// field names. A point the answer gives as null (|G| infinite: a pole on the axis, an
+/// integrator at ω = 0) is left out, and so is a null dB value (|G| = 0).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Curve {
+    pub frequencies: Vec<f64>,
+    pub magnitude: Vec<f64>,
+    pub magnitude_db: Vec<f64>,
+    pub phase: Vec<f64>,
+    pub real: Vec<f64>,
+    pub imag: Vec<f64>,
+}
+
+impl Curve {
+    fn of(r: FrequencyResponse) -> Curve {
+        let mut c = Curve::default();
+        for i in 0..r.frequencies.len() {
+            let at = |v: &Vec<Option<f64>>| v.get(i).copied().flatten();
+            if let (Some(m), Some(db), Some(p), Some(x), Some(y)) = (
+                at(&r.magnitude),
+                at(&r.magnitude_db),
+                at(&r.phase),
+                at(&r.real),
+                at(&r.imag),
+            ) {
+                c.frequencies.push(r.frequencies[i]);
+                c.magnitude.push(m);
+                c.magnitude_db.push(db);
+                c.phase.push(p);
+                c.real.push(x);
+                c.imag.push(y);
+            }
+        }
+        c
+    }
+
+    /// The points with ω > 0 (a log-frequency axis has no ω = 0).
+    pub fn positive(self) -> Curve {
+        let keep: Vec<bool> = self.frequencies.iter().map(|w| *w > 0.0).collect();
+        let pick = |v: Vec<f64>| -> Vec<f64> {
+            v.into_iter()
+                .zip(&keep)
+                .filter_map(|(x, k)| k.then_some(x))
+                .collect()
+        };
+        Curve {
+            frequencies: pick(self.frequencies),
+            magnitude: pick(self.magnitude),
+            magnitude_db: pick(self.magnitude_db),
+            phase: pick(self.phase),
+            real: pick(self.real),
+            imag: pick(self.imag),
+        }
+    }
+}
+
+/// Runs a frequency request for one source: the curve to draw ([`Curve`]).
 pub(crate) fn run_frequency(
     req: FrequencyRequest,
     src: &Source,
     limits: &Limits,
-) -> Result<FrequencyResponse, ApiError> {
+) -> Result<Curve, ApiError> {
     match execute(&Request::Frequency(req), limits) {
-        Ok(Response::Frequency(r)) => Ok(r),
+        Ok(Response::Frequency(r)) => Ok(Curve::of(r)),
         Ok(_) => Err(mismatch(Op::Frequency)),
         Err(e) => Err(relocate(e, &src.pointer)),
     }

@@ -13,7 +13,7 @@ use super::geom::{
 use super::style::{self, Meta, Styles, TRACE_COLORS, num};
 use super::{PlotOptions, overlay_grid, run_frequency, sources};
 use crate::api::Limits;
-use crate::api::frequency::{FrequencyRequest, FrequencyResponse};
+use crate::api::frequency::FrequencyRequest;
 use crate::error::ApiError;
 
 /// Largest |G| shown whole; beyond, the view keeps the region around −1.
@@ -23,7 +23,7 @@ const ZOOMED_RADIUS: f64 = 4.0;
 
 /// The automatic view radius: the whole curve when it is small (|G| ≤ 10 everywhere), else
 /// the region around −1 and the unit circle that decides stability (±4).
-fn view_radius(runs: &[FrequencyResponse]) -> f64 {
+fn view_radius(runs: &[super::Curve]) -> f64 {
     let max = runs
         .iter()
         .flat_map(|r| r.magnitude.iter().copied())

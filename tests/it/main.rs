@@ -1,5 +1,6 @@
 //! The one integration-test binary (one link on 2 cores): fixtures, validation, properties, CLI, gRPC, plots.
 
+mod accuracy;
 mod cli;
 mod compare;
 mod fixtures;

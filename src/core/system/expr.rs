@@ -18,7 +18,11 @@
 //! read as the nearest double. `exp(-θ s)` (θ a number `>= 0`) is a pure delay factor: it
 //! may only multiply (several add up; equal delays may be factored out of a sum). In `z`,
 //! a factor `z^-N` at product level is a delay of N samples (kept in `delay`, as the
-//! display strings write it); inside a sum it is folded into the polynomials.
+//! display strings write it); inside a sum the smallest power common to the terms factors
+//! out and stays a delay, and only the excess of the others is folded into the
+//! polynomials: `(b0 z^-66 + b1 z^-67)/(1 + a1 z^-1)` is `z^-66 (b0 z + b1)/(z + a1)`, of
+//! order 1 with a delay of 66 (negative powers that factor out are delay, limited by
+//! `max_delay_samples`; the degree limit applies to what is left).
 //!
 //! Limits (length, nesting depth, polynomial degree, exponent size) are checked before any
 //! work or allocation they would cause, and nesting never recurses past `max_depth`.
@@ -312,11 +316,23 @@ impl<'a> Parser<'a> {
         } else {
             b
         };
+        // z^-d with d the smaller delay factors out of the sum (it stays a delay, counted
+        // against max_delay_samples); only the excess of the other term is folded into its
+        // polynomials (and counts as order)
         let (a, b, delay) = if a.delay == b.delay {
             let d = a.delay;
             (a, b, d)
         } else {
-            (self.fold_delay(a, col)?, self.fold_delay(b, col)?, 0.0)
+            let d = a.delay.min(b.delay);
+            let excess = |r: Rat| Rat {
+                delay: r.delay - d,
+                ..r
+            };
+            (
+                self.fold_delay(excess(a), col)?,
+                self.fold_delay(excess(b), col)?,
+                d,
+            )
         };
         if a.den == b.den {
             return Ok(Rat {
@@ -697,7 +713,15 @@ pub fn parse(src: &str, limits: &ParseLimits) -> Result<Parsed, ParseError> {
         if r.delay < 0.0 {
             r = p.fold_delay(r, 1)?;
         }
-        // z^-N * z^k M(z): cancel the explicit z factors against the delay
+        // common z^k of num and den first (they cancel, docs/CONVENTIONS.md §1), then
+        // z^-N * z^k M(z): the explicit z factors left in num cancel against the delay
+        let c = if r.num.is_zero() {
+            0
+        } else {
+            r.num.trailing_zeros().min(r.den.trailing_zeros())
+        };
+        r.num.drop_trailing(c);
+        r.den.drop_trailing(c);
         let mut k = r.num.trailing_zeros().min(r.delay as usize);
         if r.num.is_zero() {
             k = 0;
@@ -770,6 +794,34 @@ mod tests {
         let f = p("z^-1 * z");
         assert_eq!(f.delay, 0.0);
         assert_eq!(f.num.coeffs(), &[1.0]);
+    }
+
+    #[test]
+    fn powers_that_factor_out_are_delay() {
+        // order 2 and a delay of 65, within the degree limit of 64
+        let want = (vec![0.2, 0.1], vec![1.0, -1.2, 0.35], 65.0);
+        for src in [
+            "z^(-66) * (0.2 + 0.1*z^(-1))/(1 - 1.2*z^(-1) + 0.35*z^(-2))",
+            "(0.2*z^(-66) + 0.1*z^(-67))/(1 - 1.2*z^(-1) + 0.35*z^(-2))",
+            "(0.1*z^-67 + 0.2*z^-66) / (1 - 1.2 z^-1 + 0.35 z^-2)",
+        ] {
+            let r = p(src);
+            assert_eq!(
+                (r.num.coeffs().to_vec(), r.den.coeffs().to_vec(), r.delay),
+                want,
+                "{src}"
+            );
+        }
+        // long delays up to the delay limit, not the degree limit: z^-99999 (0.5 z + 0.25)/z
+        let r = p("0.5*z^-99999 + 0.25*z^-100000");
+        assert_eq!(
+            (r.num.coeffs(), r.den.coeffs(), r.delay),
+            (&[0.5, 0.25][..], &[1.0, 0.0][..], 99999.0)
+        );
+        // what does not factor out is order: 1 + z^-66 = (z^66 + 1)/z^66
+        assert!(perr("1 + z^-66").message.contains("degree 66"));
+        // different continuous delays still cannot be added
+        assert!(perr("exp(-s) + exp(-2*s)").message.contains("delay"));
     }
 
     #[test]
