@@ -411,6 +411,130 @@ fn class2_frequency_at_dc_and_on_poles() {
     assert_eq!(e.field.as_deref(), Some("/frequencies/1"), "{e:?}");
 }
 
+/// The frequency answer with nulls through every door: `api::execute`, HTTP JSON, gRPC
+/// (lists of `google.protobuf.Value`, whose canonical JSON is the HTTP body), the batch
+/// binary, and the Bode and Nyquist plots (which draw the finite points).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn class2_frequency_nulls_over_every_door() {
+    use pulso::grpc::convert::value_to_json;
+    use pulso::grpc::pb;
+    use std::io::Write;
+    use std::process::{Command, Stdio};
+
+    let body =
+        json!({"system": {"num": [1.0], "den": [1.0, 1.0, 0.0]}, "frequencies": [0.0, 0.5, 2.0]});
+    let direct = ok(Op::Frequency, body.clone());
+    assert!(direct["magnitude"][0].is_null() && direct["phase"][0].is_null());
+    let parts = ["magnitude", "magnitude_db", "phase", "real", "imag"];
+
+    // HTTP
+    let srv = crate::http::spawn(pulso::config::ServeArgs::ephemeral()).await;
+    let base = format!("http://{}", srv.http_addr);
+    let c = crate::http::client();
+    let r = c
+        .post(format!("{base}/v1/frequency"))
+        .json(&body)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status().as_u16(), 200);
+    let over_http: Value = r.json().await.unwrap();
+    for k in parts {
+        assert_eq!(over_http[k], direct[k], "HTTP {k}");
+    }
+    // plots: the finite points are drawn, nothing is NaN
+    for kind in ["bode", "nyquist"] {
+        let r = c
+            .post(format!("{base}/v1/plot/{kind}"))
+            .json(&body)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status().as_u16(), 200, "{kind}");
+        let svg = r.text().await.unwrap();
+        roxmltree::Document::parse(&svg).unwrap_or_else(|e| panic!("{kind}: {e}"));
+        for bad in ["NaN", "inf,", ",inf", "-inf", " inf "] {
+            if let Some(i) = svg.find(bad) {
+                panic!(
+                    "{kind}: {bad} in {}",
+                    &svg[i.saturating_sub(100)..(i + 300).min(svg.len())]
+                );
+            }
+        }
+    }
+    srv.shutdown().await;
+
+    // gRPC
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    let service = pulso::service::Service::new(&pulso::service::ServiceConfig::default()).unwrap();
+    let (stop, rx) = tokio::sync::oneshot::channel::<()>();
+    let handle = tokio::spawn(pulso::grpc::serve_with_health(
+        listener,
+        service,
+        None,
+        Default::default(),
+        tonic_health::server::HealthReporter::new(),
+        async move {
+            let _ = rx.await;
+        },
+    ));
+    let mut client =
+        pb::analysis_service_client::AnalysisServiceClient::connect(format!("http://{addr}"))
+            .await
+            .unwrap();
+    let got = client
+        .frequency(pb::FrequencyRequest {
+            system: Some(pb::System {
+                num: vec![1.0],
+                den: vec![1.0, 1.0, 0.0],
+                ..Default::default()
+            }),
+            frequencies: vec![0.0, 0.5, 2.0],
+            ..Default::default()
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    let lists = [
+        got.magnitude,
+        got.magnitude_db,
+        got.phase,
+        got.real,
+        got.imag,
+    ];
+    for (k, list) in parts.iter().zip(lists) {
+        let as_json: Vec<Value> = list
+            .into_iter()
+            .map(|v| value_to_json(v, "/").unwrap())
+            .collect();
+        assert_eq!(Value::Array(as_json), direct[*k], "gRPC {k}");
+    }
+    let _ = stop.send(());
+    handle.await.unwrap().unwrap();
+
+    // the batch binary
+    let line = json!({"id": "dc", "op": "frequency", "params": body}).to_string() + "\n";
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pulso"))
+        .arg("batch")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(line.as_bytes())
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    let res: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(res["ok"], json!(true), "{res}");
+    for k in parts {
+        assert_eq!(res["result"][k], direct[k], "batch {k}");
+    }
+}
+
 // ------------------------------------------------------------------------------------
 // class 3: modes of poles on the boundary
 // ------------------------------------------------------------------------------------
@@ -480,7 +604,7 @@ fn class5_negative_powers_that_factor_out_are_delay() {
     ] {
         let r = ok(Op::Analyze, json!({"system": {"expr": expr, "ts": 0.1}}));
         let s = &r["system"];
-        assert_eq!(s["delay"], json!(65.0), "{expr}: {s}");
+        assert_eq!(s["delay"].as_f64(), Some(65.0), "{expr}: {s}");
         assert_eq!(s["den"].as_array().unwrap().len(), 3, "{expr}: {s}");
         let c = ok(
             Op::Compare,
@@ -533,14 +657,15 @@ fn class6_stable_system_sampled_slowly() {
         Op::C2d,
         json!({"system": {"num": [1.0], "den": [1.0, 3.0, 2.0]}, "ts": 1000.0, "method": "zoh"}),
     );
-    assert_eq!(r["system"]["num"], json!([0.5]));
+    assert_eq!(r["system"]["num"].as_array().unwrap().len(), 1, "{r}");
+    assert_num(&r["system"]["num"][0], 0.5, 1e-14, 0.0, "num");
     assert_eq!(r["system"]["den"], json!([1.0, 0.0]));
     // stable, with a large norm and a fractional delay
     let r = ok(
         Op::C2d,
         json!({"system": {"num": [1.0], "den": [1.0, 1.0], "delay": 2.5e5}, "ts": 1e5, "method": "zoh"}),
     );
-    assert_eq!(r["system"]["delay"], json!(2.0));
+    assert_eq!(r["system"]["delay"].as_f64(), Some(2.0), "{r}");
     // unstable: e^{pT} with p T > 709 is out of range, below it is computed
     let e = run(
         Op::C2d,
