@@ -341,11 +341,13 @@ pub fn step_grid(g: &Tf, o: &StepOptions) -> Result<(f64, f64, usize), CoreError
 }
 
 /// The grid on which the events of a continuous step (extrema, level and band crossings)
-/// are bracketed, when the output grid is coarser than the response needs: the automatic
-/// step of [`auto_dt`] over the same horizon `[0, t_last]` (about 1000 intervals, 25 per
-/// period of the fastest oscillation), so that the step information is that of the exact
-/// response whatever `n_points` or `dt` the caller chose (docs/CONVENTIONS.md §5: exact
-/// event times, not grid points). `None` when the output grid is at least that fine.
+/// are bracketed, when the output grid is too coarse for the response: coarser than 200
+/// intervals over the horizon or than 10 points per period of the fastest lightly damped
+/// oscillation ([`resolves_events`]). The events are then bracketed on the automatic grid
+/// of [`auto_dt`] over the same horizon `[0, t_last]` (about 1000 intervals, 25 per
+/// period), so the step information is that of the exact response whatever `n_points` or
+/// `dt` the caller chose (docs/CONVENTIONS.md §5: exact event times, not grid points).
+/// `None` when the output grid itself is fine enough (the default grid always is).
 fn event_grid(
     g: &Tf,
     run: &Run,
@@ -353,11 +355,11 @@ fn event_grid(
     o: &StepOptions,
 ) -> Result<Option<(Vec<f64>, f64)>, CoreError> {
     let t_last = run.t[run.t.len() - 1];
-    if t_last <= 0.0 {
+    if t_last <= 0.0 || resolves_events(g, t_last, dt)? {
         return Ok(None);
     }
     let target = auto_dt(g, t_last, o.max_points)?;
-    if dt <= target * (1.0 + 1e-9) {
+    if dt <= target {
         return Ok(None);
     }
     let m = ((t_last / target).ceil() as usize).clamp(1, o.max_points.max(2) - 1);
@@ -366,6 +368,20 @@ fn event_grid(
         .map(|k| if k == m { t_last } else { k as f64 * h })
         .collect();
     Ok(Some((te, h)))
+}
+
+/// A grid step `dt` fine enough to bracket every extremum of the step response over
+/// `[0, t_last]`: at most `t_last / 200`, and at most a tenth of the period `2 pi / |Im p|`
+/// of every oscillating pole with `|Re p| < 5 |Im p|` (y' then changes sign at most once
+/// between grid points).
+fn resolves_events(g: &Tf, t_last: f64, dt: f64) -> Result<bool, CoreError> {
+    let mut need = t_last / 200.0;
+    for p in s_poles(g)? {
+        if p.im.abs() > 0.0 && p.re.abs() < 5.0 * p.im.abs() {
+            need = need.min(std::f64::consts::TAU / (10.0 * p.im.abs()));
+        }
+    }
+    Ok(dt <= need * (1.0 + 1e-9))
 }
 
 fn too_many(n: f64, max: usize) -> CoreError {
@@ -526,8 +542,9 @@ fn discrete_info(y: &[f64], ts: f64, yf: f64, o: &StepOptions) -> StepInfo {
     let beta = o.settling_tolerance * yf.abs();
     let maxs = y.iter().map(|v| sgn * v).fold(f64::NEG_INFINITY, f64::max);
     let mins = y.iter().map(|v| sgn * v).fold(f64::INFINITY, f64::min);
-    info.overshoot = Some((100.0 * (maxs - yf.abs()) / yf.abs()).max(0.0));
-    info.undershoot = Some((-100.0 * mins / yf.abs()).max(0.0));
+    // (+ 0.0: no -0.0 when y never goes below 0)
+    info.overshoot = Some((100.0 * (maxs - yf.abs()) / yf.abs()).max(0.0) + 0.0);
+    info.undershoot = Some((-100.0 * mins / yf.abs()).max(0.0) + 0.0);
     if let Some(ihi) = y.iter().position(|v| sgn * (v - yh) >= 0.0) {
         let ilo = y[..ihi].iter().rposition(|v| sgn * (v - yl) < 0.0);
         let start = ilo.map(|i| (i + 1) as f64 * ts).unwrap_or(0.0);
@@ -1089,8 +1106,9 @@ fn continuous_info(
     if yf == 0.0 {
         return Ok(info);
     }
-    info.overshoot = Some((100.0 * (maxs - yf.abs()) / yf.abs()).max(0.0));
-    info.undershoot = Some((-100.0 * mins / yf.abs()).max(0.0));
+    // (+ 0.0: no -0.0 when y never goes below 0)
+    info.overshoot = Some((100.0 * (maxs - yf.abs()) / yf.abs()).max(0.0) + 0.0);
+    info.undershoot = Some((-100.0 * mins / yf.abs()).max(0.0) + 0.0);
     let yl = o.rise_limits.0 * yf;
     let yh = o.rise_limits.1 * yf;
     let beta = o.settling_tolerance * yf.abs();

@@ -180,7 +180,7 @@ fn bad_options_name_their_field() {
         Op::Frequency,
         json!({"system": sys, "frequencies": [1.0, -2.0]}),
         "/frequencies/1",
-        "> 0",
+        ">= 0",
     );
     rejects(
         Op::Feedback,
