@@ -139,7 +139,9 @@ pub fn analyze(g: &Tf, n_samples: usize) -> Result<Analysis, CoreError> {
         poles,
         zeros,
         gain: g.gain(),
-        dc_gain: g.dc_gain(),
+        // infinite with a pole at the DC point by the boundary tolerance (not a huge
+        // number from coefficients that sum to a residual)
+        dc_gain: if pc > zc { None } else { g.dc_gain() },
         order: g.order(),
         relative_order: g.relative_degree(),
         system_type: pc.saturating_sub(zc),

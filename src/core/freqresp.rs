@@ -416,6 +416,10 @@ pub fn bandwidth(g: &Tf) -> Result<Option<f64>, CoreError> {
     let Some(dc) = g.dc_gain() else {
         return Ok(None);
     };
+    // an integrator by the boundary tolerance: the DC gain is infinite
+    if integrator_count(g)? > 0 {
+        return Ok(None);
+    }
     if dc == 0.0 {
         return Ok(None);
     }

@@ -583,6 +583,17 @@ fn class3_boundary_poles_are_exactly_on_it_in_modes() {
         assert_num(&m["natural_frequency"], th / 0.1, 1e-12, 0.0, "wn");
     }
     assert_eq!(r["marginal"], json!(true));
+    // a pole at z = 1 from coefficients that sum to a residual: (z-1)(z-0.3) = z^2 - 1.3 z
+    // + 0.3 sums to -5.6e-17 in double; type 1, DC gain infinite (null), as frequency's G(1)
+    let r = an(json!({"num": [0.7], "den": [1.0, -1.3, 0.3], "ts": 0.1}));
+    assert_eq!(r["type"], json!(1), "{r}");
+    assert!(r["dc_gain"].is_null(), "{r}");
+    assert_eq!(r["marginal"], json!(true));
+    let m = r["modes"].as_array().unwrap();
+    assert!(
+        m.iter()
+            .any(|m| m["natural_frequency"] == json!(0.0) && m["damping"].is_null())
+    );
     // just outside the tolerance: a genuine (huge) time constant, unstable, not marginal
     let r = an(json!({"num": [1.0], "den": [1.0, -1e-5]}));
     assert_num(&r["modes"][0]["time_constant"], -1e5, 1e-9, 0.0, "tc");

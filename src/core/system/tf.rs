@@ -287,13 +287,22 @@ impl Tf {
                 None
             }
         };
+        // at z = 1 the value is the sum of the coefficients: compensated, so that a
+        // denominator summing to 1e-7 (poles clustered near 1) keeps its digits
+        let eval = |p: &Poly| {
+            if x == 1.0 {
+                compensated_sum(p.coeffs())
+            } else {
+                p.eval(x)
+            }
+        };
         let n = match exact(&self.zeros, self.exact_roots.1) {
             Some(z) if !self.num.is_zero() => product(&z, self.num.leading()),
-            _ => self.num.eval(x),
+            _ => eval(&self.num),
         };
         let d = match exact(&self.poles, self.exact_roots.0) {
             Some(p) => product(&p, 1.0),
-            None => self.den.eval(x),
+            None => eval(&self.den),
         };
         if d == 0.0 {
             if n == 0.0 {
@@ -319,6 +328,24 @@ impl Tf {
     pub fn is_finite(&self) -> bool {
         self.num.is_finite() && self.den.is_finite() && self.delay.is_finite()
     }
+}
+
+/// `sum c_i` with Neumaier's compensated summation (the rounding error of every addition
+/// carried along and added once at the end): the correctly rounded sum up to a tiny
+/// relative error even under heavy cancellation, unlike left-to-right addition.
+fn compensated_sum(c: &[f64]) -> f64 {
+    let (mut s, mut comp) = (0.0f64, 0.0f64);
+    for &v in c {
+        let t = s + v;
+        comp += if s.abs() >= v.abs() {
+            (s - t) + v
+        } else {
+            (v - t) + s
+        };
+        s = t;
+    }
+    let r = s + comp;
+    if r.is_finite() { r } else { s }
 }
 
 /// The smallest positive delay accepted: far below any physical time constant, and large
@@ -393,6 +420,23 @@ mod tests {
         let d = Timebase::Discrete(SampleTime::new(0.1).unwrap());
         assert!(Tf::new(Poly::constant(1.0), Poly::constant(1.0), d, 1.5).is_err());
         assert!(Tf::new(Poly::constant(1.0), Poly::constant(1.0), d, 2.0).is_ok());
+    }
+
+    #[test]
+    fn discrete_dc_gain_sums_coefficients_exactly() {
+        // num(1) = 1 + 1e-16 - 1 = 1e-16 exactly (left-to-right addition gives 0)
+        let d = Timebase::Discrete(SampleTime::new(1.0).unwrap());
+        let g = Tf::new(
+            Poly::new(vec![1.0, 1e-16, -1.0]),
+            Poly::new(vec![1.0, 0.5, 0.25]),
+            d,
+            0.0,
+        )
+        .unwrap();
+        assert_eq!(g.dc_gain(), Some(1e-16 / 1.75));
+        assert_eq!(compensated_sum(&[1.0, 1e-16, -1.0]), 1e-16);
+        // the doubles 0.1 + 0.2 - 0.3 sum to 2^-55 (plain: 2^-54)
+        assert_eq!(compensated_sum(&[0.1, 0.2, -0.3]), 2f64.powi(-55));
     }
 
     #[test]
