@@ -11,7 +11,6 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod analysis;
-pub mod brent;
 pub mod budget;
 pub mod compare;
 pub mod discretize;
@@ -22,6 +21,7 @@ pub mod linalg;
 pub mod margins;
 pub mod poly;
 pub mod roots;
+pub mod brent;
 pub mod system;
 pub mod timeresp;
 
