@@ -15,7 +15,7 @@ use super::style::{
 };
 use super::{PlotOptions, Source, overlay_grid, run_frequency, run_margins, sources};
 use crate::api::Limits;
-use crate::api::frequency::{FrequencyRequest, FrequencyResponse};
+use crate::api::frequency::FrequencyRequest;
 use crate::api::margins::MarginsResponse;
 use crate::error::ApiError;
 
@@ -82,7 +82,7 @@ fn margins_line(m: &Option<MarginsResponse>) -> String {
 /// One system's data: its frequency response and (when marked) its margins.
 struct Run<'a> {
     src: &'a Source,
-    f: FrequencyResponse,
+    f: super::Curve,
     m: Option<MarginsResponse>,
 }
 
@@ -94,7 +94,8 @@ fn compute<'a>(
     show_margins: bool,
     limits: &Limits,
 ) -> Result<Vec<Run<'a>>, ApiError> {
-    let main = run_frequency(r.clone(), &srcs[0], limits)?;
+    // the log-frequency axis: points at ω = 0 (allowed in the request) are not drawn
+    let main = run_frequency(r.clone(), &srcs[0], limits)?.positive();
     let mut runs: Vec<Run> = Vec::with_capacity(srcs.len());
     for (i, s) in srcs.iter().enumerate() {
         let f = if i == 0 {

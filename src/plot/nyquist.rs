@@ -12,7 +12,7 @@ use super::geom::{
 use super::style::{self, Meta, Styles, TRACE_COLORS, num};
 use super::{PlotOptions, Source, overlay_grid, run_frequency, sources};
 use crate::api::Limits;
-use crate::api::frequency::{FrequencyRequest, FrequencyResponse};
+use crate::api::frequency::FrequencyRequest;
 use crate::error::ApiError;
 
 /// Largest |G| shown whole; beyond, the view keeps the region around −1.
@@ -22,7 +22,7 @@ const ZOOMED_RADIUS: f64 = 4.0;
 
 /// The automatic view radius: the whole curve when it is small (|G| ≤ 10 everywhere), else
 /// the region around −1 and the unit circle that decides stability (±4).
-fn view_radius(runs: &[FrequencyResponse]) -> f64 {
+fn view_radius(runs: &[super::Curve]) -> f64 {
     let max = runs
         .iter()
         .flat_map(|r| r.magnitude.iter().copied())
@@ -42,7 +42,7 @@ fn compute(
     r: &FrequencyRequest,
     o: &PlotOptions,
     limits: &Limits,
-) -> Result<(Vec<Source>, Vec<FrequencyResponse>), ApiError> {
+) -> Result<(Vec<Source>, Vec<super::Curve>), ApiError> {
     let srcs = sources(&r.system, o, limits)?;
     let main = run_frequency(r.clone(), &srcs[0], limits)?;
     let mut runs = vec![main];
@@ -85,7 +85,7 @@ struct NyquistLayout {
 /// The automatic view: the curve within the view radius, −1 and the unit circle.
 fn lay_out(
     srcs: &[Source],
-    runs: &[FrequencyResponse],
+    runs: &[super::Curve],
     o: &PlotOptions,
 ) -> Result<NyquistLayout, ApiError> {
     let h = o.height.unwrap_or(super::DEFAULT_HEIGHT);
@@ -158,7 +158,7 @@ pub(crate) fn render(
 /// the mirrors, the curves with their arrows, the critical point.
 fn draw(
     srcs: &[Source],
-    runs: &[FrequencyResponse],
+    runs: &[super::Curve],
     l: &NyquistLayout,
     o: &PlotOptions,
     styles: &mut Styles,
@@ -242,7 +242,7 @@ fn draw_axes(root: &Area, f: &Frame, styles: &mut Styles) -> Result<(), ApiError
 fn draw_curve(
     root: &Area,
     f: &Frame,
-    run: &FrequencyResponse,
+    run: &super::Curve,
     i: usize,
     color: RGBColor,
     styles: &mut Styles,
