@@ -20,9 +20,9 @@
 //! * `impulse_samples`: the first n samples of the inverse z-transform by long division
 //!   of `z^-N num(z)/den(z)` in powers of `z^-1` (discrete only).
 
-use crate::core::interconnect::{BOUNDARY_TOL, pole_is_stable};
 use crate::core::poly::Poly;
 use crate::core::roots::{cluster_roots, sort_roots};
+use crate::core::system::BOUNDARY_TOL;
 use crate::core::system::{Tf, Timebase};
 use crate::core::{C64, CoreError};
 
@@ -88,47 +88,29 @@ pub struct Analysis {
     pub impulse_samples: Option<Vec<f64>>,
 }
 
-/// A root on the stability boundary by the tolerance `1e-6 max(1, |p|)` (module docs).
-pub(crate) fn on_boundary(p: C64, discrete: bool) -> bool {
-    let tol = BOUNDARY_TOL * p.norm().max(1.0);
-    if discrete {
-        (p.norm() - 1.0).abs() <= tol
-    } else {
-        p.re.abs() <= tol
-    }
-}
-
-pub(crate) fn at_dc_point(p: C64, discrete: bool) -> bool {
-    let x = if discrete {
-        C64::new(1.0, 0.0)
-    } else {
-        C64::new(0.0, 0.0)
-    };
-    (p - x).norm() <= BOUNDARY_TOL * p.norm().max(1.0)
-}
-
 /// Analyses a system (see the module documentation).
 pub fn analyze(g: &Tf, n_samples: usize) -> Result<Analysis, CoreError> {
-    let discrete = g.timebase().is_discrete();
+    let tb = g.timebase();
+    let discrete = tb.is_discrete();
     let mut poles = g.poles()?;
     let mut zeros = g.zeros()?;
     sort_roots(&mut poles);
     sort_roots(&mut zeros);
-    let stable = poles.iter().all(|&p| pole_is_stable(p, discrete));
+    let stable = poles.iter().all(|&p| tb.is_stable(p));
     let outside = poles
         .iter()
-        .any(|&p| !pole_is_stable(p, discrete) && !on_boundary(p, discrete));
+        .any(|&p| !tb.is_stable(p) && !tb.on_boundary(p));
     let boundary: Vec<C64> = poles
         .iter()
         .copied()
-        .filter(|&p| on_boundary(p, discrete))
+        .filter(|&p| tb.on_boundary(p))
         .collect();
     let boundary_simple = cluster_roots(&boundary, BOUNDARY_TOL)
         .iter()
         .all(|(_, m)| *m == 1);
     let marginal = !stable && !outside && boundary_simple;
-    let pc = poles.iter().filter(|&&p| at_dc_point(p, discrete)).count();
-    let zc = zeros.iter().filter(|&&z| at_dc_point(z, discrete)).count();
+    let pc = poles.iter().filter(|&&p| tb.at_dc_point(p)).count();
+    let zc = zeros.iter().filter(|&&z| tb.at_dc_point(z)).count();
     let modes = poles.iter().map(|&p| mode(p, g.timebase())).collect();
     let partial_fractions = partial_fractions(g, &poles)?;
     if discrete {
@@ -158,8 +140,7 @@ pub fn analyze(g: &Tf, n_samples: usize) -> Result<Analysis, CoreError> {
 /// (time constant None, damping 0), and `s = 0` at s = 0 / z = 1 (natural frequency 0,
 /// damping None), so that a residual of 1e-17 never shows as a time constant of 1e17.
 pub fn mode(p: C64, tb: Timebase) -> Mode {
-    let discrete = tb.is_discrete();
-    if at_dc_point(p, discrete) {
+    if tb.at_dc_point(p) {
         return Mode {
             pole: p,
             natural_frequency: Some(0.0),
@@ -184,7 +165,7 @@ pub fn mode(p: C64, tb: Timebase) -> Mode {
         }
     };
     // on the imaginary axis / unit circle: exactly Re s = 0 (0.0, never -0.0)
-    let s = if on_boundary(p, discrete) {
+    let s = if tb.on_boundary(p) {
         C64::new(0.0, s.im)
     } else {
         s
@@ -338,17 +319,16 @@ mod tests {
             (C64::new(0.5, 0.0), d),
         ];
         for (p, tb) in cases {
-            let disc = tb.is_discrete();
             let m = mode(p, tb);
-            let boundary = on_boundary(p, disc);
+            let boundary = tb.on_boundary(p);
             assert_eq!(m.time_constant.is_none(), boundary, "{p} {m:?}");
-            assert_eq!(m.damping.is_none(), at_dc_point(p, disc), "{p} {m:?}");
-            if at_dc_point(p, disc) {
+            assert_eq!(m.damping.is_none(), tb.at_dc_point(p), "{p} {m:?}");
+            if tb.at_dc_point(p) {
                 assert_eq!(m.natural_frequency, Some(0.0), "{p}");
             } else if boundary {
                 assert_eq!(m.damping, Some(0.0), "{p} {m:?}");
                 // |s| = |Im s|: |w| (continuous) or |arg z|/T (discrete)
-                let w = if disc {
+                let w = if tb.is_discrete() {
                     p.arg().abs() / 0.5
                 } else {
                     p.im.abs()
@@ -360,7 +340,7 @@ mod tests {
             } else {
                 // off the boundary: the sign of the time constant is stability
                 let tc = m.time_constant.unwrap();
-                assert_eq!(tc > 0.0, pole_is_stable(p, disc), "{p} {m:?}");
+                assert_eq!(tc > 0.0, tb.is_stable(p), "{p} {m:?}");
             }
         }
     }

@@ -14,11 +14,10 @@
 //! `0 < w < pi/T` onto the imaginary axis `0 < v < inf`. Candidate roots of those
 //! polynomials are polished by Brent's method on the directly evaluated response.
 
-use crate::core::analysis::{at_dc_point, on_boundary};
 use crate::core::brent::brent;
-use crate::core::interconnect::BOUNDARY_TOL;
 use crate::core::poly::Poly;
 use crate::core::roots::positive_real_roots;
+use crate::core::system::BOUNDARY_TOL;
 use crate::core::system::{Tf, Timebase};
 use crate::core::{C64, CoreError};
 
@@ -142,9 +141,9 @@ pub(crate) fn axis_to_w(tb: Timebase, u: f64) -> f64 {
 
 /// q: poles minus zeros at the DC point (s = 0 / z = 1).
 pub fn integrator_count(g: &Tf) -> Result<i64, CoreError> {
-    let d = g.timebase().is_discrete();
-    let p = g.poles()?.iter().filter(|&&z| at_dc_point(z, d)).count() as i64;
-    let z = g.zeros()?.iter().filter(|&&z| at_dc_point(z, d)).count() as i64;
+    let tb = g.timebase();
+    let p = g.poles()?.iter().filter(|&&z| tb.at_dc_point(z)).count() as i64;
+    let z = g.zeros()?.iter().filter(|&&z| tb.at_dc_point(z)).count() as i64;
     Ok(p - z)
 }
 
@@ -175,7 +174,6 @@ fn wrap180(deg: f64) -> f64 {
 pub fn freqresp(g: &Tf, w: &[f64]) -> Result<FreqData, CoreError> {
     let q = integrator_count(g)?;
     let tb = g.timebase();
-    let disc = tb.is_discrete();
     crate::core::budget::charge(
         (w.len() * 8 * (g.num().coeffs().len() + g.den().coeffs().len())) as u64,
     )?;
@@ -193,7 +191,7 @@ pub fn freqresp(g: &Tf, w: &[f64]) -> Result<FreqData, CoreError> {
     };
     // the roots on the boundary: the only ones that can make |G| infinite on the axis
     let boundary =
-        |r: Vec<C64>| -> Vec<C64> { r.into_iter().filter(|&p| on_boundary(p, disc)).collect() };
+        |r: Vec<C64>| -> Vec<C64> { r.into_iter().filter(|&p| tb.on_boundary(p)).collect() };
     let (bpoles, bzeros) = (boundary(g.poles()?), boundary(g.zeros()?));
     let near = |r: &[C64], x: C64| {
         r.iter()
@@ -203,10 +201,7 @@ pub fn freqresp(g: &Tf, w: &[f64]) -> Result<FreqData, CoreError> {
     let mut prev_arg: Option<f64> = None;
     let mut rational_phase = 0.0;
     for &wk in w {
-        let x = match tb {
-            Timebase::Continuous => C64::new(0.0, wk),
-            Timebase::Discrete(t) => C64::from_polar(1.0, wk * t.get()),
-        };
+        let x = tb.axis_point(wk);
         let gr = g.eval_rational(x);
         let infinite = if wk == 0.0 {
             q > 0
@@ -261,7 +256,7 @@ pub fn freqresp(g: &Tf, w: &[f64]) -> Result<FreqData, CoreError> {
 /// the numerator deflated m times by `x - x0` (synthetic division, remainder dropped) over
 /// the denominator at x0.
 fn dc_without_zeros(g: &Tf, m: usize) -> C64 {
-    let x0 = crate::core::system::dc_point(g.timebase());
+    let x0 = g.timebase().dc_point();
     let mut num = g.num().clone();
     let f = Poly::new(vec![1.0, -x0]);
     for _ in 0..m.min(num.degree()) {
@@ -357,10 +352,7 @@ pub(crate) fn magnitude_crossings(
     let x = even_to_x(&poly);
     let cands = positive_real_roots(&x)?;
     let logmag = |w: f64| -> f64 {
-        let x = match tb {
-            Timebase::Continuous => C64::new(0.0, w),
-            Timebase::Discrete(t) => C64::from_polar(1.0, w * t.get()),
-        };
+        let x = tb.axis_point(w);
         g.eval_rational(x).norm().ln() - level.ln()
     };
     let mut out = Vec::new();
@@ -427,10 +419,7 @@ pub fn bandwidth(g: &Tf) -> Result<Option<f64>, CoreError> {
     let crossings = magnitude_crossings(g, level, false)?;
     let tb = g.timebase();
     let mag = |w: f64| {
-        let x = match tb {
-            Timebase::Continuous => C64::new(0.0, w),
-            Timebase::Discrete(t) => C64::from_polar(1.0, w * t.get()),
-        };
+        let x = tb.axis_point(w);
         g.eval_rational(x).norm()
     };
     // the first genuine downward crossing (skip tangencies)

@@ -19,21 +19,6 @@ use crate::core::poly::Poly;
 use crate::core::system::{Tf, Timebase};
 use crate::core::{C64, CoreError};
 
-/// Boundary tolerance of the stability tests (docs/CONVENTIONS.md §4b): a root within
-/// `1e-6 max(1, |p|)` of the imaginary axis / unit circle counts as on it.
-pub const BOUNDARY_TOL: f64 = 1e-6;
-
-/// True when `p` is strictly stable: `Re p < 0` (continuous) or `|p| < 1` (discrete), by
-/// more than the boundary tolerance.
-pub fn pole_is_stable(p: C64, discrete: bool) -> bool {
-    let tol = BOUNDARY_TOL * p.norm().max(1.0);
-    if discrete {
-        p.norm() < 1.0 - tol
-    } else {
-        p.re < -tol
-    }
-}
-
 fn check_same_timebase(a: &Tf, b: &Tf, what: &str) -> Result<(), CoreError> {
     if !a.timebase().same_as(b.timebase()) {
         let name = |t: Timebase| match t.ts() {
@@ -297,8 +282,7 @@ fn finish(
     }
     let mut poles = closed.poles()?;
     crate::core::roots::sort_roots(&mut poles);
-    let discrete = tb.is_discrete();
-    let stable = poles.iter().all(|&p| pole_is_stable(p, discrete));
+    let stable = poles.iter().all(|&p| tb.is_stable(p));
     Ok(LoopResult {
         closed,
         open_loop,

@@ -27,8 +27,8 @@ use crate::core::freqresp::{
     axis_pair, axis_to_w, characteristic_scale, even_to_x, magnitude_crossings, polish, scale_arg,
     split_jw,
 };
-use crate::core::interconnect::{BOUNDARY_TOL, pole_is_stable};
 use crate::core::roots::{positive_real_roots, roots};
+use crate::core::system::BOUNDARY_TOL;
 use crate::core::system::{Tf, Timebase};
 use crate::core::{C64, CoreError};
 
@@ -457,10 +457,8 @@ fn rational_closed_loop_stable(l: &Tf) -> Result<bool, CoreError> {
     if char_poly.is_zero() {
         return Ok(false);
     }
-    let discrete = l.timebase().is_discrete();
-    Ok(roots(&char_poly)?
-        .into_iter()
-        .all(|p| pole_is_stable(p, discrete)))
+    let tb = l.timebase();
+    Ok(roots(&char_poly)?.into_iter().all(|p| tb.is_stable(p)))
 }
 
 /// Follows `1 + L` along a path `t -> s(t)` on `[t0, t1]` from `n0` initial steps.

@@ -23,7 +23,6 @@
 //! are not strictly stable get `stable = false` and every info field `None`.
 
 use crate::core::brent::brent;
-use crate::core::interconnect::pole_is_stable;
 use crate::core::linalg::{self, Mat};
 use crate::core::roots::cluster_roots;
 use crate::core::system::convert::realize;
@@ -101,8 +100,8 @@ pub struct StepResponse {
 
 /// Every pole strictly stable (marginal poles count as not stable).
 pub fn strictly_stable(g: &Tf) -> Result<bool, CoreError> {
-    let d = g.timebase().is_discrete();
-    Ok(g.poles()?.into_iter().all(|p| pole_is_stable(p, d)))
+    let tb = g.timebase();
+    Ok(g.poles()?.into_iter().all(|p| tb.is_stable(p)))
 }
 
 /// Equivalent continuous poles: `p` or `ln(z)/T` (z = 0 is skipped).
@@ -203,7 +202,7 @@ fn envelope_t_final(g: &Tf, tol: f64) -> Option<f64> {
     let target = 0.25 * tol * yf.abs();
     let tb = g.timebase();
     // Y = G / s  (continuous) or Y(z)/z = G(z)/(z - 1) (discrete): one more pole at the DC point
-    let x0 = crate::core::system::dc_point(tb);
+    let x0 = tb.dc_point();
     let y = Tf::new(
         g.num().clone(),
         g.den().mul(&crate::core::poly::Poly::new(vec![1.0, -x0])),

@@ -9,6 +9,8 @@ pub mod ss;
 pub mod tf;
 pub mod zpk;
 
+use crate::core::C64;
+
 pub use ss::Ss;
 pub use tf::Tf;
 pub use zpk::Zpk;
@@ -73,7 +75,53 @@ impl Timebase {
     }
 }
 
-/// The point `s = 0` / `z = 1` at which the DC gain is evaluated.
-pub fn dc_point(tb: Timebase) -> f64 {
-    if tb.is_discrete() { 1.0 } else { 0.0 }
+/// Boundary tolerance of the stability tests (docs/CONVENTIONS.md §4b): a root within
+/// `1e-6 max(1, |p|)` of the imaginary axis / unit circle (or of s = 0 / z = 1) counts as on
+/// it. Roots of double polynomials carry errors far below this for the orders accepted, while
+/// a designer's pole is rarely closer than this to the boundary on purpose.
+pub const BOUNDARY_TOL: f64 = 1e-6;
+
+impl Timebase {
+    /// The boundary tolerance at root `p`: [`BOUNDARY_TOL`] `max(1, |p|)`.
+    fn tolerance_at(p: C64) -> f64 {
+        BOUNDARY_TOL * p.norm().max(1.0)
+    }
+
+    /// True when `p` is strictly stable: `Re p < 0` (continuous) or `|p| < 1` (discrete), by
+    /// more than the boundary tolerance.
+    pub fn is_stable(self, p: C64) -> bool {
+        let tol = Self::tolerance_at(p);
+        match self {
+            Timebase::Continuous => p.re < -tol,
+            Timebase::Discrete(_) => p.norm() < 1.0 - tol,
+        }
+    }
+
+    /// True when `p` is on the stability boundary (imaginary axis / unit circle) by the
+    /// boundary tolerance.
+    pub fn on_boundary(self, p: C64) -> bool {
+        let tol = Self::tolerance_at(p);
+        match self {
+            Timebase::Continuous => p.re.abs() <= tol,
+            Timebase::Discrete(_) => (p.norm() - 1.0).abs() <= tol,
+        }
+    }
+
+    /// True when `p` is at the DC point ([`Timebase::dc_point`]) by the boundary tolerance.
+    pub fn at_dc_point(self, p: C64) -> bool {
+        (p - C64::new(self.dc_point(), 0.0)).norm() <= Self::tolerance_at(p)
+    }
+
+    /// The point `s = 0` / `z = 1` at which the DC gain is evaluated.
+    pub fn dc_point(self) -> f64 {
+        if self.is_discrete() { 1.0 } else { 0.0 }
+    }
+
+    /// The point of the stability boundary at frequency `w` rad/s: `jw`, or `e^{jwT}`.
+    pub fn axis_point(self, w: f64) -> C64 {
+        match self {
+            Timebase::Continuous => C64::new(0.0, w),
+            Timebase::Discrete(t) => C64::from_polar(1.0, w * t.get()),
+        }
+    }
 }

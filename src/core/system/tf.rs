@@ -259,13 +259,13 @@ impl Tf {
     pub fn freq_response(&self, w: f64) -> C64 {
         match self.timebase {
             Timebase::Continuous => {
-                let g = self.eval_rational(C64::new(0.0, w));
+                let g = self.eval_rational(self.timebase.axis_point(w));
                 g * C64::from_polar(1.0, -w * self.delay)
             }
             Timebase::Discrete(t) => {
                 let wt = w * t.get();
-                let z = C64::from_polar(1.0, wt);
-                self.eval_rational(z) * C64::from_polar(1.0, -wt * self.delay)
+                self.eval_rational(self.timebase.axis_point(w))
+                    * C64::from_polar(1.0, -wt * self.delay)
             }
         }
     }
@@ -277,7 +277,7 @@ impl Tf {
     /// product `prod(x - p)`: summing expanded coefficients at z = 1 cancels badly when
     /// poles cluster near 1 (small sample times).
     pub fn dc_gain(&self) -> Option<f64> {
-        let x = super::dc_point(self.timebase);
+        let x = self.timebase.dc_point();
         let product =
             |r: &[C64], k: f64| r.iter().fold(C64::new(k, 0.0), |acc, p| acc * (x - p)).re;
         let exact = |cell: &OnceLock<Result<Vec<C64>, CoreError>>, flag: bool| {
