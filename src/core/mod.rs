@@ -22,6 +22,7 @@ pub mod margins;
 pub mod poly;
 pub mod roots;
 pub mod brent;
+pub mod simulate;
 pub mod system;
 pub mod timeresp;
 

@@ -3,9 +3,9 @@
 //! Continuous systems are simulated exactly at the output instants: with a balanced
 //! realisation `(A, b, c, d)` the state under a held input obeys
 //! `x(t + h) = e^{Ah} x(t) + F1(h) u`, `F1(h) = int_0^h e^{As} ds b`, from one exponential of
-//! `[[A, b], [0, 0]] h` (exact for piecewise-constant inputs); monomial inputs `t^i/i!`
-//! (step, ramp, ...) use the augmented chain of integrators, which is exact too. Discrete
-//! systems run their difference equation at multiples of T. A delay shifts the response
+//! `[[A, b], [0, 0]] h` (exact for piecewise-constant inputs). Discrete systems run their
+//! difference equation at multiples of T ([`discrete_response_from`], also from past
+//! outputs). Other inputs and initial conditions: [`crate::core::simulate`]. A delay shifts the response
 //! exactly: `y(t) = 0` for `t < tau` and `y(t) = y_0(t - tau)` after, right-continuous at
 //! `tau` (`y(tau) = amplitude D`); continuous fractional delays are exact.
 //!
@@ -394,12 +394,22 @@ pub fn step(g: &Tf, o: &StepOptions) -> Result<StepResponse, CoreError> {
 
 /// The response of a discrete system to the input sequence `u` (u_k at k T), by its
 /// difference equation `y_k = sum b_i u_{k-i-lag} - sum a_i y_{k-i}` (den monic), delay
-/// included.
+/// included, from rest.
 pub fn discrete_response(g: &Tf, u: &[f64]) -> Vec<f64> {
+    discrete_response_from(g, u, &[])
+}
+
+/// As [`discrete_response`], run from the past outputs `past = [y_-1, y_-2, ...]` (missing
+/// ones 0, past inputs 0): the difference equation of CONVENTIONS §4b,
+/// `y[k] = -sum_{i>=1} a_i y[k-i] + sum_j b_j u[k - input_delay - j]` with
+/// `input_delay = N + n - m`. With no past outputs the operations are those of a start
+/// from rest, bit for bit.
+pub fn discrete_response_from(g: &Tf, u: &[f64], past: &[f64]) -> Vec<f64> {
     let den = g.den().coeffs();
     let num = g.num().coeffs();
     let n = den.len() - 1;
     let lag = g.delay_samples() + (n + 1 - num.len().min(n + 1));
+    let past = &past[..past.len().min(n)];
     let mut y = vec![0.0; u.len()];
     for k in 0..u.len() {
         let mut acc = 0.0;
@@ -411,6 +421,10 @@ pub fn discrete_response(g: &Tf, u: &[f64]) -> Vec<f64> {
         }
         for i in 1..=n.min(k) {
             acc -= den[i] * y[k - i];
+        }
+        // y[k - i] for i > k is the past output y[-(i - k)] = past[i - k - 1]
+        for i in k + 1..=(k + past.len()).min(n) {
+            acc -= den[i] * past[i - k - 1];
         }
         y[k] = acc;
     }
@@ -1069,168 +1083,6 @@ fn continuous_info(
     Ok(info)
 }
 
-// ------------------------------------------------------------------------------------
-// other inputs
-// ------------------------------------------------------------------------------------
-
-/// An input signal for [`simulate`].
-#[derive(Clone, Copy, Debug)]
-pub enum Input<'a> {
-    /// Unit impulse (continuous: `y = c e^{At} b`, the direct term's impulse omitted;
-    /// discrete: the unit pulse at k = 0).
-    Impulse,
-    /// The monomial reference `r_i(t) = t^i / i!` (0 = step, 1 = ramp, 2 = parabola, ...).
-    Monomial(u32),
-    /// Samples `u_k` at the grid instants, held constant in between (continuous) or used
-    /// as the input sequence (discrete).
-    Samples(&'a [f64]),
-}
-
-/// The response to `input` at `t_k = k dt` (continuous) or `k T` (discrete), k < `count`,
-/// exact at the instants (module documentation). Delays included.
-pub fn simulate(g: &Tf, input: Input, dt: f64, count: usize) -> Result<Vec<f64>, CoreError> {
-    if !g.is_proper() {
-        return Err(CoreError::invalid(
-            "the system is improper; its response contains impulses",
-        ));
-    }
-    if let Input::Samples(u) = input
-        && u.len() != count
-    {
-        return Err(CoreError::invalid(format!(
-            "{} input samples for {count} instants",
-            u.len()
-        )));
-    }
-    match g.timebase() {
-        Timebase::Discrete(ts) => {
-            let t = ts.get();
-            let u: Vec<f64> = match input {
-                Input::Impulse => (0..count).map(|k| if k == 0 { 1.0 } else { 0.0 }).collect(),
-                Input::Monomial(i) => (0..count).map(|k| monomial(k as f64 * t, i)).collect(),
-                Input::Samples(u) => u.to_vec(),
-            };
-            Ok(discrete_response(g, &u))
-        }
-        Timebase::Continuous => continuous_simulate(g, input, dt, count),
-    }
-}
-
-fn monomial(t: f64, i: u32) -> f64 {
-    (1..=i).fold(1.0, |acc, j| acc * t / j as f64)
-}
-
-fn continuous_simulate(g: &Tf, input: Input, dt: f64, count: usize) -> Result<Vec<f64>, CoreError> {
-    let ss = realize(&g.without_delay())?;
-    let n = ss.order();
-    let tau = g.delay();
-    let mut y = vec![0.0; count];
-    match input {
-        Input::Impulse | Input::Monomial(_) => {
-            // augmented chain: z = [x; w_i .. w_0], x' = A x + b w_i, w_j' = w_{j-1}, w_0' = 0
-            let i = match input {
-                Input::Monomial(i) => i as usize + 1,
-                _ => 0,
-            };
-            let m = n + i;
-            let mut big = Mat::zeros(m, m);
-            for r in 0..n {
-                for c in 0..n {
-                    big[(r, c)] = ss.a[(r, c)];
-                }
-                if i > 0 {
-                    big[(r, n)] = ss.b[r];
-                }
-            }
-            for j in 0..i.saturating_sub(1) {
-                big[(n + j, n + j + 1)] = 1.0;
-            }
-            let mut z0 = vec![0.0; m];
-            if i == 0 {
-                z0[..n].copy_from_slice(ss.b.as_slice());
-            } else {
-                z0[m - 1] = 1.0;
-            }
-            let out = |z: &[f64]| -> f64 {
-                let mut v: f64 = (0..n).map(|r| ss.c[r] * z[r]).sum();
-                if i > 0 {
-                    v += ss.d * z[n];
-                }
-                v
-            };
-            let expm_at = |h: f64| {
-                linalg::expm(&(&big * h))
-                    .map_err(|_| CoreError::not_computable("e^{A dt} overflows"))
-            };
-            let k0 = (0..count)
-                .find(|&k| k as f64 * dt >= tau - 1e-9 * dt)
-                .unwrap_or(count);
-            if k0 < count {
-                let s0 = (k0 as f64 * dt - tau).max(0.0);
-                let e0 = expm_at(s0)?;
-                let step = expm_at(dt)?;
-                let mut z = nalgebra::DVector::from_vec(z0);
-                z = &e0 * z;
-                for (k, yk) in y.iter_mut().enumerate().skip(k0) {
-                    *yk = out(z.as_slice());
-                    if k + 1 < count {
-                        z = &step * z;
-                    }
-                }
-            }
-        }
-        Input::Samples(u) => {
-            // delay tau = N dt + theta: on [t_k, t_k+theta) the held input is u_{k-N-1}, then u_{k-N}
-            let split = crate::core::discretize::split_delay(tau, dt);
-            let aug = |h: f64| -> Result<(Mat, nalgebra::DVector<f64>), CoreError> {
-                let mut mm = Mat::zeros(n + 1, n + 1);
-                for r in 0..n {
-                    for c in 0..n {
-                        mm[(r, c)] = ss.a[(r, c)] * h;
-                    }
-                    mm[(r, n)] = ss.b[r] * h;
-                }
-                let e = linalg::expm(&mm)
-                    .map_err(|_| CoreError::not_computable("e^{A dt} overflows"))?;
-                Ok((
-                    e.view((0, 0), (n, n)).into_owned(),
-                    e.view((0, n), (n, 1)).column(0).into_owned(),
-                ))
-            };
-            let theta = split.theta;
-            let (e1, g1) = aug(theta)?;
-            let (e2, g2) = aug(dt - theta)?;
-            let held = |k: i64| {
-                if k >= 0 && (k as usize) < count {
-                    u[k as usize]
-                } else {
-                    0.0
-                }
-            };
-            let mut x = nalgebra::DVector::<f64>::zeros(n);
-            let nd = split.whole as i64;
-            for k in 0..count {
-                let cur = held(k as i64 - nd);
-                y[k] = ss.c.dot(&x)
-                    + ss.d
-                        * if theta > 0.0 {
-                            held(k as i64 - nd - 1)
-                        } else {
-                            cur
-                        };
-                let prev = held(k as i64 - nd - 1);
-                let mid = if theta > 0.0 {
-                    &e1 * &x + &g1 * prev
-                } else {
-                    x.clone()
-                };
-                x = &e2 * mid + &g2 * cur;
-            }
-        }
-    }
-    Ok(y)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1330,27 +1182,5 @@ mod tests {
         assert!(!r.stable);
         assert_eq!(r.info, StepInfo::default());
         assert_eq!(r.y[..6], [0.0, 1.0, -2.0, 5.0, -10.0, 21.0]);
-    }
-
-    #[test]
-    fn ramp_and_impulse_closed_forms() {
-        // 1/(s+1): impulse e^{-t}; ramp t - 1 + e^{-t}
-        let g = ctf(&[1.0], &[1.0, 1.0], 0.0);
-        let imp = simulate(&g, Input::Impulse, 0.1, 30).unwrap();
-        let ramp = simulate(&g, Input::Monomial(1), 0.1, 30).unwrap();
-        for k in 0..30 {
-            let t = k as f64 * 0.1;
-            assert!((imp[k] - (-t).exp()).abs() < 1e-14);
-            assert!((ramp[k] - (t - 1.0 + (-t).exp())).abs() < 1e-14);
-        }
-        // held samples with a fractional delay: a constant input is a delayed step
-        let gd = ctf(&[1.0], &[1.0, 1.0], 0.25);
-        let u = vec![1.0; 20];
-        let y = simulate(&gd, Input::Samples(&u), 0.1, 20).unwrap();
-        for k in 0..20 {
-            let t = k as f64 * 0.1 - 0.25;
-            let want = if t > 0.0 { 1.0 - (-t).exp() } else { 0.0 };
-            assert!((y[k] - want).abs() < 1e-13, "{k}: {} vs {want}", y[k]);
-        }
     }
 }
