@@ -40,6 +40,9 @@ pub struct LimitArgs {
     /// Maximum Padé order for delays in continuous loops.
     #[arg(long, env = "PULSO_MAX_PADE_ORDER", default_value_t = 10)]
     pub max_pade_order: usize,
+    /// Maximum order of a monomial input of simulate (t^i/i!).
+    #[arg(long, env = "PULSO_MAX_MONOMIAL_ORDER", default_value_t = 20)]
+    pub max_monomial_order: usize,
     /// Work budget of one computation (the default 3e8 is about a second of the costliest loops; the public fixtures need under 3e7).
     #[arg(long, env = "PULSO_MAX_WORK", default_value_t = 300_000_000)]
     pub max_work: u64,
@@ -58,6 +61,7 @@ impl LimitArgs {
             max_impulse_samples: self.max_impulse_samples,
             max_pade_order: self.max_pade_order,
             max_frequencies: self.max_frequencies,
+            max_monomial_order: self.max_monomial_order,
             max_work: self.max_work,
         }
     }

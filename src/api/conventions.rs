@@ -169,6 +169,46 @@ pub fn step(discrete: bool) -> Conventions {
     c
 }
 
+/// simulate conventions (CONVENTIONS §5b).
+pub fn simulate(discrete: bool) -> Conventions {
+    let mut c = map(&[
+        (
+            "input",
+            "causal (u = 0 for t < 0), entering behind the delay",
+        ),
+        ("output", "right-continuous at the delay"),
+        (
+            "final_value",
+            "final value theorem after cancelling common roots; null when the limit does not exist",
+        ),
+    ]);
+    if discrete {
+        c.insert(
+            "impulse_scaling".into(),
+            "unit_sample (Z{delta}=1); impulse_scaling unit_area gives delta[k]/T".into(),
+        );
+        c.insert(
+            "initial_conditions".into(),
+            "past outputs y[-1..-n] of the difference equation, past inputs 0".into(),
+        );
+    } else {
+        c.insert(
+            "impulse_scaling".into(),
+            "dirac; the direct term's A*D*delta(t - tau) reported as output_impulse, not in y"
+                .into(),
+        );
+        c.insert(
+            "initial_conditions".into(),
+            "output derivatives y^(j)(0-): Y = G U e^{-tau s} + T(s)/A(s)".into(),
+        );
+        c.insert(
+            "response".into(),
+            "exact at the instants (no integration step); samples: foh = linear interpolation, zoh = held".into(),
+        );
+    }
+    c
+}
+
 /// frequency conventions.
 pub fn frequency() -> Conventions {
     map(&[

@@ -22,6 +22,9 @@ pub struct Limits {
     pub max_pade_order: usize,
     /// Maximum number of given frequencies of a `frequency` request.
     pub max_frequencies: usize,
+    /// Maximum `order` of a `monomial` input of `simulate` (`t^i/i!`; each order adds a
+    /// state to the exact simulation).
+    pub max_monomial_order: usize,
     /// Work budget of one computation, in units of about one floating-point operation
     /// (the default 3e8 is about a second of the costliest loops on one core; every public fixture needs under 3e7); beyond it the request is a 422.
     pub max_work: u64,
@@ -39,6 +42,7 @@ impl Default for Limits {
             max_impulse_samples: 100_000,
             max_pade_order: 10,
             max_frequencies: 100_000,
+            max_monomial_order: 20,
             max_work: 300_000_000,
         }
     }

@@ -84,15 +84,18 @@ fn positive(v: Option<f64>, ptr: &str, what: &str) -> Result<Option<f64>, ApiErr
     }
 }
 
-/// Validates the step options of a request against the system's timebase.
-pub fn options(
-    req: &StepRequest,
+/// The validated time grid of a request (`t_final`, `dt`, `n_points`, CONVENTIONS §5)
+/// against the system's timebase, shared by `step` and `simulate`.
+pub fn grid_options(
+    t_final: Option<f64>,
+    dt: Option<f64>,
+    n_points: Option<u64>,
     discrete: bool,
     ts: Option<f64>,
     limits: &Limits,
-) -> Result<StepOptions, ApiError> {
-    let t_final = positive(req.t_final, "/t_final", "t_final")?;
-    let dt = positive(req.dt, "/dt", "dt")?;
+) -> Result<(Option<f64>, Option<f64>, Option<usize>), ApiError> {
+    let t_final = positive(t_final, "/t_final", "t_final")?;
+    let dt = positive(dt, "/dt", "dt")?;
     if let Some(tf) = t_final
         && tf > 1e12
     {
@@ -110,7 +113,7 @@ pub fn options(
             format!("a discrete system is sampled at its ts = {t} s; omit dt"),
         ));
     }
-    let n_points = match req.n_points {
+    let n_points = match n_points {
         Some(n) if n < 2 => {
             return Err(ApiError::invalid(
                 "/n_points",
@@ -148,6 +151,18 @@ pub fn options(
             ),
         ));
     }
+    Ok((t_final, dt, n_points))
+}
+
+/// Validates the step options of a request against the system's timebase.
+pub fn options(
+    req: &StepRequest,
+    discrete: bool,
+    ts: Option<f64>,
+    limits: &Limits,
+) -> Result<StepOptions, ApiError> {
+    let (t_final, dt, n_points) =
+        grid_options(req.t_final, req.dt, req.n_points, discrete, ts, limits)?;
     let tol = req.settling_tolerance.unwrap_or(0.02);
     if !(tol.is_finite() && tol > 0.0 && tol < 1.0) {
         return Err(ApiError::invalid(

@@ -386,61 +386,8 @@ pub fn build_system(spec: &SystemSpec, ptr: &str, limits: &Limits) -> Result<Tf,
         let zpk = Zpk::new(z, p, gain).map_err(map_core)?;
         zpk_to_tf(&zpk, tb, delay).map_err(map_core)?
     } else if has_ss {
-        let a = spec
-            .a
-            .as_ref()
-            .ok_or_else(|| ApiError::invalid(format!("{ptr}/a"), "a is missing"))?;
-        let n = a.len();
-        check_order(n, &format!("{ptr}/a"), "the state matrix", limits)?;
-        if let Some(i) = a.iter().position(|r| r.len() != n) {
-            return Err(ApiError::invalid(
-                format!("{ptr}/a/{i}"),
-                format!(
-                    "a must be square: row {i} has {} entries, expected {n}",
-                    a[i].len()
-                ),
-            ));
-        }
-        for (i, row) in a.iter().enumerate() {
-            finite_vec(row, &format!("{ptr}/a/{i}"), "state-space")?;
-        }
-        let b = spec
-            .b
-            .as_ref()
-            .ok_or_else(|| ApiError::invalid(format!("{ptr}/b"), "b is missing"))?;
-        let c = spec
-            .c
-            .as_ref()
-            .ok_or_else(|| ApiError::invalid(format!("{ptr}/c"), "c is missing"))?;
-        let b = vec_of(b, &format!("{ptr}/b"), true, n)?;
-        let c = vec_of(c, &format!("{ptr}/c"), false, n)?;
-        let d = match &spec.d {
-            None => 0.0,
-            Some(ScalarOrRows::Scalar(x)) => *x,
-            Some(ScalarOrRows::Rows(v)) => {
-                let f = vec_of(v, &format!("{ptr}/d"), true, 1)?;
-                f[0]
-            }
-        };
-        if !d.is_finite() {
-            return Err(ApiError::invalid(
-                format!("{ptr}/d"),
-                "d must be a finite number",
-            ));
-        }
+        let ss = parse_ss(spec, ptr, limits)?;
         check_delay(tb, delay, &delay_ptr, limits)?;
-        let mut am = Mat::zeros(n, n);
-        for i in 0..n {
-            for j in 0..n {
-                am[(i, j)] = a[i][j];
-            }
-        }
-        let ss = Ss {
-            a: am,
-            b: Vector::from_vec(b),
-            c: Vector::from_vec(c),
-            d,
-        };
         ss_to_tf(&ss, tb, delay).map_err(map_core)?
     } else {
         let expr_ptr = format!("{ptr}/expr");
@@ -477,6 +424,78 @@ pub fn build_system(spec: &SystemSpec, ptr: &str, limits: &Limits) -> Result<Tf,
             .map_err(|e| ApiError::from_core(e, |_| expr_ptr.clone(), &expr_ptr))?
     };
     Ok(tf)
+}
+
+/// The state-space matrices of a system given as `a`, `b`, `c` (and `d`), validated.
+fn parse_ss(spec: &SystemSpec, ptr: &str, limits: &Limits) -> Result<Ss, ApiError> {
+    let a = spec
+        .a
+        .as_ref()
+        .ok_or_else(|| ApiError::invalid(format!("{ptr}/a"), "a is missing"))?;
+    let n = a.len();
+    check_order(n, &format!("{ptr}/a"), "the state matrix", limits)?;
+    if let Some(i) = a.iter().position(|r| r.len() != n) {
+        return Err(ApiError::invalid(
+            format!("{ptr}/a/{i}"),
+            format!(
+                "a must be square: row {i} has {} entries, expected {n}",
+                a[i].len()
+            ),
+        ));
+    }
+    for (i, row) in a.iter().enumerate() {
+        finite_vec(row, &format!("{ptr}/a/{i}"), "state-space")?;
+    }
+    let b = spec
+        .b
+        .as_ref()
+        .ok_or_else(|| ApiError::invalid(format!("{ptr}/b"), "b is missing"))?;
+    let c = spec
+        .c
+        .as_ref()
+        .ok_or_else(|| ApiError::invalid(format!("{ptr}/c"), "c is missing"))?;
+    let b = vec_of(b, &format!("{ptr}/b"), true, n)?;
+    let c = vec_of(c, &format!("{ptr}/c"), false, n)?;
+    let d = match &spec.d {
+        None => 0.0,
+        Some(ScalarOrRows::Scalar(x)) => *x,
+        Some(ScalarOrRows::Rows(v)) => {
+            let f = vec_of(v, &format!("{ptr}/d"), true, 1)?;
+            f[0]
+        }
+    };
+    if !d.is_finite() {
+        return Err(ApiError::invalid(
+            format!("{ptr}/d"),
+            "d must be a finite number",
+        ));
+    }
+    let mut am = Mat::zeros(n, n);
+    for i in 0..n {
+        for j in 0..n {
+            am[(i, j)] = a[i][j];
+        }
+    }
+    let ss = Ss {
+        a: am,
+        b: Vector::from_vec(b),
+        c: Vector::from_vec(c),
+        d,
+    };
+    Ok(ss)
+}
+
+/// The realisation of a system given in state-space form (`a`, `b`, `c`, `d`), None for
+/// the other forms: what a `state` initial condition refers to.
+pub fn build_state_space(
+    spec: &SystemSpec,
+    ptr: &str,
+    limits: &Limits,
+) -> Result<Option<Ss>, ApiError> {
+    if spec.a.is_none() && spec.b.is_none() && spec.c.is_none() && spec.d.is_none() {
+        return Ok(None);
+    }
+    parse_ss(spec, ptr, limits).map(Some)
 }
 
 fn check_delay(tb: Timebase, delay: f64, ptr: &str, limits: &Limits) -> Result<(), ApiError> {

@@ -11,6 +11,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod analysis;
+pub mod brent;
 pub mod budget;
 pub mod compare;
 pub mod discretize;
@@ -21,7 +22,6 @@ pub mod linalg;
 pub mod margins;
 pub mod poly;
 pub mod roots;
-pub mod brent;
 pub mod simulate;
 pub mod system;
 pub mod timeresp;

@@ -150,7 +150,8 @@ pub fn simulate(
             "{} input values for a grid of {count} instants",
             values.len()
         ))
-        .at("input").member("values"));
+        .at("input")
+        .member("values"));
     }
     let tb = g.timebase();
     let step = match tb {
@@ -162,9 +163,12 @@ pub fn simulate(
     if u.iter().any(|v| !v.is_finite()) {
         return Err(CoreError::not_computable(
             "the input overflows over this horizon; shorten t_final",
-        ));
+        )
+        .at("input"));
     }
-    crate::core::budget::charge((count * (g.num().coeffs().len() + g.den().coeffs().len())) as u64)?;
+    crate::core::budget::charge(
+        (count * (g.num().coeffs().len() + g.den().coeffs().len())) as u64,
+    )?;
     let mut output_impulse = 0.0;
     let y = match tb {
         Timebase::Discrete(_) => {
@@ -231,14 +235,16 @@ fn check_initial(g: &Tf, initial: &Initial) -> Result<(), CoreError> {
             g.order(),
             g.order()
         ))
-        .at("initial").member("output")),
+        .at("initial")
+        .member("output")),
         Initial::Output(_) => Ok(()),
         Initial::State { ss, x0 } if x0.len() != ss.order() => Err(CoreError::invalid(format!(
             "{} state values for a realisation with {} states",
             x0.len(),
             ss.order()
         ))
-        .at("initial").member("state")),
+        .at("initial")
+        .member("state")),
         Initial::State { .. } => Ok(()),
     }
 }
@@ -294,7 +300,10 @@ fn generator(input: &Input) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>)> {
             Some((s, w0, cw))
         }
         Signal::Exponential(r) => Some((vec![r], vec![a], vec![1.0])),
-        Signal::Sine { frequency: w, phase } => {
+        Signal::Sine {
+            frequency: w,
+            phase,
+        } => {
             // w = A [sin(wt + phi), cos(wt + phi)]
             Some((
                 vec![0.0, w, -w, 0.0],
@@ -548,7 +557,11 @@ impl Part {
         let zeros = roots(&self.num).map_err(|e| {
             CoreError::not_computable(format!("the roots of the response's numerator: {e}"))
         })?;
-        let poles: Vec<C64> = self.den.iter().flat_map(|(_, r)| r.iter().copied()).collect();
+        let poles: Vec<C64> = self
+            .den
+            .iter()
+            .flat_map(|(_, r)| r.iter().copied())
+            .collect();
         let mut used = vec![false; zeros.len()];
         let mut at_dc = 0usize;
         for &p in &poles {
@@ -585,16 +598,14 @@ impl Part {
 fn input_transform(input: &Input, tb: Timebase) -> Option<(Poly, Option<(Poly, Vec<C64>)>)> {
     let a = input.amplitude;
     let pole_at = |x: f64, k: usize| -> (Poly, Vec<C64>) {
-        (
-            Poly::new(vec![1.0, -x]).pow(k),
-            vec![C64::new(x, 0.0); k],
-        )
+        (Poly::new(vec![1.0, -x]).pow(k), vec![C64::new(x, 0.0); k])
     };
     Some(match (input.signal, tb) {
         (Signal::Samples { .. }, _) => return None,
-        (Signal::Impulse { unit_area }, Timebase::Discrete(ts)) => {
-            (Poly::constant(if unit_area { a / ts.get() } else { a }), None)
-        }
+        (Signal::Impulse { unit_area }, Timebase::Discrete(ts)) => (
+            Poly::constant(if unit_area { a / ts.get() } else { a }),
+            None,
+        ),
         (Signal::Impulse { .. }, Timebase::Continuous) => (Poly::constant(a), None),
         (Signal::Monomial(i), Timebase::Continuous) => {
             (Poly::constant(a), Some(pole_at(0.0, i as usize + 1)))
@@ -610,22 +621,38 @@ fn input_transform(input: &Input, tb: Timebase) -> Option<(Poly, Option<(Poly, V
             (e.scale(k), Some(pole_at(1.0, i as usize + 1)))
         }
         (Signal::Exponential(r), Timebase::Continuous) => (Poly::constant(a), Some(pole_at(r, 1))),
-        (Signal::Exponential(r), Timebase::Discrete(ts)) => {
-            (Poly::new(vec![a, 0.0]), Some(pole_at((r * ts.get()).exp(), 1)))
-        }
-        (Signal::Sine { frequency: w, phase }, Timebase::Continuous) => (
+        (Signal::Exponential(r), Timebase::Discrete(ts)) => (
+            Poly::new(vec![a, 0.0]),
+            Some(pole_at((r * ts.get()).exp(), 1)),
+        ),
+        (
+            Signal::Sine {
+                frequency: w,
+                phase,
+            },
+            Timebase::Continuous,
+        ) => (
             Poly::new(vec![a * phase.sin(), a * w * phase.cos()]),
             Some((
                 Poly::new(vec![1.0, 0.0, w * w]),
                 vec![C64::new(0.0, w), C64::new(0.0, -w)],
             )),
         ),
-        (Signal::Sine { frequency: w, phase }, Timebase::Discrete(ts)) => {
+        (
+            Signal::Sine {
+                frequency: w,
+                phase,
+            },
+            Timebase::Discrete(ts),
+        ) => {
             let wt = w * ts.get();
             let p = C64::from_polar(1.0, wt);
             (
                 Poly::new(vec![a * phase.sin(), a * (wt - phase).sin(), 0.0]),
-                Some((Poly::new(vec![1.0, -2.0 * wt.cos(), 1.0]), vec![p, p.conj()])),
+                Some((
+                    Poly::new(vec![1.0, -2.0 * wt.cos(), 1.0]),
+                    vec![p, p.conj()],
+                )),
             )
         }
     })
@@ -671,7 +698,11 @@ fn final_value(g: &Tf, input: &Input, initial: &Initial) -> Result<Option<f64>, 
                 0.0,
             )?;
             Some(Part {
-                num: if discrete { f.num().shift(1) } else { f.num().clone() },
+                num: if discrete {
+                    f.num().shift(1)
+                } else {
+                    f.num().clone()
+                },
                 den: vec![(f.den().clone(), f.poles()?)],
             })
         }
@@ -756,8 +787,7 @@ mod tests {
             (
                 Signal::Monomial(2),
                 Box::new(move |t| {
-                    amp * b / a
-                        * (t * t / 2.0 - t / a + (1.0 - (-a * t).exp()) / (a * a))
+                    amp * b / a * (t * t / 2.0 - t / a + (1.0 - (-a * t).exp()) / (a * a))
                 }),
                 None,
             ),
@@ -770,9 +800,16 @@ mod tests {
         ];
         for (sig, want, fv) in cases {
             let r = simulate(&g, &inp(sig, amp), &Initial::Output(&[y0]), dt, n).unwrap();
-            assert_samples(&r.y, |k| want(k as f64 * dt) + free(k as f64 * dt), 1e-12, 1e-13);
+            assert_samples(
+                &r.y,
+                |k| want(k as f64 * dt) + free(k as f64 * dt),
+                1e-12,
+                1e-13,
+            );
             match (r.final_value, fv) {
-                (Some(x), Some(w)) => assert!(close(x, w + 0.0, 1e-12, 1e-14), "{sig:?}: {x} vs {w}"),
+                (Some(x), Some(w)) => {
+                    assert!(close(x, w + 0.0, 1e-12, 1e-14), "{sig:?}: {x} vs {w}")
+                }
                 (x, w) => assert_eq!(x, w, "{sig:?}"),
             }
             assert!(r.stable);
@@ -786,7 +823,13 @@ mod tests {
         let (w, phi, amp) = (3.0, 0.4, 2.0);
         let r = simulate(
             &g,
-            &inp(Signal::Sine { frequency: w, phase: phi }, amp),
+            &inp(
+                Signal::Sine {
+                    frequency: w,
+                    phase: phi,
+                },
+                amp,
+            ),
             &Initial::Rest,
             0.01,
             4001,
@@ -812,8 +855,14 @@ mod tests {
                 den = den.shift(1);
             }
             let gk = Tf::new(g.num().clone(), den, Timebase::Continuous, 0.35).unwrap();
-            let a = simulate(&g, &inp(Signal::Monomial(k), 1.0), &Initial::Rest, 0.02, 300)
-                .unwrap();
+            let a = simulate(
+                &g,
+                &inp(Signal::Monomial(k), 1.0),
+                &Initial::Rest,
+                0.02,
+                300,
+            )
+            .unwrap();
             let b = simulate(&gk, &inp(STEP, 1.0), &Initial::Rest, 0.02, 300).unwrap();
             let scale = b.y.iter().fold(1.0f64, |m, v| m.max(v.abs()));
             assert_samples(&a.y, |i| b.y[i], 0.0, 1e-11 * scale);
@@ -827,8 +876,14 @@ mod tests {
         let h = 1e-4;
         let n = 40001;
         let st = simulate(&g, &inp(STEP, 1.0), &Initial::Rest, h, n).unwrap();
-        let im = simulate(&g, &inp(Signal::Impulse { unit_area: false }, 1.0), &Initial::Rest, h, n)
-            .unwrap();
+        let im = simulate(
+            &g,
+            &inp(Signal::Impulse { unit_area: false }, 1.0),
+            &Initial::Rest,
+            h,
+            n,
+        )
+        .unwrap();
         for k in (1..n - 1).step_by(97) {
             let d = (st.y[k + 1] - st.y[k - 1]) / (2.0 * h);
             assert!((d - im.y[k]).abs() < 1e-6, "{k}: {d} vs {}", im.y[k]);
@@ -840,14 +895,24 @@ mod tests {
     fn biproper_impulse_reports_its_dirac_part() {
         // (s + 3)/(s + 1) = 1 + 2/(s + 1): A delta(t - tau) + 2 A e^{-(t - tau)}
         let g = ctf(&[1.0, 3.0], &[1.0, 1.0], 0.25);
-        let r = simulate(&g, &inp(Signal::Impulse { unit_area: false }, 2.0), &Initial::Rest, 0.05, 60)
-            .unwrap();
+        let r = simulate(
+            &g,
+            &inp(Signal::Impulse { unit_area: false }, 2.0),
+            &Initial::Rest,
+            0.05,
+            60,
+        )
+        .unwrap();
         assert_eq!(r.output_impulse, 2.0);
         assert_samples(
             &r.y,
             |k| {
                 let t = k as f64 * 0.05 - 0.25;
-                if t < -1e-12 { 0.0 } else { 4.0 * (-t.max(0.0)).exp() }
+                if t < -1e-12 {
+                    0.0
+                } else {
+                    4.0 * (-t.max(0.0)).exp()
+                }
             },
             1e-12,
             1e-14,
@@ -865,7 +930,13 @@ mod tests {
         let y0 = [0.5, -1.0, 2.0];
         let lin = simulate(
             &g,
-            &inp(Signal::Samples { values: &values, hold: Hold::Foh }, 1.0),
+            &inp(
+                Signal::Samples {
+                    values: &values,
+                    hold: Hold::Foh,
+                },
+                1.0,
+            ),
             &Initial::Output(&y0),
             dt,
             n,
@@ -883,8 +954,20 @@ mod tests {
         // a held constant is a delayed step (zoh and foh)
         for hold in [Hold::Zoh, Hold::Foh] {
             let ones = vec![1.5; n];
-            let c = simulate(&g, &inp(Signal::Samples { values: &ones, hold }, 1.0), &Initial::Rest, dt, n)
-                .unwrap();
+            let c = simulate(
+                &g,
+                &inp(
+                    Signal::Samples {
+                        values: &ones,
+                        hold,
+                    },
+                    1.0,
+                ),
+                &Initial::Rest,
+                dt,
+                n,
+            )
+            .unwrap();
             let st = simulate(&g, &inp(STEP, 1.5), &Initial::Rest, dt, n).unwrap();
             assert_samples(&c.y, |k| st.y[k], 1e-9, 1e-12);
         }
@@ -898,7 +981,13 @@ mod tests {
         let values = [1.0, -1.0, 0.0, 0.0, 0.0];
         let r = simulate(
             &g,
-            &inp(Signal::Samples { values: &values, hold: Hold::Zoh }, 1.0),
+            &inp(
+                Signal::Samples {
+                    values: &values,
+                    hold: Hold::Zoh,
+                },
+                1.0,
+            ),
             &Initial::Rest,
             dt,
             5,
@@ -928,8 +1017,14 @@ mod tests {
         };
         let g = ss_to_tf(&ss, Timebase::Continuous, 0.0).unwrap();
         let x0 = [1.0, 0.0];
-        let r = simulate(&g, &inp(STEP, 0.0), &Initial::State { ss: &ss, x0: &x0 }, 0.01, 500)
-            .unwrap();
+        let r = simulate(
+            &g,
+            &inp(STEP, 0.0),
+            &Initial::State { ss: &ss, x0: &x0 },
+            0.01,
+            500,
+        )
+        .unwrap();
         assert_samples(
             &r.y,
             |k| {
@@ -941,7 +1036,14 @@ mod tests {
         );
         assert_eq!(r.final_value, Some(0.0));
         // the same as initial outputs y(0) = 1, y'(0) = 0
-        let o = simulate(&g, &inp(STEP, 0.0), &Initial::Output(&[1.0, 0.0]), 0.01, 500).unwrap();
+        let o = simulate(
+            &g,
+            &inp(STEP, 0.0),
+            &Initial::Output(&[1.0, 0.0]),
+            0.01,
+            500,
+        )
+        .unwrap();
         assert_samples(&o.y, |k| r.y[k], 1e-12, 1e-14);
         // discrete: x[k+1] = A x[k], y = c A^k x0
         let ad = Ss {
@@ -950,15 +1052,23 @@ mod tests {
         };
         let gd = ss_to_tf(&ad, Timebase::Discrete(SampleTime::new(0.1).unwrap()), 0.0).unwrap();
         let x0 = [2.0, 4.0];
-        let r = simulate(&gd, &inp(STEP, 1.0), &Initial::State { ss: &ad, x0: &x0 }, 0.1, 12)
-            .unwrap();
+        let r = simulate(
+            &gd,
+            &inp(STEP, 1.0),
+            &Initial::State { ss: &ad, x0: &x0 },
+            0.1,
+            12,
+        )
+        .unwrap();
         // free: y[k] = 2 (0.5)^k + 4 * (0.5^k - 0.25^k)/(0.5 - 0.25); forced step from rest
         let rest = simulate(&gd, &inp(STEP, 1.0), &Initial::Rest, 0.1, 12).unwrap();
         assert_samples(
             &r.y,
             |k| {
                 let k = k as i32;
-                rest.y[k as usize] + 2.0 * 0.5f64.powi(k) + 16.0 * (0.5f64.powi(k) - 0.25f64.powi(k))
+                rest.y[k as usize]
+                    + 2.0 * 0.5f64.powi(k)
+                    + 16.0 * (0.5f64.powi(k) - 0.25f64.powi(k))
             },
             1e-13,
             1e-14,
@@ -1003,10 +1113,20 @@ mod tests {
         ] {
             let r = simulate(&g, &inp(sig, amp), &Initial::Output(&past), 0.0, n).unwrap();
             let fv = r.final_value.unwrap();
-            assert!(close(r.y[n - 1], fv, 1e-12, 1e-14), "{sig:?}: {} vs {fv}", r.y[n - 1]);
+            assert!(
+                close(r.y[n - 1], fv, 1e-12, 1e-14),
+                "{sig:?}: {} vs {fv}",
+                r.y[n - 1]
+            );
         }
-        let unit = simulate(&g, &inp(Signal::Impulse { unit_area: true }, 1.0), &Initial::Rest, 0.0, 5)
-            .unwrap();
+        let unit = simulate(
+            &g,
+            &inp(Signal::Impulse { unit_area: true }, 1.0),
+            &Initial::Rest,
+            0.0,
+            5,
+        )
+        .unwrap();
         assert_eq!(unit.u[0], 5.0);
         // input_delay = N + n - m = 3: y[3] = 0.5 * 5, then the pole 0.6
         assert_eq!(unit.y[..3], [0.0; 3]);
@@ -1016,7 +1136,10 @@ mod tests {
         for sig in [
             Signal::Monomial(1),
             Signal::Monomial(3),
-            Signal::Sine { frequency: 2.0, phase: 0.3 },
+            Signal::Sine {
+                frequency: 2.0,
+                phase: 0.3,
+            },
         ] {
             let r = simulate(&g, &inp(sig, 1.0), &Initial::Rest, 0.0, 50).unwrap();
             assert_eq!(r.final_value, None, "{sig:?}");
@@ -1033,7 +1156,11 @@ mod tests {
         let t = 0.3;
         let g = dtf(&[1.0, -2.0, 1.0], &[1.0, 0.0, 0.0], t, 0.0);
         let r = simulate(&g, &inp(Signal::Monomial(2), 1.0), &Initial::Rest, 0.0, 10).unwrap();
-        assert!(close(r.final_value.unwrap(), t * t, 1e-12, 0.0), "{:?}", r.final_value);
+        assert!(
+            close(r.final_value.unwrap(), t * t, 1e-12, 0.0),
+            "{:?}",
+            r.final_value
+        );
         assert!(close(r.y[9], t * t, 1e-12, 0.0));
     }
 
@@ -1041,8 +1168,14 @@ mod tests {
     fn final_value_cancels_an_excited_zero_and_an_unexcited_pole() {
         // the lecture notes' zero theorem: (s - 1)/(s + 2) on e^{t} with y(0-) = -1: y = 0
         let g = ctf(&[1.0, -1.0], &[1.0, 2.0], 0.0);
-        let r = simulate(&g, &inp(Signal::Exponential(1.0), 1.0), &Initial::Output(&[-1.0]), 0.01, 401)
-            .unwrap();
+        let r = simulate(
+            &g,
+            &inp(Signal::Exponential(1.0), 1.0),
+            &Initial::Output(&[-1.0]),
+            0.01,
+            401,
+        )
+        .unwrap();
         assert_eq!(r.final_value, Some(0.0));
         assert!(r.y.iter().all(|v| v.abs() < 1e-9));
         // an unstable plant held at rest by its initial condition: y' - y = u, u = 1, y(0) = -1
@@ -1057,8 +1190,14 @@ mod tests {
         let g = ctf(&[2.0], &[1.0, 3.0, 0.0], 0.0);
         let r = simulate(&g, &inp(STEP, 1.0), &Initial::Rest, 0.01, 101).unwrap();
         assert_eq!(r.final_value, None);
-        let r = simulate(&g, &inp(Signal::Impulse { unit_area: false }, 1.0), &Initial::Rest, 0.01, 101)
-            .unwrap();
+        let r = simulate(
+            &g,
+            &inp(Signal::Impulse { unit_area: false }, 1.0),
+            &Initial::Rest,
+            0.01,
+            101,
+        )
+        .unwrap();
         assert!(close(r.final_value.unwrap(), 2.0 / 3.0, 1e-12, 0.0));
     }
 
@@ -1082,7 +1221,12 @@ mod tests {
             for (a, b) in r.y.iter().zip(&st.y) {
                 assert!((a - b).abs() <= 1e-14 * b.abs().max(1.0), "{a} vs {b}");
             }
-            assert!(close(r.final_value.unwrap(), 1.7 * g.dc_gain().unwrap(), 1e-14, 0.0));
+            assert!(close(
+                r.final_value.unwrap(),
+                1.7 * g.dc_gain().unwrap(),
+                1e-14,
+                0.0
+            ));
         }
     }
 

@@ -501,6 +501,46 @@ fn check_grade(exp: &Value, resp: &Value, tol: &Value, errors: &mut Vec<String>)
 }
 
 /// Compares one response with a case's `expect`; returns every mismatch.
+/// `[[t, v]]` looked up in the response's `t` / `key` arrays (the same t within
+/// 1e-9 max(1, t_final)), as `cmp_samples` of the shared checker.
+fn cmp_samples(
+    case: &Value,
+    resp: &Value,
+    key: &str,
+    samples: &[Value],
+    st: Tol,
+    errors: &mut Vec<String>,
+) {
+    let t = vec_of(resp.get("t").unwrap_or(&Value::Null));
+    let y = vec_of(resp.get(key).unwrap_or(&Value::Null));
+    if t.len() != y.len() || t.is_empty() {
+        errors.push(format!("response has no t/{key} arrays of equal length"));
+        return;
+    }
+    let span = case["request"]
+        .get("t_final")
+        .and_then(Value::as_f64)
+        .unwrap_or(*t.last().unwrap())
+        .max(1.0);
+    for s in samples {
+        let (ts, ys) = (s[0].as_f64().unwrap(), &s[1]);
+        let i = (0..t.len())
+            .min_by(|&a, &b| (t[a] - ts).abs().total_cmp(&(t[b] - ts).abs()))
+            .unwrap();
+        if (t[i] - ts).abs() > 1e-9 * span {
+            errors.push(format!("sample t={ts}: not on the grid (nearest {})", t[i]));
+            continue;
+        }
+        cmp_number(
+            &format!("{key}(t={ts})"),
+            Some(&Value::from(y[i])),
+            ys,
+            st,
+            errors,
+        );
+    }
+}
+
 pub fn check_case(case: &Value, resp: &Value) -> Vec<String> {
     let mut errors = Vec::new();
     let op = case["op"].as_str().unwrap();
@@ -552,35 +592,40 @@ pub fn check_case(case: &Value, resp: &Value) -> Vec<String> {
                 );
             }
             if let Some(Value::Array(samples)) = exp.get("samples") {
-                let t = vec_of(resp.get("t").unwrap_or(&Value::Null));
-                let y = vec_of(resp.get("y").unwrap_or(&Value::Null));
-                if t.len() != y.len() || t.is_empty() {
-                    errors.push("response has no t/y arrays of equal length".into());
-                } else {
-                    let span = case["request"]
-                        .get("t_final")
-                        .and_then(Value::as_f64)
-                        .unwrap_or(*t.last().unwrap())
-                        .max(1.0);
-                    let st = field_tol(tol, "samples");
-                    for s in samples {
-                        let (ts, ys) = (s[0].as_f64().unwrap(), &s[1]);
-                        let i = (0..t.len())
-                            .min_by(|&a, &b| (t[a] - ts).abs().total_cmp(&(t[b] - ts).abs()))
-                            .unwrap();
-                        if (t[i] - ts).abs() > 1e-9 * span {
-                            errors
-                                .push(format!("sample t={ts}: not on the grid (nearest {})", t[i]));
-                            continue;
-                        }
-                        cmp_number(
-                            &format!("y(t={ts})"),
-                            Some(&Value::from(y[i])),
-                            ys,
-                            st,
-                            &mut errors,
-                        );
-                    }
+                cmp_samples(
+                    case,
+                    resp,
+                    "y",
+                    samples,
+                    field_tol(tol, "samples"),
+                    &mut errors,
+                );
+            }
+        }
+        "simulate" => {
+            if let Some(Value::Array(samples)) = exp.get("samples") {
+                cmp_samples(
+                    case,
+                    resp,
+                    "y",
+                    samples,
+                    field_tol(tol, "samples"),
+                    &mut errors,
+                );
+            }
+            if let Some(Value::Array(samples)) = exp.get("u_samples") {
+                cmp_samples(
+                    case,
+                    resp,
+                    "u",
+                    samples,
+                    field_tol(tol, "u_samples"),
+                    &mut errors,
+                );
+            }
+            for k in ["final_value", "output_impulse", "stable"] {
+                if let Some(v) = exp.get(k) {
+                    cmp_number(k, resp.get(k), v, field_tol(tol, k), &mut errors);
                 }
             }
         }

@@ -12,6 +12,7 @@ mod openapi;
 mod plot;
 mod properties;
 mod security;
+mod simulate;
 mod stream;
 mod validation;
 
