@@ -1,6 +1,7 @@
 //! Criterion benches of the core: c2d with every method (2nd and 8th order), a hybrid
 //! loop, margins (3rd/8th order, with and without delay), step responses with info,
-//! grading (a compare, a whole grade line).
+//! grading (a compare, a whole grade line), simulate (every analytic input of a 4th-order
+//! system against its step response; 100 000 held samples).
 
 use std::hint::black_box;
 
@@ -236,6 +237,99 @@ fn bench_step_request(c: &mut Criterion) {
     group.finish();
 }
 
+/// simulate of a 4th-order continuous system: every analytic input over 1 000 points
+/// against the step response with info of the same system (issue 15: within 1.5x), and a
+/// `samples` input of 10 000 and 100 000 points (linear, <= 10 ms).
+fn bench_simulate(c: &mut Criterion) {
+    use pulso::core::simulate::{Hold, Initial, Input, Signal, simulate};
+    let fourth = tf(&[2.0, 3.0, 12.0], &[1.0, 4.0, 12.0, 22.0, 8.0], 0.0);
+    let fresh = || {
+        Tf::new(
+            fourth.num().clone(),
+            fourth.den().clone(),
+            Timebase::Continuous,
+            0.0,
+        )
+        .unwrap()
+    };
+    let mut group = c.benchmark_group("simulate_order4");
+    let o = StepOptions {
+        t_final: Some(10.0),
+        n_points: Some(1000),
+        ..StepOptions::default()
+    };
+    group.bench_function("step_with_info_1000", |b| {
+        b.iter_batched(
+            fresh,
+            |g| step(black_box(&g), &o).unwrap(),
+            criterion::BatchSize::SmallInput,
+        )
+    });
+    let dt = 10.0 / 999.0;
+    let y0 = [1.0, -0.5, 0.25];
+    let inputs = [
+        ("impulse", Signal::Impulse { unit_area: false }),
+        ("step", Signal::Monomial(0)),
+        ("ramp", Signal::Monomial(1)),
+        ("monomial3", Signal::Monomial(3)),
+        ("exponential", Signal::Exponential(-0.3)),
+        (
+            "sine",
+            Signal::Sine {
+                frequency: 2.0,
+                phase: 0.5,
+            },
+        ),
+    ];
+    for (name, signal) in inputs {
+        let input = Input {
+            signal,
+            amplitude: 1.5,
+        };
+        group.bench_function(format!("{name}_1000"), |b| {
+            b.iter_batched(
+                fresh,
+                |g| simulate(black_box(&g), &input, &Initial::Rest, dt, 1000).unwrap(),
+                criterion::BatchSize::SmallInput,
+            )
+        });
+    }
+    let sine = Input {
+        signal: Signal::Sine {
+            frequency: 2.0,
+            phase: 0.5,
+        },
+        amplitude: 1.5,
+    };
+    group.bench_function("sine_initial_output_1000", |b| {
+        b.iter_batched(
+            fresh,
+            |g| simulate(black_box(&g), &sine, &Initial::Output(&y0), dt, 1000).unwrap(),
+            criterion::BatchSize::SmallInput,
+        )
+    });
+    for n in [10_000usize, 100_000] {
+        let values: Vec<f64> = (0..n).map(|k| ((k * 7919) % 13) as f64 - 6.0).collect();
+        for (hname, hold) in [("foh", Hold::Foh), ("zoh", Hold::Zoh)] {
+            let input = Input {
+                signal: Signal::Samples {
+                    values: &values,
+                    hold,
+                },
+                amplitude: 1.0,
+            };
+            group.bench_function(format!("samples_{hname}_{n}"), |b| {
+                b.iter_batched(
+                    fresh,
+                    |g| simulate(black_box(&g), &input, &Initial::Output(&y0), 1e-3, n).unwrap(),
+                    criterion::BatchSize::SmallInput,
+                )
+            });
+        }
+    }
+    group.finish();
+}
+
 criterion_group!(
     benches,
     bench_c2d,
@@ -243,6 +337,7 @@ criterion_group!(
     bench_margins,
     bench_step,
     bench_step_request,
-    bench_grading
+    bench_grading,
+    bench_simulate
 );
 criterion_main!(benches);

@@ -1,4 +1,4 @@
-//! `simulate`: the response to a chosen input from initial conditions (CONVENTIONS §5b).
+//! `simulate`: the response to a chosen input from initial conditions (docs/CONVENTIONS.md §5b).
 
 use serde::{Deserialize, Serialize};
 

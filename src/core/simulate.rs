@@ -1,4 +1,4 @@
-//! The response to a chosen input from initial conditions (CONVENTIONS §5b).
+//! The response to a chosen input from initial conditions (docs/CONVENTIONS.md §5b).
 //!
 //! The output is the sum of a forced part (the input through `G`, behind its delay) and a
 //! free part (the initial conditions), `Y = G U e^{-tau s} + T(s)/A(s)` (continuous) or
@@ -51,7 +51,7 @@ pub enum Hold {
     Zoh,
 }
 
-/// The input signal (CONVENTIONS §5b table), before its amplitude.
+/// The input signal (docs/CONVENTIONS.md §5b table), before its amplitude.
 #[derive(Clone, Copy, Debug)]
 pub enum Signal<'a> {
     /// Continuous: the Dirac `delta(t)`. Discrete: the unit sample `delta[k]`, or
@@ -89,7 +89,7 @@ pub struct Input<'a> {
     pub amplitude: f64,
 }
 
-/// Initial conditions (CONVENTIONS §5b).
+/// Initial conditions (docs/CONVENTIONS.md §5b).
 #[derive(Clone, Copy, Debug)]
 pub enum Initial<'a> {
     /// All zero.
@@ -260,7 +260,7 @@ fn monomial(t: f64, i: u32) -> f64 {
     (1..=i).fold(1.0, |acc, j| acc * t / j as f64)
 }
 
-/// `u(t_k)` of the table of CONVENTIONS §5b (before the delay).
+/// `u(t_k)` of the table of docs/CONVENTIONS.md §5b (before the delay).
 fn input_samples(input: &Input, t: &[f64], tb: Timebase) -> Vec<f64> {
     let a = input.amplitude;
     match input.signal {
@@ -273,12 +273,28 @@ fn input_samples(input: &Input, t: &[f64], tb: Timebase) -> Vec<f64> {
         }
         Signal::Monomial(i) => t.iter().map(|&t| a * monomial(t, i)).collect(),
         Signal::Exponential(r) => t.iter().map(|&t| a * (r * t).exp()).collect(),
-        Signal::Sine { frequency, phase } => t
-            .iter()
-            .map(|&t| a * (frequency * t + phase).sin())
-            .collect(),
+        Signal::Sine { frequency, phase } => sine_samples(a, frequency, phase, t),
         Signal::Samples { values, .. } => values.to_vec(),
     }
+}
+
+/// `A sin(w t_k + phi)` on the uniform grid `t`: exact `sin`/`cos` every 16th instant and
+/// the rotation by `w dt` in between (the angle-addition formulas; at most 15 rotations,
+/// an error below 1e-14 |A|), a third of the cost of a `sin` per instant.
+fn sine_samples(a: f64, w: f64, phase: f64, t: &[f64]) -> Vec<f64> {
+    let dt = if t.len() > 1 { t[1] - t[0] } else { 0.0 };
+    let (sd, cd) = (w * dt).sin_cos();
+    let mut u = Vec::with_capacity(t.len());
+    let (mut s, mut c) = (0.0, 0.0);
+    for (k, &tk) in t.iter().enumerate() {
+        if k % 16 == 0 {
+            (s, c) = (w * tk + phase).sin_cos();
+        } else {
+            (s, c) = (s * cd + c * sd, c * cd - s * sd);
+        }
+        u.push(a * s);
+    }
+    u
 }
 
 /// The generator of an analytic input: `(S, w_0, c_w)` with `u(t) = c_w e^{S t} w_0`,
@@ -391,17 +407,68 @@ fn exp_march(
             flat[i * dim + j] = e[(i, j)];
         }
     }
-    let mut next = vec![0.0; dim];
-    for k in k0..count {
+    let out = &mut y[k0..];
+    match dim {
+        1 => march::<1>(&flat, c, &z, out),
+        2 => march::<2>(&flat, c, &z, out),
+        3 => march::<3>(&flat, c, &z, out),
+        4 => march::<4>(&flat, c, &z, out),
+        5 => march::<5>(&flat, c, &z, out),
+        6 => march::<6>(&flat, c, &z, out),
+        7 => march::<7>(&flat, c, &z, out),
+        8 => march::<8>(&flat, c, &z, out),
+        9 => march::<9>(&flat, c, &z, out),
+        10 => march::<10>(&flat, c, &z, out),
+        _ => march_any(dim, &flat, c, z, out),
+    }
+    Ok(y)
+}
+
+/// `y_k = c z_k`, `z_{k+1} = E z_k` (E row-major) from `z_0` for a dimension known at
+/// compile time (the state stays in registers; the same operations as [`march_any`]).
+fn march<const D: usize>(e: &[f64], c: &[f64], z0: &[f64], y: &mut [f64]) {
+    let mut p = [[0.0; D]; D];
+    for (i, row) in p.iter_mut().enumerate() {
+        row.copy_from_slice(&e[i * D..(i + 1) * D]);
+    }
+    let cc: [f64; D] = std::array::from_fn(|i| c[i]);
+    let mut z: [f64; D] = std::array::from_fn(|i| z0[i]);
+    let count = y.len();
+    for (k, yk) in y.iter_mut().enumerate() {
         // sums start from their first term (as core::timeresp's march)
+        let mut acc = cc[0] * z[0];
+        for j in 1..D {
+            acc += cc[j] * z[j];
+        }
+        *yk = acc;
+        if k + 1 < count {
+            let mut next = [0.0; D];
+            for i in 0..D {
+                let mut acc = p[i][0] * z[0];
+                for j in 1..D {
+                    acc += p[i][j] * z[j];
+                }
+                next[i] = acc;
+            }
+            z = next;
+        }
+    }
+}
+
+/// [`march`] for any dimension.
+fn march_any(dim: usize, e: &[f64], c: &[f64], z0: Vec<f64>, y: &mut [f64]) {
+    let mut z = z0;
+    let mut next = vec![0.0; dim];
+    let count = y.len();
+    for (k, yk) in y.iter_mut().enumerate() {
         let mut acc = c[0] * z[0];
         for j in 1..dim {
             acc += c[j] * z[j];
         }
-        y[k] = acc;
+        *yk = acc;
         if k + 1 < count {
             for (i, out) in next.iter_mut().enumerate() {
-                let row = &flat[i * dim..(i + 1) * dim];
+                let row = &e[i * dim..(i + 1) * dim];
                 let mut acc = row[0] * z[0];
                 for j in 1..dim {
                     acc += row[j] * z[j];
@@ -411,7 +478,6 @@ fn exp_march(
             std::mem::swap(&mut z, &mut next);
         }
     }
-    Ok(y)
 }
 
 /// The exact response to samples held (`Zoh`) or linearly interpolated (`Foh`) between the
@@ -442,7 +508,7 @@ fn held_response(g: &Tf, values: &[f64], hold: Hold, dt: f64) -> Result<Vec<f64>
 }
 
 /// `T(s) = sum_{k=1}^{n} a_k sum_{j=0}^{k-1} s^{k-1-j} y^(j)(0-)` for `A(s) = sum a_k s^k`
-/// (CONVENTIONS §5b, the lecture notes' initial-conditions polynomial), highest power first.
+/// (docs/CONVENTIONS.md §5b, the lecture notes' initial-conditions polynomial), highest power first.
 pub fn initial_polynomial(den: &Poly, y0: &[f64]) -> Poly {
     let d = den.coeffs();
     let n = d.len() - 1;
@@ -658,7 +724,7 @@ fn input_transform(input: &Input, tb: Timebase) -> Option<(Poly, Option<(Poly, V
     })
 }
 
-/// CONVENTIONS §5b `final_value` (module documentation).
+/// docs/CONVENTIONS.md §5b `final_value` (module documentation).
 fn final_value(g: &Tf, input: &Input, initial: &Initial) -> Result<Option<f64>, CoreError> {
     let tb = g.timebase();
     let discrete = tb.is_discrete();
@@ -1227,6 +1293,121 @@ mod tests {
                 1e-14,
                 0.0
             ));
+        }
+    }
+
+    #[test]
+    fn sine_samples_are_the_sine() {
+        let t: Vec<f64> = (0..100_000).map(|k| k as f64 * 0.013).collect();
+        let u = sine_samples(2.5, 7.3, 0.4, &t);
+        // both sides round the angle w t (an ulp of it is 2e-16 w t)
+        for (tk, uk) in t.iter().zip(&u) {
+            let err = (uk - 2.5 * (7.3 * tk + 0.4).sin()).abs();
+            assert!(err < 2.5 * 1e-14 * (1.0 + 7.3 * tk), "{tk}: {err}");
+        }
+    }
+
+    #[test]
+    fn resonances_are_exact() {
+        // 1/(s + 1) on e^{-t}: y = t e^{-t} (a double pole of Y)
+        let g = ctf(&[1.0], &[1.0, 1.0], 0.0);
+        let r = simulate(
+            &g,
+            &inp(Signal::Exponential(-1.0), 1.0),
+            &Initial::Rest,
+            0.01,
+            1001,
+        )
+        .unwrap();
+        assert_samples(
+            &r.y,
+            |k| {
+                let t = k as f64 * 0.01;
+                t * (-t).exp()
+            },
+            1e-12,
+            1e-15,
+        );
+        assert_eq!(r.final_value, Some(0.0));
+        // 1/(s^2 + w^2) on sin(w t): y = (sin wt - w t cos wt) / (2 w^2), growing: no limit
+        let w = 2.0;
+        let g = ctf(&[1.0], &[1.0, 0.0, w * w], 0.0);
+        let r = simulate(
+            &g,
+            &inp(
+                Signal::Sine {
+                    frequency: w,
+                    phase: 0.0,
+                },
+                1.0,
+            ),
+            &Initial::Rest,
+            0.01,
+            2001,
+        )
+        .unwrap();
+        assert_samples(
+            &r.y,
+            |k| {
+                let t = k as f64 * 0.01;
+                ((w * t).sin() - w * t * (w * t).cos()) / (2.0 * w * w)
+            },
+            1e-10,
+            1e-13,
+        );
+        assert_eq!(r.final_value, None);
+        assert!(!r.stable);
+    }
+
+    #[test]
+    fn delayed_response_with_initial_output() {
+        // y' + 2 y = 3 u(t - 0.5), y(0-) = -1, u = 1: y = -e^{-2t} + 1.5 (1 - e^{-2(t-0.5)}) after 0.5
+        let g = ctf(&[3.0], &[1.0, 2.0], 0.5);
+        let r = simulate(&g, &inp(STEP, 1.0), &Initial::Output(&[-1.0]), 0.01, 301).unwrap();
+        assert_samples(
+            &r.y,
+            |k| {
+                let t = k as f64 * 0.01;
+                let forced = if t >= 0.5 - 1e-12 {
+                    1.5 * (1.0 - (-2.0 * (t - 0.5)).exp())
+                } else {
+                    0.0
+                };
+                forced - (-2.0 * t).exp()
+            },
+            1e-12,
+            1e-14,
+        );
+        assert!(close(r.final_value.unwrap(), 1.5, 1e-13, 0.0));
+        // a delay longer than the horizon: the free response alone
+        let g = ctf(&[3.0], &[1.0, 2.0], 50.0);
+        let r = simulate(&g, &inp(STEP, 1.0), &Initial::Output(&[-1.0]), 0.01, 301).unwrap();
+        assert_samples(&r.y, |k| -(-2.0 * k as f64 * 0.01).exp(), 1e-12, 1e-14);
+    }
+
+    #[test]
+    fn discrete_sine_reaches_its_steady_state() {
+        // |G(e^{jwT})| A sin(w kT + phi + arg G(e^{jwT}))
+        let g = dtf(&[0.3, 0.1], &[1.0, -0.5, 0.06], 0.1, 1.0);
+        let (w, phi) = (4.0, -0.7);
+        let r = simulate(
+            &g,
+            &inp(
+                Signal::Sine {
+                    frequency: w,
+                    phase: phi,
+                },
+                1.0,
+            ),
+            &Initial::Rest,
+            0.0,
+            300,
+        )
+        .unwrap();
+        let gz = g.freq_response(w);
+        for k in 200..300 {
+            let want = gz.norm() * (w * k as f64 * 0.1 + phi + gz.arg()).sin();
+            assert!((r.y[k] - want).abs() < 1e-13, "{k}: {} vs {want}", r.y[k]);
         }
     }
 
