@@ -84,6 +84,9 @@ fn positive(v: Option<f64>, ptr: &str, what: &str) -> Result<Option<f64>, ApiErr
     }
 }
 
+/// A validated `(t_final, dt, n_points)`.
+pub type Grid = (Option<f64>, Option<f64>, Option<usize>);
+
 /// The validated time grid of a request (`t_final`, `dt`, `n_points`, CONVENTIONS §5)
 /// against the system's timebase, shared by `step` and `simulate`.
 pub fn grid_options(
@@ -93,7 +96,7 @@ pub fn grid_options(
     discrete: bool,
     ts: Option<f64>,
     limits: &Limits,
-) -> Result<(Option<f64>, Option<f64>, Option<usize>), ApiError> {
+) -> Result<Grid, ApiError> {
     let t_final = positive(t_final, "/t_final", "t_final")?;
     let dt = positive(dt, "/dt", "dt")?;
     if let Some(tf) = t_final

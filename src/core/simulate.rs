@@ -565,15 +565,18 @@ fn state_powers(ss: &Ss, x0: &[f64], count: usize) -> Vec<f64> {
 // final value
 // ------------------------------------------------------------------------------------
 
+/// A denominator factor with its roots.
+type Factor = (Poly, Vec<C64>);
+
 /// A rational function `num / prod(factors)`, each factor with its roots.
 #[derive(Clone, Debug)]
 struct Part {
     num: Poly,
-    den: Vec<(Poly, Vec<C64>)>,
+    den: Vec<Factor>,
 }
 
 impl Part {
-    fn den_poly(factors: &[&(Poly, Vec<C64>)]) -> Poly {
+    fn den_poly(factors: &[&Factor]) -> Poly {
         factors
             .iter()
             .fold(Poly::constant(1.0), |acc, (p, _)| acc.mul(p))
@@ -582,7 +585,7 @@ impl Part {
     /// `self + other` over the least common product of their factors (equal factors once).
     fn sum(&self, other: &Part) -> Part {
         let mut common = Vec::new();
-        let mut only_b: Vec<&(Poly, Vec<C64>)> = other.den.iter().collect();
+        let mut only_b: Vec<&Factor> = other.den.iter().collect();
         let mut only_a = Vec::new();
         for f in &self.den {
             match only_b.iter().position(|g| g.0 == f.0) {
@@ -661,9 +664,9 @@ impl Part {
 }
 
 /// The input's transform `U = num / factor` (amplitude included; impulse: no factor).
-fn input_transform(input: &Input, tb: Timebase) -> Option<(Poly, Option<(Poly, Vec<C64>)>)> {
+fn input_transform(input: &Input, tb: Timebase) -> Option<(Poly, Option<Factor>)> {
     let a = input.amplitude;
-    let pole_at = |x: f64, k: usize| -> (Poly, Vec<C64>) {
+    let pole_at = |x: f64, k: usize| -> Factor {
         (Poly::new(vec![1.0, -x]).pow(k), vec![C64::new(x, 0.0); k])
     };
     Some(match (input.signal, tb) {
@@ -834,7 +837,8 @@ mod tests {
         let g = ctf(&[b], &[1.0, a], 0.0);
         let (dt, n) = (0.01, 301);
         let free = |t: f64| y0 * (-a * t).exp();
-        let cases: Vec<(Signal, Box<dyn Fn(f64) -> f64>, Option<f64>)> = vec![
+        type Case = (Signal<'static>, Box<dyn Fn(f64) -> f64>, Option<f64>);
+        let cases: Vec<Case> = vec![
             (
                 Signal::Impulse { unit_area: false },
                 Box::new(move |t| amp * b * (-a * t).exp()),
@@ -1285,7 +1289,8 @@ mod tests {
             let r = simulate(&g, &inp(STEP, 1.7), &Initial::Rest, 0.01, st.y.len()).unwrap();
             assert_eq!(r.t, st.t);
             for (a, b) in r.y.iter().zip(&st.y) {
-                assert!((a - b).abs() <= 1e-14 * b.abs().max(1.0), "{a} vs {b}");
+                // the same realisation, exponential and march: bit for bit
+                assert_eq!(a.to_bits(), b.to_bits(), "{a} vs {b}");
             }
             assert!(close(
                 r.final_value.unwrap(),
