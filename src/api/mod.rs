@@ -18,6 +18,7 @@ pub mod margins;
 pub mod ndjson;
 pub mod operation;
 pub mod registry;
+pub mod simulate;
 pub mod step;
 pub mod system;
 

@@ -20,6 +20,7 @@ macro_rules! for_each_operation {
             Feedback feedback FeedbackRequest FeedbackResponse,
             Margins margins MarginsRequest MarginsResponse,
             Step step StepRequest StepResponse,
+            Simulate simulate SimulateRequest SimulateResponse,
             Analyze analyze AnalyzeRequest AnalyzeResponse,
             Frequency frequency FrequencyRequest FrequencyResponse,
             Compare compare CompareRequest CompareResponse,

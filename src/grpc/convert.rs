@@ -33,6 +33,7 @@ use crate::api::feedback::{FeedbackRequest, FeedbackResponse};
 use crate::api::frequency::{FrequencyRequest, FrequencyResponse};
 use crate::api::grade::{FieldGrade, GradeRequest, GradeResponse, GradeTolerance};
 use crate::api::margins::{GainMarginOut, MarginOut, MarginsRequest, MarginsResponse};
+use crate::api::simulate::{InitialSpec, InputSpec, SimulateRequest, SimulateResponse};
 use crate::api::step::{StepInfoOut, StepRequest, StepResponse};
 use crate::api::system::{Complex, ScalarOrRows, SystemOut, SystemSpec, VecOrRows};
 use crate::api::{Request, Response, WarningOut};
@@ -277,6 +278,53 @@ impl From<StepResponse> for pb::StepResponse {
             t: r.t,
             y: r.y,
             info: Some(r.info.into()),
+            stable: r.stable,
+            conventions: conventions_pb(r.conventions),
+        }
+    }
+}
+
+impl TryFrom<pb::SimulateRequest> for SimulateRequest {
+    type Error = ApiError;
+    fn try_from(r: pb::SimulateRequest) -> Result<Self, ApiError> {
+        let input = r.input.ok_or_else(|| {
+            ApiError::invalid(
+                "/input",
+                "input is missing; give {\"kind\": \"step\"} or another input kind",
+            )
+        })?;
+        Ok(SimulateRequest {
+            system: required_system(r.system, "/system", "system")?,
+            input: InputSpec {
+                kind: input.kind,
+                amplitude: input.amplitude,
+                order: input.order,
+                rate: input.rate,
+                frequency: input.frequency,
+                phase: input.phase,
+                values: present(input.values),
+                hold: input.hold,
+                impulse_scaling: input.impulse_scaling,
+            },
+            initial: r.initial.map(|i| InitialSpec {
+                output: present(i.output),
+                state: present(i.state),
+            }),
+            t_final: r.t_final,
+            dt: r.dt,
+            n_points: r.n_points,
+        })
+    }
+}
+
+impl From<SimulateResponse> for pb::SimulateResponse {
+    fn from(r: SimulateResponse) -> Self {
+        pb::SimulateResponse {
+            t: r.t,
+            y: r.y,
+            u: r.u,
+            output_impulse: r.output_impulse,
+            final_value: finite(r.final_value),
             stable: r.stable,
             conventions: conventions_pb(r.conventions),
         }

@@ -13,6 +13,7 @@ mod openapi;
 mod plot;
 mod properties;
 mod security;
+mod simulate;
 mod stream;
 mod validation;
 
