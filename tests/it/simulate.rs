@@ -1,10 +1,9 @@
 //! Every public `simulate` case through `api::simulate::run`, judged by the shared
 //! checker's rules (docs/CONVENTIONS.md §6, `compare::check_case`).
 //!
-//! The cases are the `simulate` lines of the public fixtures, kept in
-//! `tests/fixtures/simulate/` (a subfolder: `fixtures.rs` runs every top-level `.jsonl`
-//! through `api::execute`, where `simulate` is not registered yet). Once it is, the same
-//! lines in `tests/fixtures/public.jsonl` are covered there too.
+//! The cases are the `simulate` lines of `tests/fixtures/public.jsonl` (`fixtures.rs` also
+//! runs them through `api::execute` and the batch binary; this test calls the module's own
+//! entry and names each failing case).
 
 use pulso::api::Limits;
 use pulso::api::simulate::{SimulateRequest, run};
@@ -13,11 +12,8 @@ use serde_json::Value;
 use crate::compare::check_case;
 
 fn simulate_cases() -> Vec<Value> {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/fixtures/simulate/public.jsonl"
-    );
-    let text = std::fs::read_to_string(path).expect("tests/fixtures/simulate/public.jsonl");
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/public.jsonl");
+    let text = std::fs::read_to_string(path).expect("tests/fixtures/public.jsonl");
     text.lines()
         .filter(|l| !l.trim().is_empty())
         .map(|l| serde_json::from_str::<Value>(l).expect("a JSON line"))
