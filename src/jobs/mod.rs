@@ -212,7 +212,18 @@ impl Jobs {
                 )
             }
             StoreSpec::Memory => Arc::new(sqlite::SqliteStore::in_memory()?),
-            StoreSpec::Postgres(url) => Arc::new(postgres::PgStore::connect(url).await?),
+            StoreSpec::Postgres(url) => {
+                let store = postgres::PgStore::open(url)?;
+                // Down at start-up is not fatal: the synchronous routes serve, the job
+                // routes answer 503 with Retry-After until the server is reachable.
+                if let Err(e) = store.check().await {
+                    tracing::warn!(
+                        error = %e,
+                        "PostgreSQL unreachable at start-up; job routes answer 503 until it is"
+                    );
+                }
+                Arc::new(store)
+            }
         };
         tracing::info!(engine = store.engine(), "job store open");
         Ok(Jobs {

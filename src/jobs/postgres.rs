@@ -5,11 +5,19 @@
 //! replica re-runs the chunk (its results are keyed by `(job, idx)`, so nothing doubles).
 //! Batched writes: a chunk's results go in one `INSERT ... SELECT FROM unnest(...)`.
 //! A small pool of connections (each behind an async mutex, reconnected when closed).
+//!
+//! PostgreSQL being down never stops the process: [`PgStore::open`] only parses the URL,
+//! the schema is migrated on the first connection that succeeds, and every operation made
+//! while the server is unreachable fails with a [`StoreError`] (the job routes turn it into
+//! 503 with Retry-After; the synchronous routes never touch the store). A connection
+//! attempt gives up after [`DEFAULT_CONNECT_TIMEOUT`] unless the URL sets
+//! `connect_timeout`.
 
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Duration;
 
-use tokio::sync::Mutex;
-use tokio_postgres::{Client, NoTls, Row};
+use tokio::sync::{Mutex, OnceCell};
+use tokio_postgres::{Client, Config, NoTls, Row};
 
 use super::store::{
     ClaimedChunk, ItemResult, JobRecord, JobStatus, JobStore, NewJob, QueueDepth, StoreError,
@@ -26,11 +34,18 @@ const MIGRATION_LOCK: i64 = 0x7075_6c73_6f00_0001;
 /// Connections per process.
 const POOL: usize = 4;
 
+/// How long one connection attempt may take when the URL sets no `connect_timeout`
+/// (a server that is down behind a black-holing network would otherwise hold a
+/// submission for the kernel's TCP timeout, minutes).
+pub const DEFAULT_CONNECT_TIMEOUT: Duration = Duration::from_secs(5);
+
 /// The PostgreSQL engine.
 pub struct PgStore {
-    url: String,
+    config: Config,
     conns: Vec<Mutex<Option<Client>>>,
     next: AtomicUsize,
+    /// Set once the migrations ran (on the first connection that succeeded).
+    migrated: OnceCell<()>,
 }
 
 const JOB_COLUMNS: &str = "id, owner, status, total, completed, failed_items, created_ms, \
@@ -53,8 +68,8 @@ fn job_from_row(r: &Row) -> Result<JobRecord, StoreError> {
     })
 }
 
-async fn connect(url: &str) -> Result<Client, StoreError> {
-    let (client, connection) = tokio_postgres::connect(url, NoTls).await?;
+async fn connect(config: &Config) -> Result<Client, StoreError> {
+    let (client, connection) = config.connect(NoTls).await?;
     tokio::spawn(async move {
         if let Err(e) = connection.await {
             tracing::warn!(error = %e, "a PostgreSQL connection closed");
@@ -78,22 +93,46 @@ pub fn redact(url: &str) -> String {
 }
 
 impl PgStore {
-    /// Connects, migrates, and keeps a pool of [`POOL`] connections.
-    pub async fn connect(url: &str) -> Result<PgStore, StoreError> {
-        let mut first = connect(url).await?;
-        migrate(&mut first).await?;
-        let mut conns = vec![Mutex::new(Some(first))];
-        for _ in 1..POOL {
-            conns.push(Mutex::new(None));
+    /// A store on `url` without connecting: fails only on a URL that cannot be parsed.
+    /// The first operation connects (and migrates); while the server is unreachable
+    /// every operation fails with a [`StoreError`].
+    pub fn open(url: &str) -> Result<PgStore, StoreError> {
+        let mut config: Config = url.parse().map_err(|e| {
+            StoreError(format!(
+                "the PostgreSQL URL {} cannot be parsed: {e}",
+                redact(url)
+            ))
+        })?;
+        if config.get_connect_timeout().is_none() {
+            config.connect_timeout(DEFAULT_CONNECT_TIMEOUT);
         }
         Ok(PgStore {
-            url: url.to_string(),
-            conns,
+            config,
+            conns: (0..POOL).map(|_| Mutex::new(None)).collect(),
             next: AtomicUsize::new(0),
+            migrated: OnceCell::new(),
         })
     }
 
-    /// Runs `f` on a pooled connection (reconnecting a closed one).
+    /// [`PgStore::open`], then connects and migrates at once: fails when the server is
+    /// unreachable.
+    pub async fn connect(url: &str) -> Result<PgStore, StoreError> {
+        let store = PgStore::open(url)?;
+        store.check().await?;
+        Ok(store)
+    }
+
+    /// Connects (migrating on the first success) and runs `SELECT 1`.
+    pub async fn check(&self) -> Result<(), StoreError> {
+        self.with(async |client| {
+            client.simple_query("SELECT 1").await?;
+            Ok(())
+        })
+        .await
+    }
+
+    /// Runs `f` on a pooled connection (reconnecting a closed one; migrating the schema
+    /// first when no connection has done it yet).
     async fn with<T>(
         &self,
         f: impl AsyncFnOnce(&mut Client) -> Result<T, StoreError>,
@@ -101,11 +140,14 @@ impl PgStore {
         let i = self.next.fetch_add(1, Ordering::Relaxed) % self.conns.len();
         let mut slot = self.conns[i].lock().await;
         if slot.as_ref().is_none_or(|c| c.is_closed()) {
-            *slot = Some(connect(&self.url).await?);
+            *slot = Some(connect(&self.config).await?);
         }
         let Some(client) = slot.as_mut() else {
             return Err(StoreError("no PostgreSQL connection".into()));
         };
+        self.migrated
+            .get_or_try_init(|| migrate(&mut *client))
+            .await?;
         f(client).await
     }
 }

@@ -791,3 +791,199 @@ async fn jobs_over_grpc() {
     srv.shutdown().await;
     std::fs::remove_dir_all(dir).ok();
 }
+
+// ---- PostgreSQL down: the synchronous routes serve, job routes answer 503 ----------
+
+/// A c2d request with a closed form: ZOH of 1/(s+1) at T = 0.5 s is
+/// (1 - e^-0.5) / (z - e^-0.5).
+fn c2d_request() -> Value {
+    json!({"system": {"num": [1], "den": [1, 1]}, "ts": 0.5, "method": "zoh"})
+}
+
+/// Checks that `POST /v1/c2d` answers 200 with the closed form above.
+async fn sync_route_serves(c: &reqwest::Client, base: &str) {
+    let r = c
+        .post(format!("{base}/v1/c2d"))
+        .json(&c2d_request())
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200, "the synchronous route must serve");
+    let v: Value = r.json().await.unwrap();
+    let a = (-0.5f64).exp();
+    let text = v.to_string();
+    let nums: Vec<f64> = v
+        .pointer("/system/num")
+        .and_then(Value::as_array)
+        .unwrap_or_else(|| panic!("no numerator in {text}"))
+        .iter()
+        .filter_map(Value::as_f64)
+        .collect();
+    let den: Vec<f64> = v
+        .pointer("/system/den")
+        .and_then(Value::as_array)
+        .unwrap_or_else(|| panic!("no denominator in {text}"))
+        .iter()
+        .filter_map(Value::as_f64)
+        .collect();
+    let close = |x: f64, y: f64| (x - y).abs() <= 1e-12 + 1e-9 * y.abs();
+    assert!(nums.len() == 1 && den.len() == 2, "c2d answer {text}");
+    assert!(
+        close(nums[0], 1.0 - a) && close(den[0], 1.0) && close(den[1], -a),
+        "c2d answer {text}"
+    );
+}
+
+/// Checks that a job submission and a job lookup answer 503 + Retry-After + `unavailable`.
+async fn job_routes_unavailable(c: &reqwest::Client, base: &str) {
+    let r = c
+        .post(format!("{base}/v1/jobs"))
+        .json(&json!({"requests": [{"id": 0, "op": "c2d", "params": c2d_request()}]}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 503, "a submission with the store down");
+    let retry: u64 = r.headers()["retry-after"]
+        .to_str()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((1..=60).contains(&retry), "Retry-After {retry}");
+    let v: Value = r.json().await.unwrap();
+    assert_eq!(v["code"], "unavailable", "{v}");
+    let r = c
+        .get(format!(
+            "{base}/v1/jobs/00000000-0000-0000-0000-000000000000"
+        ))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 503, "a job lookup with the store down");
+    assert!(r.headers().contains_key("retry-after"));
+}
+
+#[tokio::test]
+async fn postgres_unreachable_at_start_sync_routes_serve_jobs_get_503() {
+    // nothing listens on this port: every connection is refused
+    let mut a = ServeArgs::ephemeral();
+    a.jobs.job_store = format!("postgres://pulso@127.0.0.1:{}/pulso", free_port());
+    let srv = spawn(a).await;
+    let base = format!("http://{}", srv.http_addr);
+    let c = client();
+    let t = Instant::now();
+    job_routes_unavailable(&c, &base).await;
+    assert!(
+        t.elapsed() < Duration::from_secs(10),
+        "the 503s took {:?}",
+        t.elapsed()
+    );
+    sync_route_serves(&c, &base).await;
+    let r = c.get(format!("{base}/readyz")).send().await.unwrap();
+    assert_eq!(
+        r.status(),
+        200,
+        "readiness does not depend on the job store"
+    );
+}
+
+/// A TCP relay from a loopback port to PostgreSQL that the test can cut (closing every
+/// relayed connection and the listener) and restore on the same port.
+struct Relay {
+    port: u16,
+    target: String,
+    task: Option<tokio::task::JoinHandle<()>>,
+}
+
+impl Relay {
+    fn new(target: String) -> Relay {
+        Relay {
+            port: free_port(),
+            target,
+            task: None,
+        }
+    }
+
+    async fn up(&mut self) {
+        let listener = tokio::net::TcpListener::bind(("127.0.0.1", self.port))
+            .await
+            .unwrap();
+        let target = self.target.clone();
+        self.task = Some(tokio::spawn(async move {
+            let mut conns = tokio::task::JoinSet::new();
+            loop {
+                let Ok((mut inbound, _)) = listener.accept().await else {
+                    return;
+                };
+                let target = target.clone();
+                conns.spawn(async move {
+                    if let Ok(mut out) = tokio::net::TcpStream::connect(&target).await {
+                        let _ = tokio::io::copy_bidirectional(&mut inbound, &mut out).await;
+                    }
+                });
+            }
+            // dropping the JoinSet (when this task is aborted) aborts every relay
+        }));
+    }
+
+    async fn down(&mut self) {
+        if let Some(t) = self.task.take() {
+            t.abort();
+            let _ = t.await;
+        }
+    }
+}
+
+#[tokio::test]
+#[ignore = "needs PostgreSQL: PULSO_TEST_POSTGRES_URL=... cargo test -- --ignored postgres"]
+async fn postgres_outage_jobs_get_503_sync_routes_serve_then_recover() {
+    let url = postgres_url();
+    // postgres://user@HOST:PORT/db -> the same URL through the relay
+    let at = url.rfind('@').expect("a user@ in PULSO_TEST_POSTGRES_URL");
+    let slash = url[at..].find('/').map_or(url.len(), |i| at + i);
+    let mut relay = Relay::new(url[at + 1..slash].to_string());
+    relay.up().await;
+    let relayed = format!(
+        "{}127.0.0.1:{}{}",
+        &url[..at + 1],
+        relay.port,
+        &url[slash..]
+    );
+    let mut a = ServeArgs::ephemeral();
+    a.jobs.job_store = relayed;
+    let srv = spawn(a).await;
+    let base = format!("http://{}", srv.http_addr);
+    let c = client();
+    let items = mixed_items(50);
+    let id = submit(&c, &base, &items).await;
+    assert_eq!(
+        wait_done(&c, &base, &id, Duration::from_secs(60)).await["status"],
+        "succeeded"
+    );
+
+    relay.down().await;
+    job_routes_unavailable(&c, &base).await;
+    sync_route_serves(&c, &base).await;
+
+    // back: the pool reconnects, submissions are accepted and run again
+    relay.up().await;
+    let t = Instant::now();
+    let id = loop {
+        let r = c
+            .post(format!("{base}/v1/jobs"))
+            .json(&json!({ "requests": items }))
+            .send()
+            .await
+            .unwrap();
+        if r.status() == 202 {
+            break r.json::<Value>().await.unwrap()["id"]
+                .as_str()
+                .unwrap()
+                .to_string();
+        }
+        assert_eq!(r.status(), 503);
+        assert!(t.elapsed() < Duration::from_secs(30), "no recovery");
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    };
+    check_complete(&c, &base, &id, &items).await;
+    relay.down().await;
+}
