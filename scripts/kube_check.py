@@ -552,12 +552,14 @@ def check_rolling(plan, key, fixture, workers, rate):
         if code != "0":
             fail(f"{r['container']} exited {code} after SIGTERM")
         podman("pod", "rm", "--force", r["pod"])
+        t_play = time.monotonic()
         podman("kube", "play", "--network", NETWORK, r["file"])
-        up = wait_ready(r["http"], key, period=period)
+        wait_ready(r["http"], key, period=period)
+        up = time.monotonic() - t_play
         with ep.lock:
             ep.terminating.discard(r["pod"])
             ep.ready[r["pod"]] = r["http"]
-        restarts.append(f"{r['pod']}: SIGTERM -> exit 0 in {stop_s:.1f} s, new pod ready in {up:.1f} s "
+        restarts.append(f"{r['pod']}: SIGTERM -> exit 0 in {stop_s:.1f} s, new pod ready {up:.1f} s after kube play "
                         f"({time.monotonic() - t_r:.1f} s in all)")
         time.sleep(2)
     ep.stop.set()
