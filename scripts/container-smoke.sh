@@ -20,7 +20,9 @@
 #           target/ci-venv, created when it has no grpcio)
 # Other settings (env): PULSO_DEBIAN_MIRROR (default: the bookworm mirror apt uses),
 #   PULSO_SMOKE_MAX_IMAGE_MB (100), PULSO_SMOKE_HEALTH_TIMEOUT (60 s),
-#   PULSO_SMOKE_DROP_BASE=1 (also remove the base image at the end).
+#   PULSO_SMOKE_DROP_BASE=1 (also remove the base image at the end),
+#   PULSO_SMOKE_KEEP_IMAGE=NAME (also tag the image NAME and keep it, for later checks such
+#   as scripts/kube-check.sh --image NAME; whoever sets it removes it).
 #
 # Installs podman, runc and debootstrap with apt-get when missing (root). Uses its own
 # containers.conf through CONTAINERS_CONF (nothing under /etc is touched). Makes the base
@@ -219,6 +221,10 @@ podman build --quiet --pull=never --format docker --layers=false --target runtim
   -f "$ROOT/Dockerfile" -t "$IMAGE" "$WORK/ctx" >"$WORK/build.log" 2>&1 \
   || { cat "$WORK/build.log" >&2; die "podman build failed"; }
 say "built in $(( ($(now_ms) - t0) / 1000 )) s"
+if [ -n "${PULSO_SMOKE_KEEP_IMAGE:-}" ]; then
+  podman tag "$IMAGE" "$PULSO_SMOKE_KEEP_IMAGE"
+  say "also tagged $PULSO_SMOKE_KEEP_IMAGE (kept)"
+fi
 
 podman image inspect "$IMAGE" >"$WORK/image.json"
 "$PY" - "$WORK/image.json" "$MAX_MB" "$VERSION" <<'EOF'
