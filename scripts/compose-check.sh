@@ -39,6 +39,18 @@ WORK=$(mktemp -d /tmp/pulso-compose-check.XXXXXX)
 UP=0
 BUILT_IMAGE=
 compose() { podman-compose -f "$ROOT/deploy/compose.yaml" -p "$PROJECT" "$@"; }
+# `down -v` of podman-compose 1.0.3 leaves the containers' anonymous volumes (the image's
+# VOLUME /data) and the project network: those go too.
+down_all() {
+  local anon c
+  anon=$(for c in $(podman ps -a --format '{{.Names}}' | grep "^${PROJECT}_"); do
+    podman inspect --format '{{range .Mounts}}{{if eq .Type "volume"}}{{.Name}} {{end}}{{end}}' "$c"
+  done)
+  compose down -v >"$WORK/down.log" 2>&1 || return 1
+  for v in $anon "${PROJECT}_pgdata"; do podman volume rm -f "$v" >/dev/null 2>&1; done
+  podman network rm -f "${PROJECT}_default" >/dev/null 2>&1
+  return 0
+}
 cleanup() {
   local rc=$?
   set +e
@@ -48,8 +60,7 @@ cleanup() {
         say "logs of ${PROJECT}_${s}_1:"; podman logs --tail 8 "${PROJECT}_${s}_1" 2>&1 | cut -c1-240 | sed 's/^/    /'
       done
     fi
-    compose down -v >"$WORK/down.log" 2>&1
-    podman volume rm -f "${PROJECT}_pgdata" >/dev/null 2>&1
+    down_all
   fi
   [ -n "$BUILT_IMAGE" ] && podman rmi -f "$BUILT_IMAGE" >/dev/null 2>&1
   rm -rf "$WORK"
@@ -64,6 +75,7 @@ command -v podman >/dev/null || missing+=(podman)
 command -v podman-compose >/dev/null || missing+=(podman-compose)
 command -v runc >/dev/null || [ -x /usr/sbin/runc ] || missing+=(runc)
 command -v strip >/dev/null || missing+=(binutils)
+command -v curl >/dev/null || missing+=(curl)
 if [ ${#missing[@]} -gt 0 ]; then
   [ "$(id -u)" = 0 ] || die "missing ${missing[*]}; install them or run as root"
   say "apt-get install ${missing[*]}"
@@ -120,8 +132,8 @@ for _ in range(4):
 print(" ".join(str(s.getsockname()[1]) for s in out))
 for s in out: s.close()')
 read -r A_HTTP A_GRPC B_HTTP B_GRPC <<<"$PORTS"
-export PULSO_IMAGE=$IMAGE PULSO_POSTGRES_IMAGE=$PG_IMAGE PULSO_KEYS_FILE=$WORK/keys.txt \
-  PULSO_POSTGRES_PASSWORD=$("$PY" -c 'import secrets; print(secrets.token_hex(16))') \
+PULSO_POSTGRES_PASSWORD=$("$PY" -c 'import secrets; print(secrets.token_hex(16))')
+export PULSO_IMAGE=$IMAGE PULSO_POSTGRES_IMAGE=$PG_IMAGE PULSO_KEYS_FILE=$WORK/keys.txt PULSO_POSTGRES_PASSWORD \
   PULSO_A_HTTP_PORT=$A_HTTP PULSO_A_GRPC_PORT=$A_GRPC PULSO_B_HTTP_PORT=$B_HTTP PULSO_B_GRPC_PORT=$B_GRPC
 
 say "podman-compose -f deploy/compose.yaml -p $PROJECT up -d"
@@ -188,9 +200,9 @@ print(f"[compose-check] {same} c2d fixture requests identical through pulso-a an
       f"a 2000-item job submitted to pulso-a, read from pulso-b: 2000 results, equal to the synchronous batch")
 EOF
 t=$(now_ms)
-compose down -v >"$WORK/down.log" 2>&1 || { tail -n 30 "$WORK/down.log" >&2; die "podman-compose down failed"; }
+down_all || { tail -n 30 "$WORK/down.log" >&2; die "podman-compose down failed"; }
 UP=0
-podman volume rm -f "${PROJECT}_pgdata" >/dev/null 2>&1 || true
 left=$(podman ps -a --format '{{.Names}}' | grep -c "^${PROJECT}_" || true)
 [ "$left" = 0 ] || die "$left containers of $PROJECT left after down"
+podman volume exists "${PROJECT}_pgdata" && die "volume ${PROJECT}_pgdata left after down"
 say "podman-compose down -v in $(( ($(now_ms) - t) / 1000 )) s: nothing of $PROJECT left"

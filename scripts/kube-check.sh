@@ -99,6 +99,7 @@ command -v podman >/dev/null || missing+=(podman)
 command -v runc >/dev/null || [ -x /usr/sbin/runc ] || missing+=(runc)
 command -v kubectl >/dev/null || missing+=(kubectl)
 command -v strip >/dev/null || missing+=(binutils)
+command -v curl >/dev/null || missing+=(curl)
 if [ ! -x "$VENV/bin/python" ] && ! python3 -c 'import ensurepip' 2>/dev/null; then missing+=(python3-venv); fi
 if [ ${#missing[@]} -gt 0 ]; then
   [ "$(id -u)" = 0 ] || die "missing ${missing[*]}; install them or run as root"
@@ -178,7 +179,7 @@ say "an operator's overlay on postgres-in-cluster: images, API key, password (se
 KEYOUT=$(podman run --rm --pull=never --no-healthcheck --network none "$IMAGE" new-key kube-check)
 KEY=$(printf '%s\n' "$KEYOUT" | sed -n 's/^key .*: //p')
 KEYLINE=$(printf '%s\n' "$KEYOUT" | sed -n 's/^keys-file line .*: //p')
-[ -n "$KEY" ] && [ -n "$KEYLINE" ] || die "pulso new-key printed: $KEYOUT"
+if [ -z "$KEY" ] || [ -z "$KEYLINE" ]; then die "pulso new-key printed: $KEYOUT"; fi
 PW=$("$PY" -c 'import secrets; print(secrets.token_hex(16))')
 mkdir -p "$WORK/overlay"
 printf '%s\n' "$KEYLINE" >"$WORK/overlay/api-keys"
