@@ -48,6 +48,42 @@ pub fn eigenvalues(a: &Mat) -> Result<Vec<C64>, LinalgError> {
     Ok(ev)
 }
 
+/// The hold integrals of `x' = A x + b u` over a step `h`, from one exponential of the
+/// augmented matrix (Van Loan, "Computing integrals involving the matrix exponential", IEEE
+/// TAC 23(3), 1978):
+/// `exp([[A h, b h, 0], [0, 0, h], [0, 0, 0]]) = [[e^{Ah}, F1, F2], [0, 1, h], [0, 0, 1]]`
+/// with `F1 = int_0^h e^{As} ds b` (the response to a held unit input) and
+/// `F2 = int_0^h e^{As} (h - s) ds b` (to a unit ramp over the step). Returns
+/// `(e^{Ah}, F1, F2)`; F2 is computed only when `ramp` is set (zeros otherwise).
+pub fn hold_integrals(
+    a: &Mat,
+    b: &Vector,
+    h: f64,
+    ramp: bool,
+) -> Result<(Mat, Vector, Vector), LinalgError> {
+    let n = a.nrows();
+    let k = if ramp { 2 } else { 1 };
+    let mut m = Mat::zeros(n + k, n + k);
+    for i in 0..n {
+        for j in 0..n {
+            m[(i, j)] = a[(i, j)] * h;
+        }
+        m[(i, n)] = b[i] * h;
+    }
+    if ramp {
+        m[(n, n + 1)] = h;
+    }
+    let e = expm(&m)?;
+    let phi = e.view((0, 0), (n, n)).into_owned();
+    let f1 = e.view((0, n), (n, 1)).column(0).into_owned();
+    let f2 = if ramp {
+        e.view((0, n + 1), (n, 1)).column(0).into_owned()
+    } else {
+        Vector::zeros(n)
+    };
+    Ok((phi, f1, f2))
+}
+
 /// The matrix exponential `e^A` (nalgebra: Higham's scaling-and-squaring with Padé
 /// approximants of degree 3..13, "The scaling and squaring method for the matrix
 /// exponential revisited", SIAM J. Matrix Anal. Appl. 26(4), 2005).

@@ -710,17 +710,12 @@ impl StepSim {
         s + self.cbu
     }
 
-    /// `(e^{Ah}, F1(h) amp)` as row-major matrix and vector.
+    /// `(e^{Ah}, F1(h) amp)` ([`linalg::hold_integrals`]) as row-major matrix and vector.
     fn exp_pair(&self, h: f64) -> Result<(Vec<f64>, Vec<f64>), CoreError> {
         let n = self.n;
-        let mut m = Mat::zeros(n + 1, n + 1);
-        for i in 0..n {
-            for j in 0..n {
-                m[(i, j)] = self.a[i * n + j] * h;
-            }
-            m[(i, n)] = self.b[i] * h;
-        }
-        let e = linalg::expm(&m)
+        let a = Mat::from_row_slice(n, n, &self.a);
+        let b = linalg::Vector::from_column_slice(&self.b);
+        let (e, f1, _) = linalg::hold_integrals(&a, &b, h, false)
             .map_err(|_| CoreError::not_computable("e^{A dt} overflows; use a smaller dt"))?;
         let mut phi = vec![0.0; n * n];
         let mut gam = vec![0.0; n];
@@ -728,7 +723,7 @@ impl StepSim {
             for j in 0..n {
                 phi[i * n + j] = e[(i, j)];
             }
-            gam[i] = e[(i, n)] * self.amp;
+            gam[i] = f1[i] * self.amp;
         }
         Ok((phi, gam))
     }

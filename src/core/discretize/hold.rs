@@ -129,39 +129,18 @@ pub fn map_poles(poles: &[C64], t: f64) -> Vec<C64> {
     out
 }
 
-/// `(e^{At}, F1(t), F2(t))` from one exponential of the augmented matrix (F2 only when
-/// `second` is set; otherwise it is returned as zeros).
+/// `(e^{At}, F1(t), F2(t))` ([`linalg::hold_integrals`]; F2 only when `second` is set).
 fn integrals(
     a: &Mat,
     b: &Vector,
     t: f64,
     second: bool,
 ) -> Result<(Mat, Vector, Vector), CoreError> {
-    let n = a.nrows();
-    let k = if second { 2 } else { 1 };
-    let mut m = Mat::zeros(n + k, n + k);
-    for i in 0..n {
-        for j in 0..n {
-            m[(i, j)] = a[(i, j)] * t;
-        }
-        m[(i, n)] = b[i] * t;
-    }
-    if second {
-        m[(n, n + 1)] = t;
-    }
-    let e = linalg::expm(&m).map_err(|_| {
+    linalg::hold_integrals(a, b, t, second).map_err(|_| {
         CoreError::not_computable(
             "the matrix exponential e^{AT} overflows; use a smaller sample time",
         )
-    })?;
-    let phi = e.view((0, 0), (n, n)).into_owned();
-    let f1 = e.view((0, n), (n, 1)).column(0).into_owned();
-    let f2 = if second {
-        e.view((0, n + 1), (n, 1)).column(0).into_owned()
-    } else {
-        Vector::zeros(n)
-    };
-    Ok((phi, f1, f2))
+    })
 }
 
 /// The first `count` Markov parameters of the hold equivalent (module documentation).
