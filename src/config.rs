@@ -14,37 +14,37 @@ use crate::service::ServiceConfig;
 #[derive(Args, Debug, Clone)]
 pub struct LimitArgs {
     /// Maximum order (denominator degree, poles, states) of an input system.
-    #[arg(long, env = "PULSO_MAX_ORDER", default_value_t = 64)]
+    #[arg(long, env = "PULSO_MAX_ORDER", default_value_t = Limits::DEFAULT.max_order)]
     pub max_order: usize,
     /// Maximum points of a time or frequency response.
-    #[arg(long, env = "PULSO_MAX_POINTS", default_value_t = 100_000)]
+    #[arg(long, env = "PULSO_MAX_POINTS", default_value_t = Limits::DEFAULT.max_points)]
     pub max_points: usize,
     /// Maximum items of a synchronous batch.
-    #[arg(long, env = "PULSO_MAX_BATCH", default_value_t = 10_000)]
+    #[arg(long, env = "PULSO_MAX_BATCH", default_value_t = Limits::DEFAULT.max_batch)]
     pub max_batch: usize,
     /// Maximum length of an expression (characters).
-    #[arg(long, env = "PULSO_MAX_EXPR_LEN", default_value_t = 10_000)]
+    #[arg(long, env = "PULSO_MAX_EXPR_LEN", default_value_t = Limits::DEFAULT.max_expr_len)]
     pub max_expr_len: usize,
     /// Maximum nesting depth of an expression.
-    #[arg(long, env = "PULSO_MAX_EXPR_DEPTH", default_value_t = 200)]
+    #[arg(long, env = "PULSO_MAX_EXPR_DEPTH", default_value_t = Limits::DEFAULT.max_expr_depth)]
     pub max_expr_depth: usize,
     /// Maximum discrete delay in samples.
-    #[arg(long, env = "PULSO_MAX_DELAY_SAMPLES", default_value_t = 100_000)]
+    #[arg(long, env = "PULSO_MAX_DELAY_SAMPLES", default_value_t = Limits::DEFAULT.max_delay_samples)]
     pub max_delay_samples: usize,
     /// Maximum given frequencies of a frequency request.
-    #[arg(long, env = "PULSO_MAX_FREQUENCIES", default_value_t = 100_000)]
+    #[arg(long, env = "PULSO_MAX_FREQUENCIES", default_value_t = Limits::DEFAULT.max_frequencies)]
     pub max_frequencies: usize,
     /// Maximum n_samples of analyze.
-    #[arg(long, env = "PULSO_MAX_IMPULSE_SAMPLES", default_value_t = 100_000)]
+    #[arg(long, env = "PULSO_MAX_IMPULSE_SAMPLES", default_value_t = Limits::DEFAULT.max_impulse_samples)]
     pub max_impulse_samples: usize,
     /// Maximum Padé order for delays in continuous loops.
-    #[arg(long, env = "PULSO_MAX_PADE_ORDER", default_value_t = 10)]
+    #[arg(long, env = "PULSO_MAX_PADE_ORDER", default_value_t = Limits::DEFAULT.max_pade_order)]
     pub max_pade_order: usize,
     /// Maximum order of a monomial input of simulate (t^i/i!).
-    #[arg(long, env = "PULSO_MAX_MONOMIAL_ORDER", default_value_t = 20)]
+    #[arg(long, env = "PULSO_MAX_MONOMIAL_ORDER", default_value_t = Limits::DEFAULT.max_monomial_order)]
     pub max_monomial_order: usize,
     /// Work budget of one computation (the default 3e8 is about a second of the costliest loops; the public fixtures need under 3e7).
-    #[arg(long, env = "PULSO_MAX_WORK", default_value_t = 300_000_000)]
+    #[arg(long, env = "PULSO_MAX_WORK", default_value_t = Limits::DEFAULT.max_work)]
     pub max_work: u64,
 }
 
@@ -280,5 +280,24 @@ impl ServeArgs {
         a.grpc_addr = SocketAddr::from(([127, 0, 0, 1], 0));
         a.jobs.job_store = "memory".into();
         a
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The CLI's defaults are the library's: a server started with no flags runs with
+    /// `Limits::default()` and `ServiceConfig::default()`.
+    #[test]
+    fn cli_defaults_are_the_library_defaults() {
+        let args = ServeArgs::ephemeral();
+        assert_eq!(args.limits.limits(), Limits::default());
+        let (cli, lib) = (args.service_config(), ServiceConfig::default());
+        assert_eq!(cli.limits, lib.limits);
+        assert_eq!(cli.max_concurrency, lib.max_concurrency);
+        assert_eq!(cli.compute_timeout, lib.compute_timeout);
+        assert_eq!(cli.batch_timeout, lib.batch_timeout);
+        assert_eq!(cli.compute_threads, lib.compute_threads);
     }
 }

@@ -2,7 +2,7 @@
 //! (flags / `PULSO_*` environment, see `config`); the defaults are documented in the README.
 
 /// Request-size and work limits.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Limits {
     /// Maximum order (denominator degree, states, poles) of any input system.
     pub max_order: usize,
@@ -30,20 +30,26 @@ pub struct Limits {
     pub max_work: u64,
 }
 
+impl Limits {
+    /// The defaults: the one source of the library's defaults and of the CLI's
+    /// (`config::LimitArgs` reads its `default_value_t` from here).
+    pub const DEFAULT: Limits = Limits {
+        max_order: 64,
+        max_points: 100_000,
+        max_batch: 10_000,
+        max_expr_len: 10_000,
+        max_expr_depth: 200,
+        max_delay_samples: 100_000,
+        max_impulse_samples: 100_000,
+        max_pade_order: 10,
+        max_frequencies: 100_000,
+        max_monomial_order: 20,
+        max_work: 300_000_000,
+    };
+}
+
 impl Default for Limits {
     fn default() -> Self {
-        Limits {
-            max_order: 64,
-            max_points: 100_000,
-            max_batch: 10_000,
-            max_expr_len: 10_000,
-            max_expr_depth: 200,
-            max_delay_samples: 100_000,
-            max_impulse_samples: 100_000,
-            max_pade_order: 10,
-            max_frequencies: 100_000,
-            max_monomial_order: 20,
-            max_work: 300_000_000,
-        }
+        Limits::DEFAULT
     }
 }

@@ -272,25 +272,15 @@ fn partial_fractions(g: &Tf, poles_sorted: &[C64]) -> Result<PartialFractions, C
     Ok(PartialFractions { terms, direct })
 }
 
-/// First `n` samples of the inverse z-transform of a discrete system by long division.
+/// First `n` samples of the inverse z-transform of a discrete system: its response to the
+/// unit sample, by the difference equation of [`crate::core::timeresp::discrete_response`]
+/// (the long division of num/den in powers of z^-1).
 pub fn impulse_samples(g: &Tf, n: usize) -> Vec<f64> {
-    let den = g.den().coeffs();
-    let num = g.num().coeffs();
-    let lag = g.delay_samples() + (den.len() - num.len().min(den.len()));
-    let mut y = vec![0.0; n];
-    // num/den in powers of z^-1: sum_i num_i z^-(lag + i) / sum_i den_i z^-i
-    for k in 0..n {
-        let mut acc = if k >= lag && k - lag < num.len() {
-            num[k - lag]
-        } else {
-            0.0
-        };
-        for i in 1..den.len().min(k + 1) {
-            acc -= den[i] * y[k - i];
-        }
-        y[k] = acc / den[0];
+    let mut unit = vec![0.0; n];
+    if let Some(first) = unit.first_mut() {
+        *first = 1.0;
     }
-    y
+    crate::core::timeresp::discrete_response(g, &unit)
 }
 
 #[cfg(test)]

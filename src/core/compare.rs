@@ -434,7 +434,7 @@ pub fn coefficients_close(p: &Poly, q: &Poly, rel: f64, abs: f64) -> bool {
     let (lp, lq) = (p.leading(), q.leading());
     p.coeffs().iter().zip(q.coeffs()).all(|(&a, &b)| {
         let (a, b) = (a / lp, b / lq);
-        (a - b).abs() <= abs + rel * a.abs() + 8.0 * f64::EPSILON * a.abs().max(b.abs())
+        (a - b).abs() <= abs + rel * a.abs() + ROUNDING_SLACK * a.abs().max(b.abs())
     })
 }
 
@@ -510,7 +510,7 @@ fn root_mismatches(
         );
         let gc = monic_from_roots(&matched.iter().map(|&(_, j)| cand[j]).collect::<Vec<_>>());
         let ok = gr.iter().zip(&gc).all(|(a, b)| {
-            (b - a).norm() <= o.abs + o.rel * a.norm() + 8.0 * f64::EPSILON * a.norm().max(b.norm())
+            (b - a).norm() <= o.abs + o.rel * a.norm() + ROUNDING_SLACK * a.norm().max(b.norm())
         });
         if !ok {
             let far: Vec<&(usize, usize)> = matched
@@ -654,6 +654,10 @@ pub fn compare(
         response,
     })
 }
+
+/// A few ulps of slack on every coefficient comparison: a coefficient computed by a handful
+/// of roundings (scaling to monic, a product of factors) must not fail a zero tolerance.
+const ROUNDING_SLACK: f64 = 8.0 * f64::EPSILON;
 
 /// Relative difference below which two sample times or delays are the same whatever the
 /// options say (and a gain ratio is exactly −1): a few thousand ulps, the rounding of a value

@@ -370,7 +370,9 @@ pub(crate) fn magnitude_crossings(
         out.push(polish(logmag, w));
     }
     out.sort_by(|a, b| a.total_cmp(b));
-    out.dedup_by(|a, b| (*a - *b).abs() <= 1e-10 * a.abs().max(b.abs()));
+    out.dedup_by(|a, b| {
+        (*a - *b).abs() <= crate::core::margins::SAME_CROSSING_REL * a.abs().max(b.abs())
+    });
     Ok(out)
 }
 

@@ -191,6 +191,15 @@ fn check_loop(l: &Tf) -> Result<(), CoreError> {
     Ok(())
 }
 
+/// A value `v` of L counts as on the negative real axis (a phase crossover) when
+/// `|Im v| <= REAL_AXIS_REL |v|`: Brent's method converges to ~1e-12 relative, so a root of
+/// Im L polished to that accuracy passes, while a failed polish (a spurious bracket) does not.
+pub(crate) const REAL_AXIS_REL: f64 = 1e-6;
+
+/// Crossings closer than this (relative) are one crossing found twice (from two brackets
+/// or two candidate roots polished to the same point).
+pub(crate) const SAME_CROSSING_REL: f64 = 1e-10;
+
 /// Relative distance below which a phase crossover found by the search is the Nyquist
 /// frequency π/T itself (kept once, from its exact value).
 const SAME_FREQUENCY_REL: f64 = 1e-9;
@@ -312,12 +321,12 @@ fn rational_phase_crossings(l: &Tf) -> Result<Vec<f64>, CoreError> {
             w,
         );
         let v = l.freq_response(w);
-        if v.re < 0.0 && v.norm().is_finite() && v.im.abs() <= 1e-6 * v.norm() {
+        if v.re < 0.0 && v.norm().is_finite() && v.im.abs() <= REAL_AXIS_REL * v.norm() {
             out.push(w);
         }
     }
     out.sort_by(|a, b| a.total_cmp(b));
-    out.dedup_by(|a, b| (*a - *b).abs() <= 1e-10 * a.abs().max(b.abs()));
+    out.dedup_by(|a, b| (*a - *b).abs() <= SAME_CROSSING_REL * a.abs().max(b.abs()));
     Ok(out)
 }
 
@@ -441,12 +450,12 @@ fn delayed_phase_crossings(l: &Tf, wgc: &[f64]) -> Result<Vec<f64>, CoreError> {
             }
         };
         let v = l.freq_response(w);
-        if w > 0.0 && v.re < 0.0 && v.im.abs() <= 1e-6 * v.norm() && v.norm().is_finite() {
+        if w > 0.0 && v.re < 0.0 && v.im.abs() <= REAL_AXIS_REL * v.norm() && v.norm().is_finite() {
             out.push(w);
         }
     }
     out.sort_by(|a, b| a.total_cmp(b));
-    out.dedup_by(|a, b| (*a - *b).abs() <= 1e-10 * a.abs().max(b.abs()));
+    out.dedup_by(|a, b| (*a - *b).abs() <= SAME_CROSSING_REL * a.abs().max(b.abs()));
     Ok(out)
 }
 

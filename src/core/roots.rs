@@ -98,7 +98,7 @@ fn quadratic_roots(a: f64, b: f64, c: f64) -> [C64; 2] {
 fn polish_conjugate_closed(p: &Poly, estimates: Vec<C64>) -> Vec<C64> {
     let dp = p.derivative();
     let mut out = Vec::with_capacity(estimates.len());
-    for (members, center) in clusters_of(&estimates, 1e-3) {
+    for (members, center) in clusters_of(&estimates, ESTIMATE_CLUSTER_REL) {
         if center.im < 0.0 {
             continue; // mirror of a cluster with im > 0
         }
@@ -229,6 +229,14 @@ fn multiple_root(p: &Poly, c: C64, m: usize) -> Option<C64> {
 
 const NEWTON_STEPS: usize = 8;
 
+/// A computed root counts as real when `|Im z| <= REAL_ROOT_REL |z|`: eigenvalue estimates of
+/// a real double root split into a pair about sqrt(eps) ~ 1e-8 apart, well inside this.
+const REAL_ROOT_REL: f64 = 1e-6;
+
+/// Estimates closer than this (relative) are tested as one multiple root: a perturbed m-fold
+/// root spreads as eps^(1/m), 1e-3 for a triple root and 1e-4 for a quadruple one.
+pub const ESTIMATE_CLUSTER_REL: f64 = 1e-3;
+
 /// The typical rounding error of Horner's rule for `p` at a point of modulus `r`:
 /// `eps sum |c_i| r^(n-i)` (the worst case is `2n` times that; Higham, *Accuracy and
 /// Stability*, §5.1). Below it the value of `p` is noise, and a Newton step would move an
@@ -289,7 +297,7 @@ pub fn positive_real_roots(p: &Poly) -> Result<Vec<f64>, LinalgError> {
     let dp = p.derivative();
     let mut out: Vec<f64> = all
         .iter()
-        .filter(|z| z.re > 0.0 && z.im.abs() <= 1e-6 * z.norm())
+        .filter(|z| z.re > 0.0 && z.im.abs() <= REAL_ROOT_REL * z.norm())
         .map(|z| polish_real(p, &dp, z.re))
         .filter(|x| *x > 0.0)
         .collect();

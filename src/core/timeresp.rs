@@ -153,7 +153,7 @@ pub fn auto_t_final(g: &Tf, tol: f64) -> Result<f64, CoreError> {
     let settle = if stable_part.is_empty() {
         0.0
     } else {
-        let clusters = cluster_roots(&stable_part, 1e-3);
+        let clusters = cluster_roots(&stable_part, crate::core::roots::ESTIMATE_CLUSTER_REL);
         let (sigma, m) =
             clusters
                 .iter()
