@@ -34,6 +34,8 @@ pub enum ErrorKind {
     RequestTimeout,
     /// The operation does not exist (501 / 404 for unknown routes).
     Unimplemented,
+    /// The route exists but not with this HTTP method (405, with `Allow`).
+    MethodNotAllowed,
     /// A bug: never caused by input (500).
     Internal,
 }
@@ -54,6 +56,7 @@ impl ErrorKind {
             ErrorKind::DeadlineExceeded => "deadline_exceeded",
             ErrorKind::RequestTimeout => "request_timeout",
             ErrorKind::Unimplemented => "unimplemented",
+            ErrorKind::MethodNotAllowed => "method_not_allowed",
             ErrorKind::Internal => "internal",
         }
     }

@@ -4,7 +4,9 @@ use serde::{Deserialize, Serialize};
 
 use super::conventions::{self, Conventions};
 use super::operation::{Operation, RequestSummary, order};
-use super::system::{SystemOut, SystemSpec, build_system, sample_time, system_out};
+use super::system::{
+    ContinuousOnly, SystemOut, SystemSpec, build_continuous, sample_time, system_out,
+};
 use super::{Limits, WarningOut, core_err};
 use crate::core::discretize::{Method, c2d, split_delay};
 use crate::error::ApiError;
@@ -99,13 +101,15 @@ impl Operation for C2d {
 
 /// Runs a c2d request.
 pub fn run(req: &C2dRequest, limits: &Limits) -> Result<C2dResponse, ApiError> {
-    let g = build_system(&req.system, "/system", limits)?;
-    if g.timebase().is_discrete() {
-        return Err(ApiError::invalid(
-            "/system/ts",
-            "c2d takes a continuous system: leave /system/ts out; the sample time goes in /ts",
-        ));
-    }
+    let g = build_continuous(
+        &req.system,
+        "/system",
+        limits,
+        ContinuousOnly {
+            op: "c2d",
+            ts_home: "/ts",
+        },
+    )?;
     let ts = sample_time(req.ts, "/ts")?;
     if let Some(w) = req.prewarp_frequency
         && !w.is_finite()

@@ -577,13 +577,8 @@ impl Grader<'_> {
             comparison: None,
             error: Some(err.body()),
         };
-        let spec = match a {
-            Value::String(s) => Ok(SystemSpec {
-                expr: Some(s.clone()),
-                ..Default::default()
-            }),
-            other => decode_value::<SystemSpec>(other.clone()).map_err(|err| err.under(&at)),
-        };
+        // a bare string is an expression, as wherever a system is taken
+        let spec = decode_value::<SystemSpec>(a.clone()).map_err(|err| err.under(&at));
         let spec = match spec {
             Ok(s) => s,
             Err(err) => return Ok(invalid(err)),

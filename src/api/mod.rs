@@ -137,7 +137,11 @@ fn path_error(e: serde_path_to_error::Error<serde_json::Error>) -> ApiError {
         pointer.push('/');
         pointer.push_str(&pointer_token(name));
     }
-    let message = if msg.starts_with("invalid type") && msg.contains("expected f64") {
+    let message = if msg.starts_with("missing field")
+        && let Some(name) = backticked(&msg)
+    {
+        missing_field(&pointer, name).message
+    } else if msg.starts_with("invalid type") && msg.contains("expected f64") {
         format!("{msg} (numbers must be JSON numbers; NaN and infinity are not accepted)")
     } else {
         msg
@@ -148,6 +152,19 @@ fn path_error(e: serde_path_to_error::Error<serde_json::Error>) -> ApiError {
         field: Some(pointer),
         retry_after: None,
     }
+}
+
+/// The error of a required member `name` that is absent, at its pointer `ptr`: the same
+/// from JSON (serde's `missing field`) and from gRPC (an unset message), saying what to give.
+pub fn missing_field(ptr: &str, name: &str) -> ApiError {
+    let message = match name {
+        "ts" => system::sample_time_message(ptr, None),
+        "system" | "plant" | "reference" | "candidate" => {
+            format!("{name} is missing; give {}", system::SYSTEM_FORMS)
+        }
+        _ => format!("missing field `{name}`"),
+    };
+    ApiError::invalid(ptr, message)
 }
 
 /// Decodes a value of `T` with JSON-pointer errors.

@@ -2,7 +2,8 @@
 //! `ts` and `delay`, validated into a core [`Tf`] with every error naming its JSON pointer;
 //! and the full system object every response carries.
 
-use serde::{Deserialize, Serialize};
+use serde::de::{self, MapAccess, SeqAccess, Visitor};
+use serde::{Deserialize, Deserializer, Serialize};
 
 use super::Limits;
 use crate::core::C64;
@@ -10,7 +11,7 @@ use crate::core::CoreError;
 use crate::core::linalg::{Mat, Vector};
 use crate::core::poly::Poly;
 use crate::core::system::convert::{ss_to_tf, zpk_to_tf};
-use crate::core::system::display::display;
+use crate::core::system::display::{display, format_sig};
 use crate::core::system::expr::{ParseLimits, parse};
 use crate::core::system::{SampleTime, Ss, Tf, Timebase, Zpk};
 use crate::error::ApiError;
@@ -64,16 +65,28 @@ pub enum ScalarOrRows {
 }
 
 /// The `system` object as received. Exactly one form: `num`+`den`, `zeros`+`poles`+`gain`,
-/// `a`+`b`+`c`+`d`, or `expr`. A full system object returned by the service (which carries
-/// num/den and zeros/poles/gain and display) is accepted too and read through num/den.
+/// `a`+`b`+`c`+`d`, or `expr`; or a bare string, read as `{"expr": string}` (wherever a
+/// system is taken). A full system object returned by the service (which carries num/den
+/// and zeros/poles/gain and display) is accepted too and read through num/den.
+///
+/// The derived (de)serialisers are the inherent `SystemSpec::deserialize`/`serialize`
+/// (`serde(remote = "Self")`); the trait impls below add the string form in front of them.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
-#[serde(deny_unknown_fields)]
+#[serde(remote = "Self", deny_unknown_fields)]
 pub struct SystemSpec {
     /// Numerator, highest power first.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "num_coefficients",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub num: Option<Vec<f64>>,
     /// Denominator, highest power first.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        deserialize_with = "den_coefficients",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub den: Option<Vec<f64>>,
     /// Zeros.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -108,6 +121,112 @@ pub struct SystemSpec {
     /// Ignored on input (present in systems returned by the service).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub display: Option<String>,
+}
+
+/// What a system may be, in the words of decoding errors.
+pub const SYSTEM_FORMS: &str = "a system: an expression string such as \"5/(s+3)^2\", or an object in one form (num and den, zeros/poles/gain, a/b/c/d, or expr)";
+
+impl<'de> Deserialize<'de> for SystemSpec {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Forms;
+        impl<'de> Visitor<'de> for Forms {
+            type Value = SystemSpec;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str(SYSTEM_FORMS)
+            }
+            fn visit_str<E: de::Error>(self, s: &str) -> Result<SystemSpec, E> {
+                Ok(SystemSpec {
+                    expr: Some(s.to_owned()),
+                    ..SystemSpec::default()
+                })
+            }
+            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<SystemSpec, A::Error> {
+                SystemSpec::deserialize(de::value::MapAccessDeserializer::new(map))
+            }
+        }
+        d.deserialize_any(Forms)
+    }
+}
+
+impl Serialize for SystemSpec {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        SystemSpec::serialize(self, s)
+    }
+}
+
+fn num_coefficients<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<f64>>, D::Error> {
+    d.deserialize_any(Coefficients("num"))
+}
+
+fn den_coefficients<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<f64>>, D::Error> {
+    d.deserialize_any(Coefficients("den"))
+}
+
+/// Longest string in `num`/`den` that is parsed to suggest the array it stands for.
+const SUGGEST_MAX_LEN: usize = 200;
+
+/// A `num` or `den` list: a JSON array of numbers (null = absent). A string is answered
+/// with what to send instead: the array it stands for when it is a polynomial, or the
+/// whole system as an expression.
+struct Coefficients(&'static str);
+
+impl Coefficients {
+    /// The error for `"den": "s^2+3s+2"`.
+    fn text_given(&self, s: &str) -> String {
+        let what = self.0;
+        let array = (s.len() <= SUGGEST_MAX_LEN)
+            .then(|| parse(s, &ParseLimits::default()).ok())
+            .flatten()
+            .filter(|p| p.delay == 0.0 && p.den.degree() == 0 && p.den.coeffs()[0] != 0.0)
+            .map(|p| {
+                let d = p.den.coeffs()[0];
+                let c: Vec<String> = p.num.coeffs().iter().map(|&x| format_sig(x / d, 12)).collect();
+                format!("[{}]", c.join(", "))
+            });
+        let expr = if what == "num" {
+            format!("{{\"expr\": \"({s})/(...)\"}}")
+        } else {
+            format!("{{\"expr\": \"1/({s})\"}}")
+        };
+        match array {
+            Some(a) => format!(
+                "{what} is a JSON array of coefficients, highest power first, not a string: send \"{what}\": {a} for \"{s}\", or give the whole system as one expression, e.g. \"system\": {expr}"
+            ),
+            None => format!(
+                "{what} is a JSON array of coefficients, highest power first (e.g. [1, 3, 2] for s^2 + 3 s + 2), not a string; to write the system as text give it as one expression, e.g. \"system\": {expr}"
+            ),
+        }
+    }
+}
+
+impl<'de> Visitor<'de> for Coefficients {
+    type Value = Option<Vec<f64>>;
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        write!(
+            f,
+            "{}: a JSON array of coefficients, highest power first (e.g. [1, 3, 2])",
+            self.0
+        )
+    }
+    fn visit_unit<E: de::Error>(self) -> Result<Self::Value, E> {
+        Ok(None)
+    }
+    fn visit_none<E: de::Error>(self) -> Result<Self::Value, E> {
+        Ok(None)
+    }
+    fn visit_some<D: Deserializer<'de>>(self, d: D) -> Result<Self::Value, D::Error> {
+        d.deserialize_any(self)
+    }
+    fn visit_str<E: de::Error>(self, s: &str) -> Result<Self::Value, E> {
+        Err(E::custom(self.text_given(s)))
+    }
+    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+        let mut v = Vec::with_capacity(seq.size_hint().unwrap_or(0).min(1024));
+        while let Some(x) = seq.next_element::<f64>()? {
+            v.push(x);
+        }
+        Ok(Some(v))
+    }
 }
 
 /// A delay in the output: whole samples for discrete systems, seconds for continuous ones.
@@ -253,18 +372,69 @@ pub fn timebase_of(ts: Option<f64>, ptr: &str) -> Result<Timebase, ApiError> {
     }
 }
 
-/// A sample time that must be present and > 0.
+/// A sample time that must be present and > 0 (over gRPC an unset `ts` reads as 0, so 0
+/// has the message of a missing one).
 pub fn sample_time(ts: f64, ptr: &str) -> Result<SampleTime, ApiError> {
-    SampleTime::new(ts).ok_or_else(|| {
-        ApiError::invalid(
-            ptr,
-            format!("the sample time must be a number > 0 in seconds (got {ts})"),
-        )
-    })
+    SampleTime::new(ts).ok_or_else(|| ApiError::invalid(ptr, sample_time_message(ptr, Some(ts))))
+}
+
+/// The one message of a required sample time that is missing (`got` None), 0 or not > 0,
+/// for the member at pointer `ptr` (named by its last token).
+pub fn sample_time_message(ptr: &str, got: Option<f64>) -> String {
+    let name = ptr.rsplit('/').next().unwrap_or(ptr);
+    let accepted = format!("the sample time in seconds, a number > 0 (e.g. \"{name}\": 0.1)");
+    match got {
+        None => format!("{name} is missing; give {accepted}"),
+        Some(t) if t == 0.0 => format!("{name} is missing or 0; give {accepted}"),
+        Some(t) => format!("{name} must be {accepted}; got {}", format_sig(t, 6)),
+    }
 }
 
 /// Validates a `system` object found at JSON pointer `ptr` and builds the core model.
 pub fn build_system(spec: &SystemSpec, ptr: &str, limits: &Limits) -> Result<Tf, ApiError> {
+    build(spec, ptr, limits, None)
+}
+
+/// What an operation that takes only continuous systems says of a discrete one.
+#[derive(Clone, Copy, Debug)]
+pub struct ContinuousOnly<'a> {
+    /// The operation's name, e.g. `c2d`.
+    pub op: &'a str,
+    /// Where the sample time goes instead, e.g. `/ts`.
+    pub ts_home: &'a str,
+}
+
+/// [`build_system`] for an operation that takes a continuous G(s): a discrete system (a
+/// `ts`, or an expression in z) is named as the problem first, with where `ts` goes.
+pub fn build_continuous(
+    spec: &SystemSpec,
+    ptr: &str,
+    limits: &Limits,
+    want: ContinuousOnly,
+) -> Result<Tf, ApiError> {
+    let g = build(spec, ptr, limits, Some(want))?;
+    if g.timebase().is_discrete() {
+        return Err(continuous_only_ts(ptr, want));
+    }
+    Ok(g)
+}
+
+fn continuous_only_ts(ptr: &str, want: ContinuousOnly) -> ApiError {
+    ApiError::invalid(
+        format!("{ptr}/ts"),
+        format!(
+            "{} takes a continuous system G(s): leave {ptr}/ts out; the sample time goes in {}",
+            want.op, want.ts_home
+        ),
+    )
+}
+
+fn build(
+    spec: &SystemSpec,
+    ptr: &str,
+    limits: &Limits,
+    continuous: Option<ContinuousOnly>,
+) -> Result<Tf, ApiError> {
     let has_tf = spec.num.is_some() || spec.den.is_some();
     let has_zpk = spec.zeros.is_some() || spec.poles.is_some() || spec.gain.is_some();
     let has_ss = spec.a.is_some() || spec.b.is_some() || spec.c.is_some() || spec.d.is_some();
@@ -453,14 +623,26 @@ pub fn build_system(spec: &SystemSpec, ptr: &str, limits: &Limits) -> Result<Tf,
         };
         let parsed = parse(src, &pl)
             .map_err(|e| ApiError::invalid(&expr_ptr, format!("{} in the expression", e)))?;
-        match (parsed.var, tb) {
-            (Some('z'), Timebase::Continuous) => {
+        match (parsed.var, tb, continuous) {
+            (Some('z'), _, Some(want)) => {
+                return Err(ApiError::invalid(
+                    &expr_ptr,
+                    format!(
+                        "{} takes a continuous system G(s), but this expression is in z (a discrete system); write it in s, and give the sample time in {}",
+                        want.op, want.ts_home
+                    ),
+                ));
+            }
+            (Some('s'), Timebase::Discrete(_), Some(want)) => {
+                return Err(continuous_only_ts(ptr, want));
+            }
+            (Some('z'), Timebase::Continuous, None) => {
                 return Err(ApiError::invalid(
                     &ts_ptr,
                     "the expression is in z (discrete) but ts is missing; give the sample time ts > 0",
                 ));
             }
-            (Some('s'), Timebase::Discrete(_)) => {
+            (Some('s'), Timebase::Discrete(_), None) => {
                 return Err(ApiError::invalid(
                     &ts_ptr,
                     "the expression is in s (continuous) but ts is given; omit ts, or write the system in z",
@@ -512,4 +694,59 @@ pub fn build_optional(
     limits: &Limits,
 ) -> Result<Option<Tf>, ApiError> {
     spec.map(|s| build_system(s, ptr, limits)).transpose()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::api::decode_value;
+    use serde_json::json;
+
+    #[test]
+    fn a_bare_string_is_an_expression() {
+        let s: SystemSpec = decode_value(json!("5/(s+3)^2")).unwrap();
+        assert_eq!(s.expr.as_deref(), Some("5/(s+3)^2"));
+        assert_eq!(s.num, None);
+        // the object form is unchanged, and serialises as an object
+        let o: SystemSpec = decode_value(json!({"num": [1], "den": [1, 2], "ts": null})).unwrap();
+        assert_eq!(o.den, Some(vec![1.0, 2.0]));
+        assert_eq!(o.ts, None);
+        assert_eq!(
+            serde_json::to_value(&o).unwrap(),
+            json!({"num": [1.0], "den": [1.0, 2.0]})
+        );
+    }
+
+    #[test]
+    fn other_types_say_the_forms() {
+        let e = decode_value::<SystemSpec>(json!(5)).unwrap_err();
+        assert!(e.message.contains("expression string"), "{}", e.message);
+        assert!(!e.message.contains("SystemSpec"), "{}", e.message);
+        let e = decode_value::<SystemSpec>(json!({"num": [1], "dem": [1]})).unwrap_err();
+        assert_eq!(e.field.as_deref(), Some("/dem"));
+        assert!(e.message.contains("unknown field"), "{}", e.message);
+    }
+
+    #[test]
+    fn a_polynomial_string_suggests_its_array() {
+        let e = decode_value::<SystemSpec>(json!({"num": [1], "den": "s^2+3s+2"})).unwrap_err();
+        assert_eq!(e.field.as_deref(), Some("/den"));
+        assert!(e.message.contains("\"den\": [1, 3, 2]"), "{}", e.message);
+        assert!(
+            e.message.contains(r#"{"expr": "1/(s^2+3s+2)"}"#),
+            "{}",
+            e.message
+        );
+        // a scaled polynomial: 2 s + 1 over 2 is [1, 0.5]
+        let e = decode_value::<SystemSpec>(json!({"num": "(2*s+1)/2", "den": [1, 1]})).unwrap_err();
+        assert_eq!(e.field.as_deref(), Some("/num"));
+        assert!(e.message.contains("\"num\": [1, 0.5]"), "{}", e.message);
+        // not a polynomial: only the expression form is offered
+        let e = decode_value::<SystemSpec>(json!({"num": [1], "den": "1/(s+1)"})).unwrap_err();
+        assert!(e.message.contains("JSON array"), "{}", e.message);
+        assert!(!e.message.contains("send"), "{}", e.message);
+        // elements still name their index
+        let e = decode_value::<SystemSpec>(json!({"num": [1, "x"], "den": [1]})).unwrap_err();
+        assert_eq!(e.field.as_deref(), Some("/num/1"));
+    }
 }

@@ -53,7 +53,7 @@ fn finite(v: Option<f64>) -> Option<f64> {
 }
 
 fn missing(ptr: &str, name: &str) -> ApiError {
-    ApiError::invalid(ptr, format!("missing field `{name}`"))
+    crate::api::missing_field(ptr, name)
 }
 
 /// A required system message, or the error naming it.

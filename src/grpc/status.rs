@@ -33,6 +33,8 @@ pub fn code_of(kind: ErrorKind) -> Code {
         ErrorKind::DeadlineExceeded => Code::DeadlineExceeded,
         ErrorKind::RequestTimeout => Code::DeadlineExceeded,
         ErrorKind::Unimplemented => Code::Unimplemented,
+        // gRPC has no methods per route: a method that is not there is unimplemented
+        ErrorKind::MethodNotAllowed => Code::Unimplemented,
         ErrorKind::Internal => Code::Internal,
     }
 }
@@ -130,6 +132,7 @@ mod tests {
             (Unavailable, Code::Unavailable),
             (DeadlineExceeded, Code::DeadlineExceeded),
             (Unimplemented, Code::Unimplemented),
+            (MethodNotAllowed, Code::Unimplemented),
             (Internal, Code::Internal),
         ];
         for (kind, code) in cases {

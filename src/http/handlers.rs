@@ -3,7 +3,7 @@
 
 use axum::extract::rejection::PathRejection;
 use axum::extract::{FromRequest, Path, State};
-use axum::http::{HeaderName, HeaderValue, StatusCode, Uri, header};
+use axum::http::{HeaderName, HeaderValue, Method, StatusCode, Uri, header};
 use axum::response::{IntoResponse, Response};
 use serde_json::json;
 
@@ -163,16 +163,14 @@ pub async fn not_found(uri: Uri) -> ProblemResponse {
     ))
 }
 
-/// Known routes with the wrong method.
-pub async fn method_not_allowed(uri: Uri) -> Response {
-    let mut r = ProblemResponse(ApiError::new(
-        ErrorKind::InvalidArgument,
+/// Known routes with the wrong method: a 405 problem (axum adds the `Allow` header of the
+/// route to this response).
+pub async fn method_not_allowed(method: Method, uri: Uri) -> ProblemResponse {
+    ProblemResponse(ApiError::new(
+        ErrorKind::MethodNotAllowed,
         format!(
-            "{} does not accept this method; see /openapi.json",
+            "{} does not accept {method}; the Allow header lists the methods it does (see /openapi.json)",
             uri.path()
         ),
     ))
-    .into_response();
-    *r.status_mut() = StatusCode::METHOD_NOT_ALLOWED;
-    r
 }
