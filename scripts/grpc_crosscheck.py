@@ -347,7 +347,9 @@ class HttpDoor:
 def compare_errors(g, h, out, have_fields):
     if g["code"] != h["code"]:
         out.append(f"error code: {g['code']} over gRPC, {h['code']} over HTTP")
-    if g["message"] != h["message"]:
+    # the gRPC status message is "<field>: <detail>" when the error names a field
+    expected = f"{h['field']}: {h['message']}" if h["field"] else h["message"]
+    if g["message"] != expected:
         out.append(f"error message: {g['message']!r} over gRPC, {h['message']!r} over HTTP")
     if have_fields and (g["field"] or None) != (h["field"] or None):
         out.append(f"error field: {g['field']!r} over gRPC, {h['field']!r} over HTTP")

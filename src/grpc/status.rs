@@ -4,7 +4,9 @@
 //! `grpc-status-details-bin`): an `ErrorInfo` whose reason is the machine code
 //! (`INVALID_ARGUMENT`, `PAYLOAD_TOO_LARGE`, ...) in domain `pulso`, a `BadRequest` field
 //! violation carrying the JSON pointer of the offending input when there is one, and a
-//! `RetryInfo` when a retry makes sense after `retry_after` seconds.
+//! `RetryInfo` when a retry makes sense after `retry_after` seconds. The status message
+//! starts with the pointer too (`/system/den: den is empty; ...`), so a client that reads
+//! only the message still sees which input is wrong ([`status_message`]).
 
 use std::collections::HashMap;
 use std::time::Duration;
@@ -64,6 +66,16 @@ pub fn code_name(code: Code) -> &'static str {
     }
 }
 
+/// The status message of an error: `"{pointer}: {message}"` when the error names a
+/// non-empty pointer, else the message (the HTTP `detail` is the message alone, with the
+/// pointer in `field`).
+pub fn status_message(e: &ApiError) -> String {
+    match e.field.as_deref() {
+        Some(f) if !f.is_empty() => format!("{f}: {}", e.message),
+        _ => e.message.clone(),
+    }
+}
+
 /// The status of an error: its code, its message and the rich details described above.
 pub fn to_status(e: &ApiError) -> Status {
     let mut details = ErrorDetails::new();
@@ -78,7 +90,7 @@ pub fn to_status(e: &ApiError) -> Status {
     if let Some(secs) = e.retry_after {
         details.set_retry_info(Some(Duration::from_secs(secs)));
     }
-    Status::with_error_details(code_of(e.kind), e.message.clone(), details)
+    Status::with_error_details(code_of(e.kind), status_message(e), details)
 }
 
 impl From<ApiError> for Status {
@@ -95,7 +107,7 @@ mod tests {
     fn field_becomes_a_bad_request_violation() {
         let s = to_status(&ApiError::invalid("/system/ts", "ts must be > 0"));
         assert_eq!(s.code(), Code::InvalidArgument);
-        assert_eq!(s.message(), "ts must be > 0");
+        assert_eq!(s.message(), "/system/ts: ts must be > 0");
         let d = s.get_error_details();
         let br = d.bad_request().expect("bad request");
         assert_eq!(br.field_violations.len(), 1);
@@ -113,6 +125,7 @@ mod tests {
         assert_eq!(s.code(), Code::Unavailable);
         let d = s.get_error_details();
         assert!(d.bad_request().is_none());
+        assert_eq!(s.message(), "busy", "no pointer, no prefix");
         let r = d.retry_info().expect("retry info");
         assert_eq!(r.retry_delay, Some(Duration::from_secs(3)));
     }

@@ -479,7 +479,8 @@ async fn bad_input_is_invalid_argument_with_a_field_violation() {
         &Limits::default(),
     )
     .unwrap_err();
-    assert_eq!(status.message(), expected.message);
+    // the message carries the pointer too: "/ts: ..."
+    assert_eq!(status.message(), format!("/ts: {}", expected.message));
     let details = status.get_error_details();
     let br = details.bad_request().expect("a BadRequest detail");
     assert_eq!(br.field_violations.len(), 1);
