@@ -10,8 +10,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use crate::api::Limits;
-use crate::api::batch::{BatchResult, is_blank, run_line};
-use crate::error::{ErrorBody, ErrorKind};
+use crate::api::batch::{BatchResult, is_blank, run_line, too_long_line};
 
 /// Longest accepted input line in bytes; a longer line is answered with an error result
 /// (its bytes are skipped, memory stays bounded).
@@ -92,19 +91,6 @@ fn read_line(input: &mut impl BufRead) -> io::Result<Option<Line>> {
     }
 }
 
-fn too_long_result() -> BatchResult {
-    BatchResult {
-        id: serde_json::Value::Null,
-        ok: false,
-        result: None,
-        error: Some(ErrorBody {
-            code: ErrorKind::PayloadTooLarge.code().into(),
-            message: format!("the line is longer than {MAX_LINE_BYTES} bytes"),
-            field: None,
-        }),
-    }
-}
-
 /// Runs every line of `input` through `api::execute`, writing one result line per item in
 /// input order. Fails only when the input cannot be read or the output cannot be written.
 pub fn run_batch(input: impl BufRead, output: impl Write, limits: &Limits) -> io::Result<Summary> {
@@ -128,28 +114,32 @@ pub fn run_batch_with(
         b
     });
     let mut summary = Summary::default();
-    let mut block: Vec<Line> = Vec::with_capacity(BLOCK_LINES);
+    // (1-based input line number, line): an error result without an id names its line
+    let mut block: Vec<(u64, Line)> = Vec::with_capacity(BLOCK_LINES);
+    let mut number: u64 = 0;
     loop {
         block.clear();
         let mut eof = false;
         while block.len() < BLOCK_LINES {
-            match read_line(&mut input)? {
+            let line = read_line(&mut input)?;
+            number += 1;
+            match line {
                 None => {
                     eof = true;
                     break;
                 }
                 Some(Line::Text(t)) if is_blank(&t) => continue,
-                Some(l) => block.push(l),
+                Some(l) => block.push((number, l)),
             }
         }
         // compute and encode in parallel (encoding a long response costs as much as
         // computing it); write in input order
         let results: Vec<(bool, Vec<u8>)> = block
             .par_iter()
-            .map(|l| {
+            .map(|(n, l)| {
                 let r: BatchResult = match l {
-                    Line::Text(t) => run_line(t, limits),
-                    Line::TooLong => too_long_result(),
+                    Line::Text(t) => run_line(t, Some(*n), limits),
+                    Line::TooLong => too_long_line(MAX_LINE_BYTES, Some(*n)),
                 };
                 let mut line = Vec::with_capacity(256);
                 if serde_json::to_writer(&mut line, &r).is_err() {

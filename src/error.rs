@@ -85,6 +85,10 @@ pub struct ErrorBody {
     pub message: String,
     /// JSON pointer of the offending input, or null.
     pub field: Option<String>,
+    /// The 1-based input line of an NDJSON item whose result cannot carry its `id` (a line
+    /// that is not JSON, not an object, too long, or without an id); absent otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub line: Option<u64>,
 }
 
 impl ApiError {
@@ -136,6 +140,7 @@ impl ApiError {
             code: self.kind.code().to_string(),
             message: self.message.clone(),
             field: self.field.clone(),
+            line: None,
         }
     }
 

@@ -261,11 +261,15 @@ impl Service {
     /// Runs NDJSON lines (a group of a stream) in parallel on the pool; results in order.
     /// When the group cannot run (saturated, or over the batch time budget) every line
     /// gets that error.
-    pub async fn lines(&self, lines: Vec<Vec<u8>>) -> Vec<BatchResult> {
-        let n = lines.len();
-        self.try_lines(lines).await.unwrap_or_else(|e| {
-            (0..n)
-                .map(|_| BatchResult::failed(Value::Null, &e))
+    /// Each line comes with its 1-based input line number, which an error result without
+    /// an id names.
+    pub async fn lines(&self, lines: Vec<(u64, Vec<u8>)>) -> Vec<BatchResult> {
+        let numbers: Vec<u64> = lines.iter().map(|(n, _)| *n).collect();
+        let lines = lines.into_iter().map(|(n, l)| (Some(n), l)).collect();
+        self.try_numbered_lines(lines).await.unwrap_or_else(|e| {
+            numbers
+                .iter()
+                .map(|&n| BatchResult::failed(Value::Null, &e).at_line(Some(n)))
                 .collect()
         })
     }
@@ -274,6 +278,15 @@ impl Service {
     /// it instead of storing it as the items' results). An item that panics (a bug)
     /// becomes an internal-error result, the others are kept.
     pub async fn try_lines(&self, lines: Vec<Vec<u8>>) -> Result<Vec<BatchResult>, ApiError> {
+        self.try_numbered_lines(lines.into_iter().map(|l| (None, l)).collect())
+            .await
+    }
+
+    /// As [`Service::try_lines`], each line with its input line number when known.
+    async fn try_numbered_lines(
+        &self,
+        lines: Vec<(Option<u64>, Vec<u8>)>,
+    ) -> Result<Vec<BatchResult>, ApiError> {
         let n = lines.len();
         let permit = self.permit()?;
         let limits = self.inner.limits.clone();
@@ -282,8 +295,8 @@ impl Service {
             use rayon::prelude::*;
             lines
                 .par_iter()
-                .map(|l| {
-                    catch_logged(|| crate::api::batch::run_line(l, &limits))
+                .map(|(number, l)| {
+                    catch_logged(|| crate::api::batch::run_line(l, *number, &limits))
                         .unwrap_or_else(|| BatchResult::failed(Value::Null, &bug("item")))
                 })
                 .collect::<Vec<_>>()

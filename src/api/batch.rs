@@ -1,6 +1,8 @@
 //! Batch lines (HTTP NDJSON, `pulso batch`, jobs): `{"id", "op", "params"}` in, and
 //! `{"id", "ok": true, "result"}` or `{"id", "ok": false, "error": {"code", "message", "field"}}`
-//! out. A line that is not valid JSON yields an error result with `id` null and `field` null.
+//! out. A line that is not valid JSON yields an error result with `id` null and `field` null;
+//! where the input has line numbers (`pulso batch`, the NDJSON stream) such an id-less error
+//! names its line, in the message (`line 17: ...`) and as `error.line`.
 
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -32,6 +34,19 @@ impl BatchResult {
             result: None,
             error: Some(e.body()),
         }
+    }
+
+    /// Marks an error result that has no `id` with the 1-based input line it came from
+    /// (`number`; None leaves it as it is): `error.line` and a `line N: ` message prefix.
+    pub fn at_line(mut self, number: Option<u64>) -> Self {
+        if let (Some(n), Some(e)) = (number, self.error.as_mut())
+            && self.id.is_null()
+            && e.line.is_none()
+        {
+            e.line = Some(n);
+            e.message = format!("line {n}: {}", e.message);
+        }
+        self
     }
 }
 
@@ -124,17 +139,27 @@ pub fn run_item(item: Value, limits: &Limits) -> BatchResult {
 }
 
 /// Parses one NDJSON line; a line that is not valid JSON gives the error of its result
-/// line (whose id and field are null).
+/// line (whose id and field are null). The position is the column within the line (serde
+/// counts lines of the line alone, always 1).
 pub fn parse_line(line: &[u8]) -> Result<Value, ErrorBody> {
-    serde_json::from_slice::<Value>(line).map_err(|e| ErrorBody {
-        code: ErrorKind::InvalidArgument.code().into(),
-        message: format!("the line is not valid JSON: {e}"),
-        field: None,
+    serde_json::from_slice::<Value>(line).map_err(|e| {
+        let text = e.to_string();
+        let what = text.rfind(" at line ").map_or(text.as_str(), |i| &text[..i]);
+        ErrorBody {
+            code: ErrorKind::InvalidArgument.code().into(),
+            message: format!(
+                "the line is not valid JSON: {what} at column {}",
+                e.column()
+            ),
+            field: None,
+            line: None,
+        }
     })
 }
 
-/// Runs one NDJSON line.
-pub fn run_line(line: &[u8], limits: &Limits) -> BatchResult {
+/// Runs one NDJSON line, the `number`-th of its input (1-based) when known: an error
+/// result without an id names it (see [`BatchResult::at_line`]).
+pub fn run_line(line: &[u8], number: Option<u64>, limits: &Limits) -> BatchResult {
     match parse_line(line) {
         Ok(v) => run_item(v, limits),
         Err(error) => BatchResult {
@@ -144,6 +169,23 @@ pub fn run_line(line: &[u8], limits: &Limits) -> BatchResult {
             error: Some(error),
         },
     }
+    .at_line(number)
+}
+
+/// The error result of an input line longer than `max` bytes (its bytes were skipped).
+pub fn too_long_line(max: usize, number: Option<u64>) -> BatchResult {
+    BatchResult {
+        id: Value::Null,
+        ok: false,
+        result: None,
+        error: Some(ErrorBody {
+            code: ErrorKind::PayloadTooLarge.code().into(),
+            message: format!("the line is longer than {max} bytes"),
+            field: None,
+            line: None,
+        }),
+    }
+    .at_line(number)
 }
 
 /// True for a line that holds only whitespace (skipped, not an item).

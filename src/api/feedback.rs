@@ -7,6 +7,8 @@ use super::operation::{Operation, RequestSummary, order};
 use super::system::{Complex, SystemOut, SystemSpec, build_optional, build_system, system_out};
 use super::{Limits, WarningOut, core_err};
 use crate::core::discretize::hold::HoldKind;
+use crate::core::discretize::plausibility::sample_time_warnings;
+use crate::core::system::display::{count_of, format_sig};
 use crate::core::interconnect::{LoopSpec, feedback, minreal};
 use crate::error::ApiError;
 
@@ -170,6 +172,16 @@ pub fn run(req: &FeedbackRequest, limits: &Limits) -> Result<FeedbackResponse, A
     let pointer = |arg: &'static str| format!("/{arg}");
     let r = feedback(&spec).map_err(|e| ApiError::from_core(e, pointer, "/plant"))?;
     let mut warnings = Vec::new();
+    if r.hybrid
+        && let Some(ts) = r.open_loop.ts()
+    {
+        // the plant is discretised behind the hold: the same checks as c2d's
+        warnings.extend(
+            sample_time_warnings(&spec.plant, ts, &r.open_loop)
+                .into_iter()
+                .map(WarningOut::from),
+        );
+    }
     let closed = if req.minreal.unwrap_or(false) {
         let m = minreal(&r.closed, tol).map_err(|e| core_err(e, "/plant"))?;
         let removed = r.closed.order() - m.order();
@@ -177,7 +189,9 @@ pub fn run(req: &FeedbackRequest, limits: &Limits) -> Result<FeedbackResponse, A
             warnings.push(WarningOut {
                 code: "minreal_cancelled".into(),
                 message: format!(
-                    "minreal cancelled {removed} pole/zero pair(s) within relative tolerance {tol}"
+                    "minreal cancelled {} within relative tolerance {}",
+                    count_of(removed as f64, "pole/zero pair", "pole/zero pairs"),
+                    format_sig(tol, 6)
                 ),
             });
         }

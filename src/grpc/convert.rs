@@ -674,6 +674,7 @@ impl From<ErrorBody> for pb::ErrorBody {
             code: e.code,
             message: e.message,
             field: e.field,
+            line: e.line,
         }
     }
 }

@@ -106,6 +106,7 @@ pub fn stored_result_to_pb(line: &str) -> pb::BatchResult {
         code: e["code"].as_str().unwrap_or("internal").to_string(),
         message: e["message"].as_str().unwrap_or("").to_string(),
         field: e["field"].as_str().map(str::to_string),
+        line: e["line"].as_u64(),
     });
     pb::BatchResult {
         id: Some(json_to_value(v.get("id").cloned().unwrap_or(Value::Null))),

@@ -19,7 +19,7 @@ use tokio::sync::mpsc;
 
 use super::AppState;
 use crate::access::{Access, Caller};
-use crate::api::batch::{BatchResult, is_blank};
+use crate::api::batch::{BatchResult, is_blank, too_long_line};
 use crate::error::{ErrorBody, ErrorKind};
 use crate::service::Service;
 
@@ -40,6 +40,7 @@ fn error_line(kind: ErrorKind, message: String) -> Bytes {
             code: kind.code().into(),
             message,
             field: None,
+            line: None,
         }),
     };
     let mut v = serde_json::to_vec(&r).unwrap_or_default();
@@ -57,23 +58,29 @@ fn encode(results: &[BatchResult]) -> Bytes {
     Bytes::from(out)
 }
 
-/// Splits complete lines off the front of `buf` (over-long ones become `None`).
+/// A line of the body: its 1-based number and its bytes (`None`: over-long, skipped).
+type Numbered = (u64, Option<Vec<u8>>);
+
+/// Splits complete lines off the front of `buf` (over-long ones become `None`), counting
+/// every line of the body in `number` (blank ones too).
 fn take_lines(
     buf: &mut BytesMut,
     max_line: usize,
-    out: &mut Vec<Option<Vec<u8>>>,
+    out: &mut Vec<Numbered>,
     skipping: &mut bool,
+    number: &mut u64,
 ) {
     while let Some(i) = buf.iter().position(|&b| b == b'\n') {
         let line = buf.split_to(i + 1);
+        *number += 1;
         if *skipping {
             *skipping = false;
-            out.push(None);
+            out.push((*number, None));
             continue;
         }
         let body = &line[..i];
         if !is_blank(body) {
-            out.push(Some(body.to_vec()));
+            out.push((*number, Some(body.to_vec())));
         }
     }
     if buf.len() > max_line {
@@ -88,7 +95,8 @@ async fn compute(
     service: Service,
     access: std::sync::Arc<Access>,
     caller: Caller,
-    group: Vec<Option<Vec<u8>>>,
+    group: Vec<Numbered>,
+    max_line: usize,
 ) -> Bytes {
     loop {
         match access.admit_items(&caller, group.len() as u64) {
@@ -107,24 +115,15 @@ async fn compute(
     }
     let mut lines = Vec::with_capacity(group.len());
     let mut too_long = Vec::new();
-    for (i, l) in group.into_iter().enumerate() {
+    for (i, (n, l)) in group.into_iter().enumerate() {
         match l {
-            Some(l) => lines.push(l),
-            None => too_long.push(i),
+            Some(l) => lines.push((n, l)),
+            None => too_long.push((i, n)),
         }
     }
     let mut results = service.lines(lines).await;
-    for i in too_long {
-        let r = BatchResult {
-            id: serde_json::Value::Null,
-            ok: false,
-            result: None,
-            error: Some(ErrorBody {
-                code: ErrorKind::PayloadTooLarge.code().into(),
-                message: "the line is longer than the body limit".into(),
-                field: None,
-            }),
-        };
+    for (i, n) in too_long {
+        let r = too_long_line(max_line, Some(n));
         results.insert(i.min(results.len()), r);
     }
     encode(&results)
@@ -141,7 +140,8 @@ pub async fn batch_ndjson(app: AppState, caller: Caller, req: axum::extract::Req
     tokio::spawn(async move {
         let mut buf = BytesMut::new();
         let mut skipping = false;
-        let mut pending: Vec<Option<Vec<u8>>> = Vec::new();
+        let mut pending: Vec<Numbered> = Vec::new();
+        let mut number: u64 = 0;
         let mut inflight = FuturesOrdered::new();
         let mut done = false;
         loop {
@@ -154,6 +154,7 @@ pub async fn batch_ndjson(app: AppState, caller: Caller, req: axum::extract::Req
                     access.clone(),
                     caller.clone(),
                     group,
+                    max_line,
                 ));
                 if inflight.len() >= PIPELINE {
                     break;
@@ -189,7 +190,7 @@ pub async fn batch_ndjson(app: AppState, caller: Caller, req: axum::extract::Req
                 }
                 Ok(Some(Ok(chunk))) => {
                     buf.extend_from_slice(&chunk);
-                    take_lines(&mut buf, max_line, &mut pending, &mut skipping);
+                    take_lines(&mut buf, max_line, &mut pending, &mut skipping, &mut number);
                     if !pending.is_empty() && pending.len() < GROUP && inflight.is_empty() {
                         let group: Vec<_> = std::mem::take(&mut pending);
                         inflight.push_back(compute(
@@ -197,6 +198,7 @@ pub async fn batch_ndjson(app: AppState, caller: Caller, req: axum::extract::Req
                             access.clone(),
                             caller.clone(),
                             group,
+                            max_line,
                         ));
                     }
                 }
@@ -216,10 +218,10 @@ pub async fn batch_ndjson(app: AppState, caller: Caller, req: axum::extract::Req
                     if !buf.is_empty() && !skipping {
                         let last = buf.split().to_vec();
                         if !is_blank(&last) {
-                            pending.push(Some(last));
+                            pending.push((number + 1, Some(last)));
                         }
                     } else if skipping {
-                        pending.push(None);
+                        pending.push((number + 1, None));
                     }
                     done = true;
                 }

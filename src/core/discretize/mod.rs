@@ -9,9 +9,11 @@
 
 pub mod hold;
 pub mod matched;
+pub mod plausibility;
 pub mod substitution;
 
 use super::CoreError;
+use super::system::display::{count_of, format_sig};
 use super::system::{SampleTime, Tf, Timebase};
 
 /// A c2d method (canonical names; aliases are resolved by the API layer).
@@ -127,13 +129,18 @@ pub fn rounded_delay(tau: f64, ts: f64) -> (usize, Option<Warning>) {
     } else {
         r.round()
     } as usize;
+    let off = n as f64 * ts - tau;
     let warning = Warning {
         code: "delay_rounded",
         message: format!(
-            "the delay {tau} s is not a whole number of samples of T = {ts} s ({} samples); this method cannot represent the fraction, so it was rounded to {n} samples ({} s, off by {} s); zoh, foh, impulse and pulse are exact",
-            tau / ts,
-            n as f64 * ts,
-            n as f64 * ts - tau
+            "the delay {} s is not a whole number of samples of T = {} s ({}); this method cannot represent the fraction, so it was rounded to {} ({} s, {} s {}); zoh, foh, impulse and pulse are exact",
+            format_sig(tau, 6),
+            format_sig(ts, 6),
+            count_of(tau / ts, "sample", "samples"),
+            count_of(n as f64, "sample", "samples"),
+            format_sig(n as f64 * ts, 6),
+            format_sig(off.abs(), 4),
+            if off < 0.0 { "shorter" } else { "longer" }
         ),
     };
     (n, Some(warning))
@@ -158,7 +165,7 @@ pub fn c2d(g: &Tf, ts: SampleTime, method: Method) -> Result<C2dOutput, CoreErro
         )));
     }
     let t = ts.get();
-    let out = match method {
+    let mut out = match method {
         Method::Zoh | Method::Foh | Method::Impulse | Method::Pulse => {
             let split = split_delay(g.delay(), t);
             let kind = match method {
@@ -194,6 +201,8 @@ pub fn c2d(g: &Tf, ts: SampleTime, method: Method) -> Result<C2dOutput, CoreErro
             "the discrete coefficients overflow",
         ));
     }
+    out.warnings
+        .extend(plausibility::sample_time_warnings(g, t, &out.system));
     Ok(out)
 }
 
@@ -226,5 +235,20 @@ mod tests {
         assert_eq!(rounded_delay(0.021, 0.01).0, 2);
         assert_eq!(rounded_delay(0.025, 0.01).0, 3);
         assert!(rounded_delay(0.02, 0.01).1.is_none());
+    }
+
+    #[test]
+    fn delay_warning_reads_for_people() {
+        // 1.3 s at T = 1 s: 1.3 samples, rounded to 1 sample (1 s, 0.3 s shorter); the raw
+        // difference 1 - 1.3 is -0.30000000000000004 in binary
+        let (n, w) = rounded_delay(1.3, 1.0);
+        assert_eq!(n, 1);
+        let m = w.expect("a warning").message;
+        assert!(m.contains("(1.3 samples)"), "{m}");
+        assert!(m.contains("rounded to 1 sample (1 s, 0.3 s shorter)"), "{m}");
+        assert!(!m.contains("000000"), "{m}");
+        // 0.025 s at T = 0.01 s: 2.5 samples, rounded half away to 3 samples (0.03 s, 0.005 s longer)
+        let m = rounded_delay(0.025, 0.01).1.expect("a warning").message;
+        assert!(m.contains("rounded to 3 samples (0.03 s, 0.005 s longer)"), "{m}");
     }
 }

@@ -29,7 +29,7 @@ pub fn substitution(method: Method, t: f64) -> Result<(Poly, Poly), CoreError> {
             if !(w > 0.0 && half < std::f64::consts::FRAC_PI_2) {
                 return Err(CoreError::invalid(format!(
                     "the prewarp frequency must lie in (0, pi/T) = (0, {}) rad/s (got {w})",
-                    std::f64::consts::PI / t
+                    crate::core::system::display::format_sig(std::f64::consts::PI / t, 6)
                 ))
                 .at("prewarp_frequency"));
             }

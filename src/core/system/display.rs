@@ -74,6 +74,13 @@ pub fn format_sig(x: f64, sig: usize) -> String {
     out
 }
 
+/// A count for people: `n` (at 6 significant digits) and the noun in the singular when
+/// `|n| = 1`, else the plural: `1 sample`, `3 samples`, `2.1 samples`, `0 pairs`.
+pub fn count_of(n: f64, one: &str, many: &str) -> String {
+    let noun = if n.abs() == 1.0 { one } else { many };
+    format!("{} {noun}", format_sig(n, 6))
+}
+
 /// A polynomial in `var` as text, and whether it has more than one term.
 pub fn format_poly(p: &Poly, var: char) -> (String, bool) {
     let c = p.coeffs();

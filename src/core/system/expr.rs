@@ -707,7 +707,10 @@ pub fn parse(src: &str, limits: &ParseLimits) -> Result<Parsed, ParseError> {
     } else if r.delay < 0.0 {
         return Err(ParseError {
             column: 1,
-            message: format!("the delays add up to {} s; a delay must be >= 0", r.delay),
+            message: format!(
+                "the delays add up to {} s; a delay must be >= 0",
+                super::display::format_sig(r.delay, 6)
+            ),
         });
     }
     Ok(Parsed {
