@@ -68,9 +68,8 @@ pub enum ScalarOrRows {
 /// `a`+`b`+`c`+`d`, or `expr`; or a bare string, read as `{"expr": string}` (wherever a
 /// system is taken). A full system object returned by the service (which carries num/den
 /// and zeros/poles/gain and display) is accepted too and read through num/den.
-///
-/// The derived (de)serialisers are the inherent `SystemSpec::deserialize`/`serialize`
-/// (`serde(remote = "Self")`); the trait impls below add the string form in front of them.
+// The derived (de)serialisers are the inherent `SystemSpec::deserialize`/`serialize`
+// (`serde(remote = "Self")`); the trait impls below add the string form in front of them.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 #[serde(remote = "Self", deny_unknown_fields)]
 pub struct SystemSpec {

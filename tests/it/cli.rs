@@ -50,6 +50,18 @@ fn a_bad_line_yields_an_error_line_and_the_rest_runs() {
     assert_eq!(lines[1]["ok"], false);
     assert_eq!(lines[1]["id"], Value::Null);
     assert_eq!(lines[1]["error"]["field"], Value::Null);
+    // the unreadable line names its input line (the 2nd)
+    assert_eq!(lines[1]["error"]["line"], 2);
+    assert!(
+        lines[1]["error"]["message"]
+            .as_str()
+            .unwrap()
+            .starts_with("line 2: the line is not valid JSON"),
+        "{}",
+        lines[1]
+    );
+    // a result with an id has no line member
+    assert!(lines[2]["error"].get("line").is_none(), "{}", lines[2]);
     assert_eq!(lines[2]["id"], "bad");
     assert_eq!(lines[2]["error"]["field"], "/params/system/den");
     assert_eq!(lines[3]["result"]["dc_gain"], 1.5);

@@ -136,7 +136,7 @@ proptest! {
 
     #[test]
     fn random_batch_lines_never_panic(line in prop::collection::vec(any::<u8>(), 0..200)) {
-        let r = run_line(&line, &Limits::default());
+        let r = run_line(&line, Some(1), &Limits::default());
         prop_assert!(!r.ok || r.result.is_some());
     }
 }

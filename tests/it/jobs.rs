@@ -46,6 +46,7 @@ fn mixed_items(n: usize) -> Vec<Value> {
                 let line = json!({"op": c["op"], "params": c["request"]}).to_string();
                 let r = pulso::api::batch::run_line(
                     line.as_bytes(),
+                    None,
                     &pulso::api::limits::Limits::default(),
                 );
                 serde_json::to_vec(&r).unwrap().len() < 8_000

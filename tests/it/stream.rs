@@ -39,6 +39,16 @@ async fn ndjson_batch_streams_results_in_order_with_error_lines() {
     assert_eq!(lines.len(), n - 1);
     assert_eq!(lines[7]["ok"], false);
     assert_eq!(lines[7]["error"]["code"], "invalid_argument");
+    // the body's 8th line (blank lines count: they are lines of the body)
+    assert_eq!(lines[7]["error"]["line"], 8);
+    assert!(
+        lines[7]["error"]["message"]
+            .as_str()
+            .unwrap()
+            .starts_with("line 8: "),
+        "{}",
+        lines[7]
+    );
     let ids: Vec<i64> = lines
         .iter()
         .filter(|l| l["ok"] == true)
