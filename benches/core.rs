@@ -205,7 +205,7 @@ fn bench_grading(c: &mut Criterion) {
     let line = br#"{"id":"s1","op":"grade","params":{"op":"c2d","params":{"system":{"expr":"5*exp(-1.3*s)/(s+3)^2"},"ts":1.0,"method":"pulse"},"answer":{"system":"z^-1 * 0.42857 (z + 0.021337) / (z - 0.049787)^2"}}}"#;
     let limits = Limits::default();
     group.bench_function("grade_c2d_line", |b| {
-        b.iter(|| serde_json::to_vec(&run_line(black_box(line), &limits)).unwrap())
+        b.iter(|| serde_json::to_vec(&run_line(black_box(line), Some(1), &limits)).unwrap())
     });
     group.finish();
 }

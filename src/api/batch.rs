@@ -144,7 +144,9 @@ pub fn run_item(item: Value, limits: &Limits) -> BatchResult {
 pub fn parse_line(line: &[u8]) -> Result<Value, ErrorBody> {
     serde_json::from_slice::<Value>(line).map_err(|e| {
         let text = e.to_string();
-        let what = text.rfind(" at line ").map_or(text.as_str(), |i| &text[..i]);
+        let what = text
+            .rfind(" at line ")
+            .map_or(text.as_str(), |i| &text[..i]);
         ErrorBody {
             code: ErrorKind::InvalidArgument.code().into(),
             message: format!(

@@ -8,8 +8,8 @@ use super::system::{Complex, SystemOut, SystemSpec, build_optional, build_system
 use super::{Limits, WarningOut, core_err};
 use crate::core::discretize::hold::HoldKind;
 use crate::core::discretize::plausibility::sample_time_warnings;
-use crate::core::system::display::{count_of, format_sig};
 use crate::core::interconnect::{LoopSpec, feedback, minreal};
+use crate::core::system::display::{count_of, format_sig};
 use crate::error::ApiError;
 
 /// Default relative tolerance of `minreal` (MATLAB's default, sqrt(eps)).

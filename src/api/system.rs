@@ -179,7 +179,12 @@ impl Coefficients {
             .filter(|p| p.delay == 0.0 && p.den.degree() == 0 && p.den.coeffs()[0] != 0.0)
             .map(|p| {
                 let d = p.den.coeffs()[0];
-                let c: Vec<String> = p.num.coeffs().iter().map(|&x| format_sig(x / d, 12)).collect();
+                let c: Vec<String> = p
+                    .num
+                    .coeffs()
+                    .iter()
+                    .map(|&x| format_sig(x / d, 12))
+                    .collect();
                 format!("[{}]", c.join(", "))
             });
         let expr = if what == "num" {
@@ -384,7 +389,7 @@ pub fn sample_time_message(ptr: &str, got: Option<f64>) -> String {
     let accepted = format!("the sample time in seconds, a number > 0 (e.g. \"{name}\": 0.1)");
     match got {
         None => format!("{name} is missing; give {accepted}"),
-        Some(t) if t == 0.0 => format!("{name} is missing or 0; give {accepted}"),
+        Some(0.0) => format!("{name} is missing or 0; give {accepted}"),
         Some(t) => format!("{name} must be {accepted}; got {}", format_sig(t, 6)),
     }
 }

@@ -285,7 +285,11 @@ fn a_bare_string_is_a_system_everywhere() {
     let e = "5/(s+3)^2";
     let o = json!({"expr": e});
     let cases = [
-        (Op::C2d, json!({"system": e, "ts": 0.1}), json!({"system": o, "ts": 0.1})),
+        (
+            Op::C2d,
+            json!({"system": e, "ts": 0.1}),
+            json!({"system": o, "ts": 0.1}),
+        ),
         (Op::Margins, json!({"system": e}), json!({"system": o})),
         (Op::Step, json!({"system": e}), json!({"system": o})),
         (Op::Analyze, json!({"system": e}), json!({"system": o})),
@@ -365,7 +369,8 @@ fn unreadable_lines_name_their_line() {
     let e = r.error.unwrap();
     assert_eq!(e.line, Some(17));
     assert!(
-        e.message.starts_with("line 17: the line is not valid JSON: ")
+        e.message
+            .starts_with("line 17: the line is not valid JSON: ")
             && e.message.ends_with("at column 2"),
         "{}",
         e.message
@@ -373,7 +378,9 @@ fn unreadable_lines_name_their_line() {
     // a JSON line that is not an item, and an item without an id
     let e = run_line(b"[1, 2]", Some(3), &limits).error.unwrap();
     assert_eq!(e.line, Some(3));
-    let e = run_line(br#"{"op": "nope"}"#, Some(4), &limits).error.unwrap();
+    let e = run_line(br#"{"op": "nope"}"#, Some(4), &limits)
+        .error
+        .unwrap();
     assert_eq!(e.line, Some(4));
     assert!(e.message.starts_with("line 4: unknown op"), "{}", e.message);
     // with an id the result is found by it: no line member, the message unchanged
@@ -381,13 +388,17 @@ fn unreadable_lines_name_their_line() {
     let e = r.error.unwrap();
     assert_eq!(e.line, None);
     assert!(e.message.starts_with("unknown op"), "{}", e.message);
-    let v = serde_json::to_value(run_line(br#"{"id": "a", "op": "nope"}"#, Some(5), &limits))
-        .unwrap();
+    let v =
+        serde_json::to_value(run_line(br#"{"id": "a", "op": "nope"}"#, Some(5), &limits)).unwrap();
     assert!(v["error"].get("line").is_none(), "{v}");
     // without a line number (a job's stored item) nothing is added
     let e = run_line(b"{not json", None, &limits).error.unwrap();
     assert_eq!(e.line, None);
-    assert!(e.message.starts_with("the line is not valid JSON"), "{}", e.message);
+    assert!(
+        e.message.starts_with("the line is not valid JSON"),
+        "{}",
+        e.message
+    );
 }
 
 fn codes(v: &Value) -> Vec<String> {
@@ -419,7 +430,10 @@ fn implausible_sample_times_warn() {
     let v = run(Op::C2d, json!({"system": g, "ts": 100})).unwrap();
     let m = warning(&v, "sample_time_long");
     assert!(m.contains("did you mean ts: 0.1 (100 ms)?"), "{m}");
-    assert!(m.contains("100 times the slowest time constant of the system (1 s)"), "{m}");
+    assert!(
+        m.contains("100 times the slowest time constant of the system (1 s)"),
+        "{m}"
+    );
     assert!(warning(&v, "coefficients_underflow").contains("1.86e-44"));
     let v = run(Op::C2d, json!({"system": g, "ts": 1e-7})).unwrap();
     assert!(warning(&v, "sample_time_short").contains("within 2e-7 of z = 1"));
@@ -450,7 +464,10 @@ fn warnings_read_for_people() {
     .unwrap();
     let m = warning(&v, "delay_rounded");
     assert!(m.contains("(1.3 samples)"), "{m}");
-    assert!(m.contains("rounded to 1 sample (1 s, 0.3 s shorter)"), "{m}");
+    assert!(
+        m.contains("rounded to 1 sample (1 s, 0.3 s shorter)"),
+        "{m}"
+    );
     assert!(!m.contains("0000000"), "{m}");
     let v = run(
         Op::Feedback,
@@ -483,7 +500,13 @@ async fn door_messages_match() {
     assert_eq!(p["status"], 405, "{p}");
     assert_eq!(p["title"], "Method Not Allowed", "{p}");
     assert_eq!(p["code"], "method_not_allowed", "{p}");
-    assert!(p["detail"].as_str().unwrap().contains("does not accept GET"), "{p}");
+    assert!(
+        p["detail"]
+            .as_str()
+            .unwrap()
+            .contains("does not accept GET"),
+        "{p}"
+    );
     let r = c.delete(format!("{base}/v1/batch")).send().await.unwrap();
     assert_eq!(r.status(), 405);
     let p: Value = r.json().await.unwrap();
@@ -532,7 +555,6 @@ async fn door_messages_match() {
                 den: vec![],
                 ..Default::default()
             }),
-            ..Default::default()
         })
         .await
         .unwrap_err();

@@ -245,10 +245,16 @@ mod tests {
         assert_eq!(n, 1);
         let m = w.expect("a warning").message;
         assert!(m.contains("(1.3 samples)"), "{m}");
-        assert!(m.contains("rounded to 1 sample (1 s, 0.3 s shorter)"), "{m}");
+        assert!(
+            m.contains("rounded to 1 sample (1 s, 0.3 s shorter)"),
+            "{m}"
+        );
         assert!(!m.contains("000000"), "{m}");
         // 0.025 s at T = 0.01 s: 2.5 samples, rounded half away to 3 samples (0.03 s, 0.005 s longer)
         let m = rounded_delay(0.025, 0.01).1.expect("a warning").message;
-        assert!(m.contains("rounded to 3 samples (0.03 s, 0.005 s longer)"), "{m}");
+        assert!(
+            m.contains("rounded to 3 samples (0.03 s, 0.005 s longer)"),
+            "{m}"
+        );
     }
 }

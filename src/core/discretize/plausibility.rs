@@ -153,13 +153,24 @@ pub fn sample_time_warnings(g: &Tf, ts: f64, discrete: &Tf) -> Vec<Warning> {
                 "the discrete coefficient{} {}{} {} below {} times the largest of {}",
                 if tiny.len() == 1 { "" } else { "s" },
                 shown.join(", "),
-                if tiny.len() > shown.len() { ", ..." } else { "" },
+                if tiny.len() > shown.len() {
+                    ", ..."
+                } else {
+                    ""
+                },
                 if tiny.len() == 1 { "is" } else { "are" },
                 format_sig(NEGLIGIBLE_COEFFICIENT, 1),
-                if tiny.len() == 1 { "its polynomial" } else { "their polynomial" }
+                if tiny.len() == 1 {
+                    "its polynomial"
+                } else {
+                    "their polynomial"
+                }
             )
         };
-        let fastest_decay = poles.iter().map(|p| -p.re).fold(f64::NEG_INFINITY, f64::max);
+        let fastest_decay = poles
+            .iter()
+            .map(|p| -p.re)
+            .fold(f64::NEG_INFINITY, f64::max);
         out.push(Warning {
             code: "coefficients_underflow",
             message: format!(
@@ -211,9 +222,16 @@ mod tests {
     #[test]
     fn a_sample_time_in_milliseconds_is_named() {
         let w = warnings(&g(), 100.0);
-        let long = w.iter().find(|w| w.code == "sample_time_long").expect("long");
+        let long = w
+            .iter()
+            .find(|w| w.code == "sample_time_long")
+            .expect("long");
         // slowest time constant 1 s, largest image e^-100 = 3.7e-44
-        assert!(long.message.contains("T = 100 s is 100 times"), "{}", long.message);
+        assert!(
+            long.message.contains("T = 100 s is 100 times"),
+            "{}",
+            long.message
+        );
         assert!(long.message.contains("(1 s)"), "{}", long.message);
         assert!(long.message.contains("|z| <= 3.7e-44"), "{}", long.message);
         assert!(
@@ -228,7 +246,11 @@ mod tests {
             .expect("underflow");
         assert!(under.message.contains("below 1e-30"), "{}", under.message);
         // the fastest decay, p = -2, gives the smallest image: e^-200 = 1.4e-87
-        assert!(under.message.contains("p = -2 at T = 100 s, is 1.4e-87"), "{}", under.message);
+        assert!(
+            under.message.contains("p = -2 at T = 100 s, is 1.4e-87"),
+            "{}",
+            under.message
+        );
     }
 
     #[test]
@@ -251,9 +273,8 @@ mod tests {
     #[test]
     fn the_thresholds_are_where_the_constants_say() {
         // slowest decay 1/s: long from T = 20 s on (e^-20 = 2.1e-9), not at 19 s
-        let codes = |ts: f64| -> Vec<&'static str> {
-            warnings(&g(), ts).iter().map(|w| w.code).collect()
-        };
+        let codes =
+            |ts: f64| -> Vec<&'static str> { warnings(&g(), ts).iter().map(|w| w.code).collect() };
         assert!(codes(20.0).contains(&"sample_time_long"));
         assert!(!codes(19.0).contains(&"sample_time_long"));
         // fastest |p| = 2/s: short from T = 5e-5 s on (|p| T = 1e-4), not at 6e-5 s
@@ -264,11 +285,22 @@ mod tests {
     #[test]
     fn a_tiny_sample_time_suggests_a_tenth_of_the_fastest_time_constant() {
         let w = warnings(&g(), 1e-6);
-        let short = w.iter().find(|w| w.code == "sample_time_short").expect("short");
+        let short = w
+            .iter()
+            .find(|w| w.code == "sample_time_short")
+            .expect("short");
         // fastest time constant 1/2 s; |e^{-2e-6} - 1| = 2e-6
-        assert!(short.message.contains("T = 1e-6 s is 2e-6 of"), "{}", short.message);
+        assert!(
+            short.message.contains("T = 1e-6 s is 2e-6 of"),
+            "{}",
+            short.message
+        );
         assert!(short.message.contains("(0.5 s)"), "{}", short.message);
-        assert!(short.message.contains("within 2e-6 of z = 1"), "{}", short.message);
+        assert!(
+            short.message.contains("within 2e-6 of z = 1"),
+            "{}",
+            short.message
+        );
         assert!(short.message.contains("near 0.05 s"), "{}", short.message);
     }
 
@@ -287,6 +319,10 @@ mod tests {
             w.iter().map(|w| w.code).collect::<Vec<_>>(),
             vec!["coefficients_underflow"]
         );
-        assert!(w[0].message.contains("p = -1000 at T = 1 s"), "{}", w[0].message);
+        assert!(
+            w[0].message.contains("p = -1000 at T = 1 s"),
+            "{}",
+            w[0].message
+        );
     }
 }
