@@ -44,7 +44,9 @@ impl BatchResult {
             && e.line.is_none()
         {
             e.line = Some(n);
-            e.message = format!("line {n}: {}", e.message);
+            if !e.message.starts_with(&format!("line {n} ")) {
+                e.message = format!("line {n}: {}", e.message);
+            }
         }
         self
     }

@@ -10,8 +10,8 @@
 //!
 //! | kind | body (besides `plot`) | drawn |
 //! |---|---|---|
-//! | `step` | a `step` request | y(t) (discrete: stairs + samples), steady-state line, settling band, rise-time, settling-time and peak markers with their values |
-//! | `bode` | a `frequency` request | magnitude (dB) and phase (deg) over log ω, 0 dB and −180° lines, gain and phase crossovers, GM / PM / DM (from `margins`), ω = π/T for discrete systems |
+//! | `step` | a `step` request | y(t) (discrete: stairs + samples), steady-state line, settling band, rise-time, settling-time and peak markers with their values (the peak only when it is a real extremum, else "peak —") |
+//! | `bode` | a `frequency` request | magnitude (dB) and phase (deg) over log ω (2 and 5 × 10^k labelled where a decade is wide), 0 dB and named −180° + k·360° lines, gain and phase crossovers, GM / PM / DM (from `margins`; labels placed off the curves), ω = π/T for discrete systems |
 //! | `nyquist` | a `frequency` request | G(jω) for ω ≥ 0 with arrows, its mirror (ω ≤ 0), the −1 point, the unit circle; equal axes |
 //! | `pzmap` | an `analyze` request | poles ×, zeros ○ (multiplicities), the unit circle (discrete) or the imaginary axis (continuous), the stable region shaded; equal axes |
 //!
@@ -44,7 +44,6 @@ use crate::api::{Limits, Op, Request, Response, decode_slice, decode_value, exec
 use crate::core::system::Tf;
 use crate::core::system::display::display;
 use crate::error::{ApiError, ErrorKind};
-use crate::service::Service;
 
 /// The media type of every plot.
 pub const SVG_CONTENT_TYPE: &str = "image/svg+xml";
@@ -234,15 +233,6 @@ impl PlotRequest {
     }
 }
 
-/// Renders a plot on the service's compute pool (within its concurrency limit and compute
-/// timeout; the metrics name it `plot_step`, `plot_bode`, ...).
-pub async fn render_on(service: &Service, req: PlotRequest) -> Result<String, ApiError> {
-    let limits = service.limits().clone();
-    service
-        .compute(req.kind.label(), move || render(&req, &limits))
-        .await
-}
-
 fn check_text(s: &str, ptr: &str) -> Result<(), ApiError> {
     if s.chars().count() > MAX_TEXT_LEN {
         return Err(ApiError::invalid(
@@ -335,7 +325,8 @@ fn validate_options(kind: PlotKind, o: &PlotOptions) -> Result<(), ApiError> {
 }
 
 /// Renders a plot: runs the analyses (each through `api::execute`, under the work budget)
-/// and draws them. Pure CPU work; callers run it on the compute pool.
+/// and draws them. Pure CPU work; the service runs it on its compute pool
+/// (`Service::plot`): this module does not depend on the service.
 pub fn render(req: &PlotRequest, limits: &Limits) -> Result<String, ApiError> {
     let o = &req.options;
     match (req.kind, &req.request) {
@@ -507,14 +498,70 @@ pub(crate) fn run_step(
     }
 }
 
-/// Runs a frequency request for one source.
+/// A frequency response as drawn: the answer's points where G is finite, in the answer's
+/// field names. A point the answer gives as null (|G| infinite: a pole on the axis, an
+/// integrator at ω = 0) is left out, and so is a null dB value (|G| = 0).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Curve {
+    pub frequencies: Vec<f64>,
+    pub magnitude: Vec<f64>,
+    pub magnitude_db: Vec<f64>,
+    pub phase: Vec<f64>,
+    pub real: Vec<f64>,
+    pub imag: Vec<f64>,
+}
+
+impl Curve {
+    fn of(r: FrequencyResponse) -> Curve {
+        let mut c = Curve::default();
+        for i in 0..r.frequencies.len() {
+            let at = |v: &Vec<Option<f64>>| v.get(i).copied().flatten();
+            if let (Some(m), Some(db), Some(p), Some(x), Some(y)) = (
+                at(&r.magnitude),
+                at(&r.magnitude_db),
+                at(&r.phase),
+                at(&r.real),
+                at(&r.imag),
+            ) {
+                c.frequencies.push(r.frequencies[i]);
+                c.magnitude.push(m);
+                c.magnitude_db.push(db);
+                c.phase.push(p);
+                c.real.push(x);
+                c.imag.push(y);
+            }
+        }
+        c
+    }
+
+    /// The points with ω > 0 (a log-frequency axis has no ω = 0).
+    pub fn positive(self) -> Curve {
+        let keep: Vec<bool> = self.frequencies.iter().map(|w| *w > 0.0).collect();
+        let pick = |v: Vec<f64>| -> Vec<f64> {
+            v.into_iter()
+                .zip(&keep)
+                .filter_map(|(x, k)| k.then_some(x))
+                .collect()
+        };
+        Curve {
+            frequencies: pick(self.frequencies),
+            magnitude: pick(self.magnitude),
+            magnitude_db: pick(self.magnitude_db),
+            phase: pick(self.phase),
+            real: pick(self.real),
+            imag: pick(self.imag),
+        }
+    }
+}
+
+/// Runs a frequency request for one source: the curve to draw ([`Curve`]).
 pub(crate) fn run_frequency(
     req: FrequencyRequest,
     src: &Source,
     limits: &Limits,
-) -> Result<FrequencyResponse, ApiError> {
+) -> Result<Curve, ApiError> {
     match execute(&Request::Frequency(req), limits) {
-        Ok(Response::Frequency(r)) => Ok(r),
+        Ok(Response::Frequency(r)) => Ok(Curve::of(r)),
         Ok(_) => Err(mismatch(Op::Frequency)),
         Err(e) => Err(relocate(e, &src.pointer)),
     }
@@ -700,91 +747,6 @@ mod tests {
                 }
                 Err(e) => assert!(e.field.is_some(), "{body}: {e:?}"),
             }
-        }
-    }
-
-    /// Writes sample pictures to `$PULSO_PLOT_DIR` (for looking at them):
-    /// `PULSO_PLOT_DIR=/tmp/plots cargo test --lib write_samples -- --ignored`.
-    #[test]
-    #[ignore]
-    fn write_samples() {
-        let dir = std::env::var("PULSO_PLOT_DIR").unwrap_or_else(|_| "/tmp/pulso-plots".into());
-        std::fs::create_dir_all(&dir).unwrap();
-        let limits = Limits::default();
-        let g = json!({"expr": "5*exp(-1.3*s)/(s+3)^2"});
-        let loop3 = json!({"num": [25.0], "den": [1.0, 10.0, 10.0, 10.0]});
-        let cases = [
-            (
-                "step",
-                PlotKind::Step,
-                json!({"system": g, "plot": {"c2d": {"ts": 1, "method": "pulse"}}}),
-            ),
-            (
-                "step-zoh",
-                PlotKind::Step,
-                json!({"system": {"expr": "4/(s^2+1.2*s+4)"}, "plot": {"c2d": {"ts": 0.3, "method": "zoh"}}}),
-            ),
-            (
-                "step-small",
-                PlotKind::Step,
-                json!({"system": g, "plot": {"c2d": {"ts": 1, "method": "pulse"}, "width": 300, "height": 200}}),
-            ),
-            (
-                "bode-small",
-                PlotKind::Bode,
-                json!({"system": loop3, "plot": {"width": 300, "height": 200}}),
-            ),
-            (
-                "step-discrete",
-                PlotKind::Step,
-                json!({"system": {"expr": "0.3/(z-0.7)", "ts": 0.5}}),
-            ),
-            (
-                "step-unstable",
-                PlotKind::Step,
-                json!({"system": {"expr": "1/(s-0.5)"}, "t_final": 4}),
-            ),
-            (
-                "bode",
-                PlotKind::Bode,
-                json!({"system": loop3, "plot": {"c2d": {"ts": 0.2}}}),
-            ),
-            ("bode-delay", PlotKind::Bode, json!({"system": g})),
-            (
-                "bode-integrator",
-                PlotKind::Bode,
-                json!({"system": {"expr": "2/(s*(s+4))", "ts": null}}),
-            ),
-            ("nyquist", PlotKind::Nyquist, json!({"system": loop3})),
-            (
-                "nyquist-integrator",
-                PlotKind::Nyquist,
-                json!({"system": {"expr": "2/(s*(s+1))"}, "plot": {"c2d": {"ts": 0.5}}}),
-            ),
-            ("nyquist-delay", PlotKind::Nyquist, json!({"system": g})),
-            (
-                "pzmap",
-                PlotKind::Pzmap,
-                json!({"system": {"expr": "z^(-1)*0.4286*(z+0.02134)/(z-0.04979)^2", "ts": 1}}),
-            ),
-            (
-                "pzmap-c",
-                PlotKind::Pzmap,
-                json!({"system": {"expr": "(s+2)/((s+1)^2*(s^2+2*s+5))"}}),
-            ),
-        ];
-        for (name, kind, body) in cases {
-            let req = PlotRequest::from_value(kind, body).unwrap();
-            let t = std::time::Instant::now();
-            let svg = render(&req, &limits).unwrap();
-            let dt = t.elapsed();
-            roxmltree::Document::parse(&svg).unwrap();
-            std::fs::write(format!("{dir}/{name}.svg"), &svg).unwrap();
-            eprintln!(
-                "{name}: {} bytes, {:.2} ms",
-                svg.len(),
-                dt.as_secs_f64() * 1e3
-            );
         }
     }
 }
