@@ -34,6 +34,8 @@ pub enum ErrorKind {
     RequestTimeout,
     /// The operation does not exist (501 / 404 for unknown routes).
     Unimplemented,
+    /// The route exists but not with this HTTP method (405, with `Allow`).
+    MethodNotAllowed,
     /// A bug: never caused by input (500).
     Internal,
 }
@@ -54,6 +56,7 @@ impl ErrorKind {
             ErrorKind::DeadlineExceeded => "deadline_exceeded",
             ErrorKind::RequestTimeout => "request_timeout",
             ErrorKind::Unimplemented => "unimplemented",
+            ErrorKind::MethodNotAllowed => "method_not_allowed",
             ErrorKind::Internal => "internal",
         }
     }
@@ -82,6 +85,10 @@ pub struct ErrorBody {
     pub message: String,
     /// JSON pointer of the offending input, or null.
     pub field: Option<String>,
+    /// The 1-based input line of an NDJSON item whose result cannot carry its `id` (a line
+    /// that is not JSON, not an object, too long, or without an id); absent otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub line: Option<u64>,
 }
 
 impl ApiError {
@@ -133,6 +140,7 @@ impl ApiError {
             code: self.kind.code().to_string(),
             message: self.message.clone(),
             field: self.field.clone(),
+            line: None,
         }
     }
 

@@ -68,13 +68,14 @@ async fn compute(
     let mut too_long = Vec::new();
     for (i, l) in group.into_iter().enumerate() {
         match l {
-            Line::Item { bytes, .. } => lines.push(bytes),
+            Line::Item { number, bytes } => lines.push((number, bytes)),
             Line::TooLong { number } => too_long.push((i, number)),
         }
     }
     let mut results = service.lines(lines).await;
     for (i, number) in too_long {
-        let r = BatchResult::failed(serde_json::Value::Null, &line_too_long(number, max_line));
+        let r = BatchResult::failed(serde_json::Value::Null, &line_too_long(number, max_line))
+            .at_line(Some(number));
         results.insert(i.min(results.len()), r);
     }
     encode(&results)

@@ -143,7 +143,7 @@ proptest! {
 
     #[test]
     fn random_batch_lines_never_panic(line in prop::collection::vec(any::<u8>(), 0..200)) {
-        let r = run_line(&line, &Limits::default());
+        let r = run_line(&line, Some(1), &Limits::default());
         prop_assert!(!r.ok || r.result.is_some());
         if let Some(e) = &r.error {
             prop_assert!(e.code != ErrorKind::Internal.code(), "an internal error (a bug): {}", e.message);
