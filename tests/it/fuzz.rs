@@ -20,6 +20,17 @@ fn fixture_requests() -> &'static Vec<(String, Value)> {
     })
 }
 
+/// The default limits with a tenth of the work budget: the fuzz checks that every input
+/// ends in an answer or a proper error (never a panic, never Internal), and a request that
+/// runs into the budget ends in its 422 ten times sooner in a debug build (the default
+/// budget is about a second of release time, tens of seconds in debug).
+fn fuzz_limits() -> Limits {
+    Limits {
+        max_work: Limits::DEFAULT.max_work / 10,
+        ..Limits::DEFAULT
+    }
+}
+
 /// Hostile leaf values.
 fn leaf() -> impl Strategy<Value = Value> {
     prop_oneof![
@@ -112,7 +123,7 @@ proptest! {
         let op = Op::from_name(op).unwrap();
         if let Ok(r) = Request::from_value(op, body.clone()) {
             let t = std::time::Instant::now();
-            let out = execute(&r, &Limits::default());
+            let out = execute(&r, &fuzz_limits());
             prop_assert!(t.elapsed().as_secs_f64() < 20.0, "{} s for {}", t.elapsed().as_secs_f64(), body);
             if let Err(e) = out {
                 prop_assert!(e.kind != ErrorKind::Internal, "an internal error (a bug) for {}: {}", body, e.message);
@@ -133,7 +144,7 @@ proptest! {
         };
         if let Ok(r) = Request::from_value(Op::ALL[op], body.clone()) {
             let t = std::time::Instant::now();
-            let out = execute(&r, &Limits::default());
+            let out = execute(&r, &fuzz_limits());
             prop_assert!(t.elapsed().as_secs_f64() < 20.0, "{} s for {}", t.elapsed().as_secs_f64(), body);
             if let Err(e) = out {
                 prop_assert!(e.kind != ErrorKind::Internal, "an internal error (a bug) for {}: {}", body, e.message);
@@ -143,7 +154,7 @@ proptest! {
 
     #[test]
     fn random_batch_lines_never_panic(line in prop::collection::vec(any::<u8>(), 0..200)) {
-        let r = run_line(&line, Some(1), &Limits::default());
+        let r = run_line(&line, Some(1), &fuzz_limits());
         prop_assert!(!r.ok || r.result.is_some());
         if let Some(e) = &r.error {
             prop_assert!(e.code != ErrorKind::Internal.code(), "an internal error (a bug): {}", e.message);
