@@ -107,6 +107,31 @@ pub mod order {
         upper_bound(s).is_some_and(|n| n <= max)
     }
 
+    /// Time responses of orders up to this, on a known grid of at most
+    /// [`LIGHT_TIME_POINTS`] points, take a few tens of microseconds.
+    const LIGHT_TIME_ORDER: usize = 6;
+    /// See [`LIGHT_TIME_ORDER`].
+    const LIGHT_TIME_POINTS: f64 = 2000.0;
+
+    /// A time response (step, simulate) that is certainly light: low order and a known,
+    /// small number of `points` (None: an automatic grid, unknown until the system is built).
+    pub fn light_time_response(s: &SystemSpec, points: Option<f64>) -> bool {
+        at_most(s, LIGHT_TIME_ORDER) && points.is_some_and(|p| p <= LIGHT_TIME_POINTS)
+    }
+
+    /// The number of points a time grid of `n_points`, or `t_final / dt`, has (None: automatic).
+    pub fn grid_points(
+        n_points: Option<u64>,
+        t_final: Option<f64>,
+        dt: Option<f64>,
+    ) -> Option<f64> {
+        match (n_points, t_final, dt) {
+            (Some(n), _, _) => Some(n as f64),
+            (None, Some(tf), Some(dt)) if dt > 0.0 => Some(tf / dt),
+            _ => None,
+        }
+    }
+
     /// A continuous system with a transport delay (whose margins need a search).
     pub fn continuous_delayed(s: &SystemSpec) -> bool {
         s.ts.is_none()

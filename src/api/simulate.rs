@@ -399,12 +399,6 @@ fn parse_initial<'a>(
     }
 }
 
-/// Orders up to this with a known grid of at most [`LIGHT_MAX_POINTS`] points respond in a
-/// few tens of microseconds (as a step does).
-const LIGHT_MAX_ORDER: usize = 6;
-/// See [`LIGHT_MAX_ORDER`].
-const LIGHT_MAX_POINTS: f64 = 2000.0;
-
 /// The `simulate` operation.
 pub struct Simulate;
 
@@ -419,14 +413,11 @@ impl Operation for Simulate {
     }
 
     fn is_light(req: &SimulateRequest) -> bool {
-        let points = match (req.n_points, req.t_final, req.dt, &req.input.values) {
-            (_, _, _, Some(v)) => Some(v.len() as f64),
-            (Some(n), _, _, _) => Some(n as f64),
-            (None, Some(tf), Some(dt), _) if dt > 0.0 => Some(tf / dt),
-            _ => None,
+        let points = match &req.input.values {
+            Some(v) => Some(v.len() as f64),
+            None => order::grid_points(req.n_points, req.t_final, req.dt),
         };
-        order::at_most(&req.system, LIGHT_MAX_ORDER)
-            && points.is_some_and(|p| p <= LIGHT_MAX_POINTS)
+        order::light_time_response(&req.system, points)
     }
 
     fn summary(req: &SimulateRequest) -> RequestSummary {

@@ -211,12 +211,6 @@ pub fn options(
     })
 }
 
-/// Orders up to this with a known grid of at most [`LIGHT_MAX_POINTS`] points respond in a
-/// few tens of microseconds.
-const LIGHT_MAX_ORDER: usize = 6;
-/// See [`LIGHT_MAX_ORDER`].
-const LIGHT_MAX_POINTS: f64 = 2000.0;
-
 /// The `step` operation.
 pub struct Step;
 
@@ -231,14 +225,8 @@ impl Operation for Step {
     }
 
     fn is_light(req: &StepRequest) -> bool {
-        // an automatic grid's size is unknown until the system is built
-        let points = match (req.n_points, req.t_final, req.dt) {
-            (Some(n), _, _) => Some(n as f64),
-            (None, Some(tf), Some(dt)) if dt > 0.0 => Some(tf / dt),
-            _ => None,
-        };
-        order::at_most(&req.system, LIGHT_MAX_ORDER)
-            && points.is_some_and(|p| p <= LIGHT_MAX_POINTS)
+        let points = order::grid_points(req.n_points, req.t_final, req.dt);
+        order::light_time_response(&req.system, points)
     }
 
     fn summary(req: &StepRequest) -> RequestSummary {
