@@ -7,6 +7,7 @@ use super::conventions::{self, Conventions};
 use super::system::{Complex, SystemOut, SystemSpec, build_system, system_out};
 use super::{Limits, core_err};
 use crate::core::analysis::analyze;
+use crate::core::difference::difference_equation;
 use crate::error::ApiError;
 
 /// `POST /v1/analyze` body.
@@ -53,6 +54,20 @@ pub struct PartialFractionsOut {
     pub direct: Vec<f64>,
 }
 
+/// The difference equation of a discrete system (CONVENTIONS §4b):
+/// `y[k] = -sum_{i>=1} a_i y[k-i] + sum_j b_j u[k-input_delay-j]`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
+pub struct DifferenceEquationOut {
+    /// The denominator's coefficients, `a[0] = 1`.
+    pub a: Vec<f64>,
+    /// The numerator's coefficients (trailing zeros kept).
+    pub b: Vec<f64>,
+    /// Samples between the input and the first `b` term: `N + n - m`.
+    pub input_delay: u32,
+    /// The recursion as text (4 significant digits).
+    pub text: String,
+}
+
 /// `analyze` response.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 pub struct AnalyzeResponse {
@@ -83,6 +98,8 @@ pub struct AnalyzeResponse {
     pub partial_fractions: PartialFractionsOut,
     /// First samples of the inverse z-transform (discrete; null for continuous).
     pub impulse_samples: Option<Vec<f64>>,
+    /// The difference equation (discrete, proper systems; null otherwise).
+    pub difference_equation: Option<DifferenceEquationOut>,
     /// Conventions applied.
     #[schema(value_type = std::collections::BTreeMap<String, String>)]
     pub conventions: Conventions,
@@ -137,6 +154,12 @@ pub fn run(req: &AnalyzeRequest, limits: &Limits) -> Result<AnalyzeResponse, Api
             direct: a.partial_fractions.direct.clone(),
         },
         impulse_samples: a.impulse_samples,
+        difference_equation: difference_equation(&g).map(|d| DifferenceEquationOut {
+            a: d.a,
+            b: d.b,
+            input_delay: d.input_delay as u32,
+            text: d.text,
+        }),
         conventions: conventions::analyze(g.timebase().is_discrete()),
     })
 }

@@ -243,3 +243,42 @@ pub fn grade() -> Conventions {
     );
     c
 }
+
+/// steady_state conventions.
+pub fn steady_state(hybrid: bool, hold: &str) -> Conventions {
+    let mut c = map(&[
+        (
+            "type",
+            "max(q, 0), q = poles minus zeros of L = C P H at s=0 (z=1)",
+        ),
+        (
+            "error_constants",
+            "kp = lim L, kv = lim x L, ka = lim x^2 L with x = s (discrete (z-1)/T); null = infinite",
+        ),
+        (
+            "errors",
+            "e = r - y of the actual loop: lim (1 - Y/R) / x^i for r = t^i/i! (final value theorem)",
+        ),
+        (
+            "disturbance",
+            "lim y for a unit step at the plant input, r = 0",
+        ),
+        (
+            "delays",
+            "exact (Taylor series at the DC point); continuous loops with a delay: stable by the argument principle",
+        ),
+        (
+            "unstable",
+            "errors and disturbance null (no limit exists); constants still given",
+        ),
+    ]);
+    if hybrid {
+        c.insert("hybrid_hold".into(), Cow::Owned(hold.to_string()));
+        c.insert(
+            "hybrid_disturbance".into(),
+            "w continuous and unsampled: the sampled output, Z{P/s} by the modified z-transform"
+                .into(),
+        );
+    }
+    c
+}

@@ -6,7 +6,7 @@ use super::conventions::{self, Conventions};
 use super::system::{Complex, SystemOut, SystemSpec, build_optional, build_system, system_out};
 use super::{Limits, WarningOut, core_err};
 use crate::core::discretize::hold::HoldKind;
-use crate::core::interconnect::{LoopSpec, feedback, minreal};
+use crate::core::interconnect::{LoopInput, LoopOutput, LoopSpec, loop_transfer, minreal};
 use crate::error::ApiError;
 
 /// Default relative tolerance of `minreal` (MATLAB's default, sqrt(eps)).
@@ -39,12 +39,20 @@ pub struct FeedbackRequest {
     /// Relative tolerance of that cancellation (default sqrt(eps) = 1.49e-8).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub minreal_tolerance: Option<f64>,
+    /// Where the loop transfer is entered: `r` (default, the reference) or `w` (a
+    /// disturbance at the plant input; not in a hybrid loop). CONVENTIONS §3.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub input: Option<String>,
+    /// Which signal it ends at: `y` (default, the output), `e` (the comparator output) or
+    /// `u` (the controller output). CONVENTIONS §3.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub output: Option<String>,
 }
 
 /// `feedback` response.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 pub struct FeedbackResponse {
-    /// The closed loop Y/R.
+    /// The loop transfer chosen by `input` and `output` (default the closed loop Y/R).
     pub system: SystemOut,
     /// The open loop C P H (hybrid: D HGH).
     pub open_loop: SystemOut,
@@ -59,24 +67,36 @@ pub struct FeedbackResponse {
     pub conventions: Conventions,
 }
 
-/// Runs a feedback request.
-pub fn run(req: &FeedbackRequest, limits: &Limits) -> Result<FeedbackResponse, ApiError> {
-    let plant = build_system(&req.plant, "/plant", limits)?;
-    let controller = build_optional(req.controller.as_ref(), "/controller", limits)?;
-    let sensor = build_optional(req.sensor.as_ref(), "/sensor", limits)?;
-    let sign = req.sign.unwrap_or(-1.0);
+/// A validated loop: the parts, the sign, the hold and its name (for `conventions`).
+pub(crate) struct ValidLoop {
+    /// The loop as the core takes it.
+    pub spec: LoopSpec,
+    /// The hold's canonical name (`zoh` or `foh`).
+    pub hold_name: String,
+}
+
+/// Validates the loop fields shared by `feedback` and `steady_state` (JSON pointers
+/// `/plant`, `/controller`, `/sensor`, `/sign`, `/hold`, `/pade_order`).
+pub(crate) fn build_loop(
+    plant: &SystemSpec,
+    controller: Option<&SystemSpec>,
+    sensor: Option<&SystemSpec>,
+    sign: Option<f64>,
+    hold: Option<&str>,
+    pade_order: Option<u32>,
+    limits: &Limits,
+) -> Result<ValidLoop, ApiError> {
+    let plant = build_system(plant, "/plant", limits)?;
+    let controller = build_optional(controller, "/controller", limits)?;
+    let sensor = build_optional(sensor, "/sensor", limits)?;
+    let sign = sign.unwrap_or(-1.0);
     if sign != -1.0 && sign != 1.0 {
         return Err(ApiError::invalid(
             "/sign",
             format!("sign must be -1 (negative feedback) or 1 (positive), got {sign}"),
         ));
     }
-    let hold_name = req
-        .hold
-        .as_deref()
-        .unwrap_or("zoh")
-        .trim()
-        .to_ascii_lowercase();
+    let hold_name = hold.unwrap_or("zoh").trim().to_ascii_lowercase();
     let hold = match hold_name.as_str() {
         "zoh" => HoldKind::Zoh,
         "foh" => HoldKind::Foh,
@@ -87,7 +107,7 @@ pub fn run(req: &FeedbackRequest, limits: &Limits) -> Result<FeedbackResponse, A
             ));
         }
     };
-    if let Some(n) = req.pade_order
+    if let Some(n) = pade_order
         && n as usize > limits.max_pade_order
     {
         return Err(ApiError::invalid(
@@ -96,13 +116,6 @@ pub fn run(req: &FeedbackRequest, limits: &Limits) -> Result<FeedbackResponse, A
                 "pade_order {n} is above the limit of {} (configurable: max_pade_order)",
                 limits.max_pade_order
             ),
-        ));
-    }
-    let tol = req.minreal_tolerance.unwrap_or(MINREAL_TOL);
-    if !(tol.is_finite() && tol > 0.0 && tol < 1.0) {
-        return Err(ApiError::invalid(
-            "/minreal_tolerance",
-            "minreal_tolerance must be a number in (0, 1)",
         ));
     }
     // delays must fit the limit once folded
@@ -117,16 +130,74 @@ pub fn run(req: &FeedbackRequest, limits: &Limits) -> Result<FeedbackResponse, A
             "the loop is too large (orders plus folded delays)",
         ));
     }
-    let spec = LoopSpec {
-        plant,
-        controller,
-        sensor,
-        sign,
-        hold,
-        pade_order: req.pade_order.map(|n| n as usize),
+    Ok(ValidLoop {
+        spec: LoopSpec {
+            plant,
+            controller,
+            sensor,
+            sign,
+            hold,
+            pade_order: pade_order.map(|n| n as usize),
+        },
+        hold_name,
+    })
+}
+
+/// Parses `input` (`r`, `w`) and `output` (`y`, `e`, `u`), case-insensitive.
+fn transfer_of(
+    input: Option<&str>,
+    output: Option<&str>,
+) -> Result<(LoopInput, LoopOutput), ApiError> {
+    let input = match input.map(|s| s.trim().to_ascii_lowercase()).as_deref() {
+        None | Some("r") => LoopInput::R,
+        Some("w") => LoopInput::W,
+        Some(other) => {
+            return Err(ApiError::invalid(
+                "/input",
+                format!(
+                    "unknown input '{other}'; accepted: r (the reference), w (a disturbance at the plant input)"
+                ),
+            ));
+        }
     };
+    let output = match output.map(|s| s.trim().to_ascii_lowercase()).as_deref() {
+        None | Some("y") => LoopOutput::Y,
+        Some("e") => LoopOutput::E,
+        Some("u") => LoopOutput::U,
+        Some(other) => {
+            return Err(ApiError::invalid(
+                "/output",
+                format!(
+                    "unknown output '{other}'; accepted: y (the plant output), e (the comparator output), u (the controller output)"
+                ),
+            ));
+        }
+    };
+    Ok((input, output))
+}
+
+/// Runs a feedback request.
+pub fn run(req: &FeedbackRequest, limits: &Limits) -> Result<FeedbackResponse, ApiError> {
+    let ValidLoop { spec, hold_name } = build_loop(
+        &req.plant,
+        req.controller.as_ref(),
+        req.sensor.as_ref(),
+        req.sign,
+        req.hold.as_deref(),
+        req.pade_order,
+        limits,
+    )?;
+    let (input, output) = transfer_of(req.input.as_deref(), req.output.as_deref())?;
+    let tol = req.minreal_tolerance.unwrap_or(MINREAL_TOL);
+    if !(tol.is_finite() && tol > 0.0 && tol < 1.0) {
+        return Err(ApiError::invalid(
+            "/minreal_tolerance",
+            "minreal_tolerance must be a number in (0, 1)",
+        ));
+    }
     let pointer = |arg: &'static str| format!("/{arg}");
-    let r = feedback(&spec).map_err(|e| ApiError::from_core(e, pointer, "/plant"))?;
+    let r = loop_transfer(&spec, input, output)
+        .map_err(|e| ApiError::from_core(e, pointer, "/plant"))?;
     let mut warnings = Vec::new();
     let closed = if req.minreal.unwrap_or(false) {
         let m = minreal(&r.closed, tol).map_err(|e| core_err(e, "/plant"))?;

@@ -14,6 +14,7 @@ pub mod grid_json_cache;
 pub mod jobs;
 pub mod limits;
 pub mod margins;
+pub mod steady_state;
 pub mod step;
 pub mod system;
 

@@ -15,9 +15,9 @@
 //! polynomials are polished by Brent's method on the directly evaluated response.
 
 use crate::core::analysis::at_dc_point;
+use crate::core::brent::brent;
 use crate::core::poly::Poly;
 use crate::core::roots::positive_real_roots;
-use crate::core::brent::brent;
 use crate::core::system::{Tf, Timebase};
 use crate::core::{C64, CoreError};
 

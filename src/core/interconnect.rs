@@ -188,10 +188,32 @@ pub struct LoopSpec {
     pub pade_order: Option<usize>,
 }
 
+/// Where a loop transfer is entered (CONVENTIONS §3 "Loop transfers").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LoopInput {
+    /// The reference r at the comparator.
+    #[default]
+    R,
+    /// A disturbance w added at the plant input.
+    W,
+}
+
+/// Which signal a loop transfer ends at (CONVENTIONS §3 "Loop transfers").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LoopOutput {
+    /// The plant output y.
+    #[default]
+    Y,
+    /// The comparator output e = r + sign H y.
+    E,
+    /// The controller output u = C e.
+    U,
+}
+
 /// A closed loop and what was computed along the way.
 #[derive(Clone, Debug)]
 pub struct LoopResult {
-    /// The closed loop Y/R.
+    /// The closed loop Y/R (or the loop transfer asked for).
     pub closed: Tf,
     /// The open loop C P H (for hybrid loops: D HGH, discrete).
     pub open_loop: Tf,
@@ -203,9 +225,83 @@ pub struct LoopResult {
     pub hybrid: bool,
 }
 
-/// Closes a loop (see the module documentation).
+/// A loop with its parts on one timebase, as the closed-loop algebra uses them.
+#[derive(Clone, Debug)]
+pub enum LoopParts {
+    /// Every part continuous (delays still attached; absent parts are 1).
+    Continuous {
+        /// Controller C.
+        c: Tf,
+        /// Plant P.
+        p: Tf,
+        /// Sensor H.
+        h: Tf,
+    },
+    /// Every part discrete: either a discrete plant, or (`hybrid`) a continuous plant
+    /// replaced by its hold equivalent HG with a discrete or absent sensor.
+    Discrete {
+        /// Controller C (D).
+        c: Tf,
+        /// Plant P (or HG).
+        p: Tf,
+        /// Sensor H.
+        h: Tf,
+        /// The plant is a hold equivalent.
+        hybrid: bool,
+    },
+    /// Hybrid loop with a continuous sensor (sampler after the sensor).
+    HybridSensor {
+        /// Controller D.
+        d: Tf,
+        /// Hold equivalent of P.
+        hg: Tf,
+        /// Hold equivalent of P H.
+        hgh: Tf,
+    },
+}
+
+impl LoopParts {
+    /// True when the plant is a hold equivalent (a hybrid loop).
+    pub fn is_hybrid(&self) -> bool {
+        match self {
+            LoopParts::Continuous { .. } => false,
+            LoopParts::Discrete { hybrid, .. } => *hybrid,
+            LoopParts::HybridSensor { .. } => true,
+        }
+    }
+}
+
+/// Closes a loop: `Y/R` (see the module documentation).
 pub fn feedback(spec: &LoopSpec) -> Result<LoopResult, CoreError> {
-    let sign = spec.sign;
+    loop_transfer(spec, LoopInput::R, LoopOutput::Y)
+}
+
+/// One of the six loop transfers of CONVENTIONS §3: with `S = 1/(1 - sign C P H)`,
+/// Y/R = C P S, E/R = S, U/R = C S, Y/W = P S, E/W = sign H P S, U/W = sign C H P S, each
+/// one fraction over Y/R's denominator `den = D~_C D~_P D~_H - sign N_C N_P N_H` (delays
+/// folded, no cancellation), numerators `N_C N_P D~_H`, `D~_C D~_P D~_H`, `N_C D~_P D~_H`,
+/// `D~_C N_P D~_H`, `sign D~_C N_P N_H`, `sign N_C N_P N_H`. In a hybrid loop P is HG (a
+/// continuous sensor: HGH in den) and `input` W is rejected: w enters the continuous plant
+/// unsampled, so the W transfers are not pulse transfer functions.
+pub fn loop_transfer(
+    spec: &LoopSpec,
+    input: LoopInput,
+    output: LoopOutput,
+) -> Result<LoopResult, CoreError> {
+    let parts = loop_parts(spec)?;
+    if input == LoopInput::W && parts.is_hybrid() {
+        return Err(CoreError::invalid(
+            "input 'w' is not available in a hybrid loop: the disturbance enters the continuous plant unsampled, so Y/W, E/W and U/W are not pulse transfer functions; use input 'r', or steady_state for the effect of a step disturbance",
+        )
+        .at("input"));
+    }
+    close_parts(&parts, spec.sign, spec.pade_order, input, output)
+}
+
+/// The loop's parts on one timebase (see [`LoopParts`]): checks the timebases (discrete
+/// parts share T; no continuous controller before a discrete plant; no continuous sensor
+/// around a discrete plant) and computes the hold equivalents of a hybrid loop.
+pub fn loop_parts(spec: &LoopSpec) -> Result<LoopParts, CoreError> {
     let p = &spec.plant;
     let c = spec.controller.as_ref();
     let h = spec.sensor.as_ref();
@@ -213,7 +309,12 @@ pub fn feedback(spec: &LoopSpec) -> Result<LoopResult, CoreError> {
         || h.is_some_and(|x| x.timebase().is_discrete())
         || p.timebase().is_discrete();
     if !any_discrete {
-        return continuous_loop(spec);
+        let one = Tf::gain_only(1.0, Timebase::Continuous)?;
+        return Ok(LoopParts::Continuous {
+            c: c.cloned().unwrap_or_else(|| one.clone()),
+            p: p.clone(),
+            h: h.cloned().unwrap_or(one),
+        });
     }
     // the loop's sample time: every discrete part must share it
     let mut tb: Option<Timebase> = None;
@@ -238,8 +339,7 @@ pub fn feedback(spec: &LoopSpec) -> Result<LoopResult, CoreError> {
     let Timebase::Discrete(ts) = tb else {
         return Err(CoreError::invalid("internal: no discrete part"));
     };
-    if let Some(cx) = c.filter(|x| !x.timebase().is_discrete()) {
-        let _ = cx;
+    if c.is_some_and(|x| !x.timebase().is_discrete()) {
         return Err(CoreError::invalid(
             "a continuous controller cannot drive a loop with discrete parts; discretize the controller (c2d) or give a continuous plant and sensor",
         )
@@ -248,15 +348,18 @@ pub fn feedback(spec: &LoopSpec) -> Result<LoopResult, CoreError> {
     let one = Tf::gain_only(1.0, tb)?;
     let d = c.cloned().unwrap_or_else(|| one.clone());
     if p.timebase().is_discrete() {
-        if let Some(hx) = h.filter(|x| !x.timebase().is_discrete()) {
-            let _ = hx;
+        if h.is_some_and(|x| !x.timebase().is_discrete()) {
             return Err(CoreError::invalid(
                 "a continuous sensor cannot close a loop around a discrete plant; discretize the sensor (c2d)",
             )
             .at("sensor"));
         }
-        let hh = h.cloned().unwrap_or_else(|| one.clone());
-        return discrete_loop(&d, p, &hh, sign, false);
+        return Ok(LoopParts::Discrete {
+            c: d,
+            p: p.clone(),
+            h: h.cloned().unwrap_or(one),
+            hybrid: false,
+        });
     }
     // hybrid: continuous plant behind a hold
     if c.is_none() {
@@ -273,13 +376,61 @@ pub fn feedback(spec: &LoopSpec) -> Result<LoopResult, CoreError> {
             let ph = series(p, hx)?;
             let hgh = hold_equivalent(&ph, ts, spec.hold, split_delay(ph.delay(), t))
                 .map_err(|e| e.at("sensor"))?;
-            hybrid_sensor_loop(&d, &hg, &hgh, sign)
+            Ok(LoopParts::HybridSensor { d, hg, hgh })
         }
-        _ => {
-            let hh = h.cloned().unwrap_or_else(|| one.clone());
-            discrete_loop(&d, &hg, &hh, sign, true)
-        }
+        _ => Ok(LoopParts::Discrete {
+            c: d,
+            p: hg,
+            h: h.cloned().unwrap_or(one),
+            hybrid: true,
+        }),
     }
+}
+
+/// Closes a loop given by its parts (the algebra of [`loop_transfer`]; the W transfers of
+/// a hybrid loop are the caller's to reject).
+pub fn close_parts(
+    parts: &LoopParts,
+    sign: f64,
+    pade_order: Option<usize>,
+    input: LoopInput,
+    output: LoopOutput,
+) -> Result<LoopResult, CoreError> {
+    match parts {
+        LoopParts::Continuous { c, p, h } => {
+            continuous_loop(c, p, h, sign, pade_order, input, output)
+        }
+        LoopParts::Discrete { c, p, h, hybrid } => {
+            let (nc, dc) = folded(c);
+            let (np, dp) = folded(p);
+            let (nh, dh) = folded(h);
+            let (num, den) = loop_algebra([&nc, &dc, &np, &dp, &nh, &dh], sign, input, output);
+            let open_loop = series(&series(c, p)?, h)?;
+            finish(num, den, p.timebase(), open_loop, *hybrid)
+        }
+        LoopParts::HybridSensor { d, hg, hgh } => hybrid_sensor_loop(d, hg, hgh, sign, output),
+    }
+}
+
+/// The numerator and the common denominator of one loop transfer (CONVENTIONS §3) from
+/// `[N_C, D~_C, N_P, D~_P, N_H, D~_H]`.
+fn loop_algebra(
+    [nc, dc, np, dp, nh, dh]: [&Poly; 6],
+    sign: f64,
+    input: LoopInput,
+    output: LoopOutput,
+) -> (Poly, Poly) {
+    let ncp = nc.mul(np);
+    let den = dc.mul(dp).mul(dh).sub(&ncp.mul(nh).scale(sign));
+    let num = match (input, output) {
+        (LoopInput::R, LoopOutput::Y) => ncp.mul(dh),
+        (LoopInput::R, LoopOutput::E) => dc.mul(dp).mul(dh),
+        (LoopInput::R, LoopOutput::U) => nc.mul(dp).mul(dh),
+        (LoopInput::W, LoopOutput::Y) => dc.mul(np).mul(dh),
+        (LoopInput::W, LoopOutput::E) => dc.mul(np).mul(nh).scale(sign),
+        (LoopInput::W, LoopOutput::U) => ncp.mul(nh).scale(sign),
+    };
+    (num, den)
 }
 
 fn finish(
@@ -308,24 +459,24 @@ fn finish(
     })
 }
 
-fn discrete_loop(c: &Tf, p: &Tf, h: &Tf, sign: f64, hybrid: bool) -> Result<LoopResult, CoreError> {
-    let (nc, dc) = folded(c);
-    let (np, dp) = folded(p);
-    let (nh, dh) = folded(h);
-    let ncp = nc.mul(&np);
-    let num = ncp.mul(&dh);
-    let den = dc.mul(&dp).mul(&dh).sub(&ncp.mul(&nh).scale(sign));
-    let open_loop = series(&series(c, p)?, h)?;
-    finish(num, den, p.timebase(), open_loop, hybrid)
-}
-
-/// `Y/R = D HG / (1 - sign D HGH)`, with the factor HG and HGH share divided out.
-fn hybrid_sensor_loop(d: &Tf, hg: &Tf, hgh: &Tf, sign: f64) -> Result<LoopResult, CoreError> {
+/// `Y/R = D HG / (1 - sign D HGH)`, with the factor HG and HGH share divided out; E/R and
+/// U/R over the same denominator (`u1 D~_D d2` and `u1 N_D d2`).
+fn hybrid_sensor_loop(
+    d: &Tf,
+    hg: &Tf,
+    hgh: &Tf,
+    sign: f64,
+    output: LoopOutput,
+) -> Result<LoopResult, CoreError> {
     let (nd, dd) = folded(d);
     let (n1, d1) = folded(hg);
     let (n2, d2) = folded(hgh);
     let (u1, u2) = split_common(&d1, &d2);
-    let num = nd.mul(&n1).mul(&u2);
+    let num = match output {
+        LoopOutput::Y => nd.mul(&n1).mul(&u2),
+        LoopOutput::E => u1.mul(&dd).mul(&d2),
+        LoopOutput::U => u1.mul(&nd).mul(&d2),
+    };
     let den = u1.mul(&dd.mul(&d2).sub(&nd.mul(&n2).scale(sign)));
     let open_loop = series(d, hgh)?;
     finish(num, den, hg.timebase(), open_loop, true)
@@ -354,17 +505,18 @@ fn split_common(d1: &Poly, d2: &Poly) -> (Poly, Poly) {
     }
 }
 
-fn continuous_loop(spec: &LoopSpec) -> Result<LoopResult, CoreError> {
-    let parts = [
-        ("plant", Some(&spec.plant)),
-        ("controller", spec.controller.as_ref()),
-        ("sensor", spec.sensor.as_ref()),
-    ];
-    for (name, part) in parts {
-        if let Some(x) = part
-            && x.delay() > 0.0
-            && spec.pade_order.is_none()
-        {
+#[allow(clippy::too_many_arguments)]
+fn continuous_loop(
+    c: &Tf,
+    p: &Tf,
+    h: &Tf,
+    sign: f64,
+    pade_order: Option<usize>,
+    input: LoopInput,
+    output: LoopOutput,
+) -> Result<LoopResult, CoreError> {
+    for (name, x) in [("plant", p), ("controller", c), ("sensor", h)] {
+        if x.delay() > 0.0 && pade_order.is_none() {
             return Err(CoreError::invalid(format!(
                 "the {name} has a delay of {} s inside a continuous loop, which has no rational closed loop; discretize the loop first (a discrete controller, or c2d), or pass pade_order to approximate the delay",
                 x.delay()
@@ -373,24 +525,16 @@ fn continuous_loop(spec: &LoopSpec) -> Result<LoopResult, CoreError> {
             .member("delay"));
         }
     }
-    let order = spec.pade_order.unwrap_or(0);
-    let p = pade_system(&spec.plant, order)?;
-    let one = Tf::gain_only(1.0, Timebase::Continuous)?;
-    let c = match &spec.controller {
-        Some(x) => pade_system(x, order)?,
-        None => one.clone(),
-    };
-    let h = match &spec.sensor {
-        Some(x) => pade_system(x, order)?,
-        None => one,
-    };
-    let ncp = c.num().mul(p.num());
-    let num = ncp.mul(h.den());
-    let den = c
-        .den()
-        .mul(p.den())
-        .mul(h.den())
-        .sub(&ncp.mul(h.num()).scale(spec.sign));
+    let order = pade_order.unwrap_or(0);
+    let p = pade_system(p, order)?;
+    let c = pade_system(c, order)?;
+    let h = pade_system(h, order)?;
+    let (num, den) = loop_algebra(
+        [c.num(), c.den(), p.num(), p.den(), h.num(), h.den()],
+        sign,
+        input,
+        output,
+    );
     let open_loop = series(&series(&c, &p)?, &h)?;
     finish(num, den, Timebase::Continuous, open_loop, false)
 }

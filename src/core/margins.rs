@@ -21,6 +21,7 @@
 //!   `Z = P - (winding of 1 + L(jw))`, the contour indented to the right around poles on the
 //!   imaginary axis. Never from the signs of the margins.
 
+use crate::core::brent::brent;
 use crate::core::budget;
 use crate::core::freqresp::{
     axis_pair, axis_to_w, characteristic_scale, even_to_x, magnitude_crossings, polish, scale_arg,
@@ -28,7 +29,6 @@ use crate::core::freqresp::{
 };
 use crate::core::interconnect::{BOUNDARY_TOL, pole_is_stable};
 use crate::core::roots::{positive_real_roots, roots};
-use crate::core::brent::brent;
 use crate::core::system::{Tf, Timebase};
 use crate::core::{C64, CoreError};
 
@@ -440,7 +440,7 @@ fn rational_closed_loop_stable(l: &Tf) -> Result<bool, CoreError> {
 type Tracker<'a> = dyn FnMut(&dyn Fn(f64) -> C64, f64, f64, usize) + 'a;
 
 /// Nyquist criterion for a continuous strictly proper loop with delay.
-fn nyquist_stable(l: &Tf) -> Result<bool, CoreError> {
+pub(crate) fn nyquist_stable(l: &Tf) -> Result<bool, CoreError> {
     let poles = l.poles()?;
     let on_axis: Vec<C64> = poles
         .iter()

@@ -11,8 +11,10 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod analysis;
+pub mod brent;
 pub mod budget;
 pub mod compare;
+pub mod difference;
 pub mod discretize;
 pub mod error;
 pub mod freqresp;
@@ -21,7 +23,7 @@ pub mod linalg;
 pub mod margins;
 pub mod poly;
 pub mod roots;
-pub mod brent;
+pub mod steady_state;
 pub mod system;
 pub mod timeresp;
 

@@ -17,10 +17,10 @@
 //! not depend on the grid. Discrete events are sample instants. Systems that are not
 //! strictly stable get `stable = false` and every info field `None`.
 
+use crate::core::brent::brent;
 use crate::core::interconnect::pole_is_stable;
 use crate::core::linalg::{self, Mat};
 use crate::core::roots::cluster_roots;
-use crate::core::brent::brent;
 use crate::core::system::convert::realize;
 use crate::core::system::{Tf, Timebase};
 use crate::core::{C64, CoreError};

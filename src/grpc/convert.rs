@@ -173,6 +173,8 @@ impl TryFrom<pb::FeedbackRequest> for FeedbackRequest {
             pade_order: r.pade_order,
             minreal: r.minreal,
             minreal_tolerance: r.minreal_tolerance,
+            input: r.input,
+            output: r.output,
         })
     }
 }
@@ -339,6 +341,12 @@ impl From<AnalyzeResponse> for pb::AnalyzeResponse {
             }),
             impulse_samples: r.impulse_samples.unwrap_or_default(),
             conventions: conventions_pb(r.conventions),
+            difference_equation: r.difference_equation.map(|d| pb::DifferenceEquation {
+                a: d.a,
+                b: d.b,
+                input_delay: d.input_delay,
+                text: d.text,
+            }),
         }
     }
 }
@@ -779,12 +787,15 @@ mod tests {
             pade_order: Some(3),
             minreal: Some(true),
             minreal_tolerance: Some(1e-6),
+            input: Some("w".into()),
+            output: Some("u".into()),
         };
         let from_pb = FeedbackRequest::try_from(pb_req).unwrap();
         let from_json: FeedbackRequest = serde_json::from_value(json!({
             "plant": {"poles": [{"re": -1.0, "im": 2.0}, {"re": -1.0, "im": -2.0}], "gain": 3.0, "delay": 0.25},
             "controller": {"expr": "(1.5*z-1.2)/(z-1)", "ts": 0.1},
-            "sign": -1.0, "hold": "foh", "pade_order": 3, "minreal": true, "minreal_tolerance": 1e-6
+            "sign": -1.0, "hold": "foh", "pade_order": 3, "minreal": true, "minreal_tolerance": 1e-6,
+            "input": "w", "output": "u"
         }))
         .unwrap();
         assert_eq!(from_pb, from_json);

@@ -174,6 +174,8 @@ async fn call_and_compare(
                     pade_order: b["pade_order"].as_u64().map(|n| n as u32),
                     minreal: b["minreal"].as_bool(),
                     minreal_tolerance: b["minreal_tolerance"].as_f64(),
+                    input: string(&b["input"]),
+                    output: string(&b["output"]),
                 })
                 .await
                 .map_err(|s| format!("{s:?}"))?
