@@ -623,6 +623,117 @@ mod tests {
         );
     }
 
+    fn close_coeffs(a: &[f64], b: &[f64], rel: f64) {
+        let s = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert_eq!(a.len(), b.len(), "{a:?} vs {b:?}");
+        for (x, y) in a.iter().zip(b) {
+            assert!((x - y).abs() <= rel * s, "{a:?} vs {b:?}");
+        }
+    }
+
+    #[test]
+    fn six_loop_transfers_of_a_continuous_loop() {
+        // C = 2/(s+3), P = 1/(s+1), H = 4/(s+5), negative feedback:
+        // den = (s+3)(s+1)(s+5) + 8 = s^3 + 9s^2 + 23s + 23
+        let spec = LoopSpec {
+            plant: ctf(&[1.0], &[1.0, 1.0]),
+            controller: Some(ctf(&[2.0], &[1.0, 3.0])),
+            sensor: Some(ctf(&[4.0], &[1.0, 5.0])),
+            sign: -1.0,
+            hold: HoldKind::Zoh,
+            pade_order: None,
+        };
+        let den = [1.0, 9.0, 23.0, 23.0];
+        let cases: [(LoopInput, LoopOutput, Vec<f64>); 6] = [
+            (LoopInput::R, LoopOutput::Y, vec![2.0, 10.0]), // N_C N_P D_H
+            (LoopInput::R, LoopOutput::E, vec![1.0, 9.0, 23.0, 15.0]), // D_C D_P D_H
+            (LoopInput::R, LoopOutput::U, vec![2.0, 12.0, 10.0]), // N_C D_P D_H
+            (LoopInput::W, LoopOutput::Y, vec![1.0, 8.0, 15.0]), // D_C N_P D_H
+            (LoopInput::W, LoopOutput::E, vec![-4.0, -12.0]), // sign D_C N_P N_H
+            (LoopInput::W, LoopOutput::U, vec![-8.0]),      // sign N_C N_P N_H
+        ];
+        for (i, o, num) in cases {
+            let r = loop_transfer(&spec, i, o).unwrap();
+            close_coeffs(r.closed.num().coeffs(), &num, 1e-15);
+            close_coeffs(r.closed.den().coeffs(), &den, 1e-15);
+            assert!(r.stable);
+            // the open loop stays C P H
+            close_coeffs(r.open_loop.num().coeffs(), &[8.0], 1e-15);
+        }
+        // the sensitivity at s = 0: S(0) = 1/(1 + L(0)) = 15/23
+        let s0 = loop_transfer(&spec, LoopInput::R, LoopOutput::E)
+            .unwrap()
+            .closed
+            .dc_gain()
+            .unwrap();
+        assert!((s0 - 15.0 / 23.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn discrete_loop_transfers_fold_delays() {
+        // P = z^-1 0.5/(z-0.5), C = 2 (T = 1): D~_P = z(z-0.5), den = z^2 - 0.5z + 1
+        let d = Timebase::Discrete(SampleTime::new(1.0).unwrap());
+        let p = Tf::new(Poly::constant(0.5), Poly::new(vec![1.0, -0.5]), d, 1.0).unwrap();
+        let c = Tf::new(Poly::constant(2.0), Poly::constant(1.0), d, 0.0).unwrap();
+        let spec = LoopSpec {
+            plant: p,
+            controller: Some(c),
+            sensor: None,
+            sign: -1.0,
+            hold: HoldKind::Zoh,
+            pade_order: None,
+        };
+        let yw = loop_transfer(&spec, LoopInput::W, LoopOutput::Y).unwrap();
+        close_coeffs(yw.closed.num().coeffs(), &[0.5], 1e-15);
+        close_coeffs(yw.closed.den().coeffs(), &[1.0, -0.5, 1.0], 1e-15);
+        assert_eq!(yw.closed.delay(), 0.0);
+        assert!(!yw.stable); // |z|^2 = 1: on the unit circle
+        let er = loop_transfer(&spec, LoopInput::R, LoopOutput::E).unwrap();
+        close_coeffs(er.closed.num().coeffs(), &[1.0, -0.5, 0.0], 1e-15);
+    }
+
+    #[test]
+    fn hybrid_loop_rejects_the_disturbance_input() {
+        let d = Timebase::Discrete(SampleTime::new(1.0).unwrap());
+        let spec = LoopSpec {
+            plant: ctf(&[2.0], &[1.0, 4.0, 0.0]),
+            controller: Some(
+                Tf::new(
+                    Poly::new(vec![1.5, -1.2]),
+                    Poly::new(vec![1.0, -1.0]),
+                    d,
+                    0.0,
+                )
+                .unwrap(),
+            ),
+            sensor: None,
+            sign: -1.0,
+            hold: HoldKind::Zoh,
+            pade_order: None,
+        };
+        let e = loop_transfer(&spec, LoopInput::W, LoopOutput::Y).unwrap_err();
+        assert_eq!(e.arg, Some("input"));
+        assert!(e.message.contains("unsampled"), "{}", e.message);
+        // E/R = (z-1)^2 (z - e^-4) / (z^3 - 1.45238z^2 + 0.754213z - 0.154579) (§7)
+        let er = loop_transfer(&spec, LoopInput::R, LoopOutput::E).unwrap();
+        let a = (-4.0f64).exp();
+        close_coeffs(
+            er.closed.num().coeffs(),
+            &[1.0, -(2.0 + a), 1.0 + 2.0 * a, -a],
+            1e-14,
+        );
+        close_coeffs(
+            er.closed.den().coeffs(),
+            &[
+                1.0,
+                -1.4523814565970965,
+                0.7542130204859699,
+                -0.15457890972218355,
+            ],
+            1e-12,
+        );
+    }
+
     #[test]
     fn minreal_cancels_common_factor() {
         let g = ctf(&[1.0, 3.0], &[1.0, 4.0, 3.0]); // (s+3)/((s+1)(s+3))

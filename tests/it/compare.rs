@@ -404,6 +404,124 @@ fn check_analyze(exp: &Value, resp: &Value, tol: &Value, errors: &mut Vec<String
     }
 }
 
+/// An exact integer (not a boolean, not 2.0).
+fn cmp_int(name: &str, actual: Option<&Value>, expected: &Value, errors: &mut Vec<String>) {
+    let ok = matches!((actual, expected.as_i64()), (Some(Value::Number(a)), Some(e)) if a.as_i64() == Some(e));
+    if !ok {
+        errors.push(format!(
+            "{name}: expected the integer {expected}, got {actual:?}"
+        ));
+    }
+}
+
+/// A coefficient vector: same length, `|a_i - e_i| <= abs + rel max_j |e_j|`.
+fn cmp_coeffs(
+    name: &str,
+    actual: Option<&Value>,
+    expected: &Value,
+    t: Tol,
+    errors: &mut Vec<String>,
+) {
+    let Some(Value::Array(a)) = actual else {
+        errors.push(format!("{name}: expected a list, got {actual:?}"));
+        return;
+    };
+    let e = vec_of(expected);
+    if a.len() != e.len() {
+        errors.push(format!(
+            "{name}: expected {} coefficients, got {}",
+            e.len(),
+            a.len()
+        ));
+        return;
+    }
+    let sc = e.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let lim = t.abs + t.rel * sc;
+    for (i, (x, y)) in a.iter().zip(&e).enumerate() {
+        match num(x) {
+            Some(x) if x.is_finite() && (x - y).abs() <= lim => {}
+            _ => {
+                errors.push(format!("{name}[{i}]: expected {y:e}, got {x}"));
+                return;
+            }
+        }
+    }
+}
+
+fn check_difference_equation(exp: &Value, resp: &Value, tol: &Value, errors: &mut Vec<String>) {
+    let Some(de) = exp.get("difference_equation") else {
+        return;
+    };
+    let Some(got) = resp.get("difference_equation").filter(|g| g.is_object()) else {
+        errors.push(format!(
+            "difference_equation: expected an object, got {:?}",
+            resp.get("difference_equation")
+        ));
+        return;
+    };
+    let t = field_tol(tol, "difference_equation");
+    cmp_coeffs("difference_equation.a", got.get("a"), &de["a"], t, errors);
+    cmp_coeffs("difference_equation.b", got.get("b"), &de["b"], t, errors);
+    cmp_int(
+        "difference_equation.input_delay",
+        got.get("input_delay"),
+        &de["input_delay"],
+        errors,
+    );
+}
+
+/// steady_state: open_loop as a system, type exactly, constants, errors, disturbance.
+fn check_steady_state(exp: &Value, resp: &Value, tol: &Value, errors: &mut Vec<String>) {
+    if let Some(ol) = exp.get("open_loop") {
+        let t = field_tol(tol, "open_loop");
+        let sys_tol = serde_json::json!({"fields": {"system": {"rel": t.rel, "abs": t.abs}}});
+        cmp_system(resp.get("open_loop"), ol, &sys_tol, errors);
+    }
+    if let Some(e) = exp.get("type") {
+        cmp_int("type", resp.get("type"), e, errors);
+    }
+    for k in ["kp", "kv", "ka", "stable"] {
+        if let Some(e) = exp.get(k) {
+            cmp_number(k, resp.get(k), e, field_tol(tol, k), errors);
+        }
+    }
+    for group in ["errors", "disturbance"] {
+        let Some(Value::Object(eg)) = exp.get(group) else {
+            continue;
+        };
+        let Some(got) = resp.get(group).filter(|g| g.is_object()) else {
+            errors.push(format!(
+                "{group}: expected an object, got {:?}",
+                resp.get(group)
+            ));
+            continue;
+        };
+        for (k, v) in eg {
+            let name = format!("{group}.{k}");
+            let has_own = tol.get("fields").and_then(|f| f.get(&name)).is_some();
+            let t = field_tol(tol, if has_own { &name } else { group });
+            cmp_number(&name, got.get(k), v, t, errors);
+        }
+    }
+}
+
+/// A refused request: the code and the field pointer (suffix) must be the expected ones.
+pub fn check_error(case: &Value, code: &str, field: Option<&str>) -> Vec<String> {
+    let want = &case["expect_error"];
+    let mut errors = Vec::new();
+    if let Some(c) = want.get("code").and_then(Value::as_str)
+        && c != code
+    {
+        errors.push(format!("expected error code {c}, got {code}"));
+    }
+    if let Some(f) = want.get("field").and_then(Value::as_str)
+        && !field.is_some_and(|g| g.ends_with(f))
+    {
+        errors.push(format!("expected the error to name {f}, got {field:?}"));
+    }
+    errors
+}
+
 fn check_frequency(exp: &Value, resp: &Value, tol: &Value, errors: &mut Vec<String>) {
     for k in ["frequencies", "magnitude", "magnitude_db", "phase"] {
         if let Some(Value::Array(e)) = exp.get(k) {
@@ -507,6 +625,10 @@ pub fn check_case(case: &Value, resp: &Value) -> Vec<String> {
     let exp = &case["expect"];
     let empty = Value::Object(Default::default());
     let tol = case.get("tol").unwrap_or(&empty);
+    if let Some(want) = case.get("expect_error") {
+        errors.push(format!("expected an error {want}, got a result"));
+        return errors;
+    }
     match op {
         "c2d" | "feedback" => {
             cmp_system(resp.get("system"), &exp["system"], tol, &mut errors);
@@ -584,7 +706,11 @@ pub fn check_case(case: &Value, resp: &Value) -> Vec<String> {
                 }
             }
         }
-        "analyze" => check_analyze(exp, resp, tol, &mut errors),
+        "analyze" => {
+            check_analyze(exp, resp, tol, &mut errors);
+            check_difference_equation(exp, resp, tol, &mut errors);
+        }
+        "steady_state" => check_steady_state(exp, resp, tol, &mut errors),
         "compare" => check_compare(exp, resp, tol, &mut errors),
         "grade" => check_grade(exp, resp, tol, &mut errors),
         "frequency" => check_frequency(exp, resp, tol, &mut errors),

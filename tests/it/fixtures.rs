@@ -7,7 +7,7 @@ use std::process::{Command, Stdio};
 use pulso::api::{Limits, Op, Request, execute};
 use serde_json::Value;
 
-use crate::compare::check_case;
+use crate::compare::{check_case, check_error};
 
 /// Every case of every `.jsonl` file under `tests/fixtures/` (new files are picked up).
 pub fn load_cases() -> Vec<Value> {
@@ -55,15 +55,31 @@ fn every_fixture_through_execute() {
     let mut failures = Vec::new();
     for case in &cases {
         let id = case["id"].as_str().unwrap();
-        let op = Op::from_name(case["op"].as_str().unwrap()).expect("known op");
+        let Some(op) = Op::from_name(case["op"].as_str().unwrap()) else {
+            failures.push(format!("{id}: unknown op {}", case["op"]));
+            continue;
+        };
         let req = match Request::from_value(op, case["request"].clone()) {
             Ok(r) => r,
+            Err(e) if case.get("expect_error").is_some() => {
+                let errs = check_error(case, e.kind.code(), e.field.as_deref());
+                if !errs.is_empty() {
+                    failures.push(format!("{id}:\n  {}", errs.join("\n  ")));
+                }
+                continue;
+            }
             Err(e) => {
                 failures.push(format!("{id}: request rejected: {e:?}"));
                 continue;
             }
         };
         match execute(&req, &limits) {
+            Err(e) if case.get("expect_error").is_some() => {
+                let errs = check_error(case, e.kind.code(), e.field.as_deref());
+                if !errs.is_empty() {
+                    failures.push(format!("{id}:\n  {}", errs.join("\n  ")));
+                }
+            }
             Ok(resp) => {
                 let v = serde_json::to_value(&resp).unwrap();
                 let errs = check_case(case, &v);
@@ -107,6 +123,14 @@ fn every_fixture_through_the_batch_binary() {
     for (case, line) in cases.iter().zip(&lines) {
         let id = case["id"].as_str().unwrap();
         assert_eq!(line["id"], case["id"], "results in input order");
+        if case.get("expect_error").is_some() && line["ok"] == Value::Bool(false) {
+            let e = &line["error"];
+            let errs = check_error(case, e["code"].as_str().unwrap_or(""), e["field"].as_str());
+            if !errs.is_empty() {
+                failures.push(format!("{id}:\n  {}", errs.join("\n  ")));
+            }
+            continue;
+        }
         if line["ok"] != Value::Bool(true) {
             failures.push(format!("{id}: {}", line["error"]));
             continue;

@@ -14,6 +14,8 @@ fn fixture_requests() -> &'static Vec<(String, Value)> {
     REQS.get_or_init(|| {
         crate::fixtures::load_cases()
             .into_iter()
+            // cases of operations this build does not know yet are left out
+            .filter(|c| Op::from_name(c["op"].as_str().unwrap()).is_some())
             .map(|c| (c["op"].as_str().unwrap().to_string(), c["request"].clone()))
             .collect()
     })

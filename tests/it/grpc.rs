@@ -395,7 +395,10 @@ async fn every_rpc_equals_execute_on_every_fixture() {
     let mut seen = std::collections::BTreeSet::new();
     for case in &cases {
         let id = case["id"].as_str().unwrap();
-        let op = Op::from_name(case["op"].as_str().unwrap()).unwrap();
+        let Some(op) = Op::from_name(case["op"].as_str().unwrap()) else {
+            failures.push(format!("{id}: unknown op {}", case["op"]));
+            continue;
+        };
         // cases that expect an error are checked through the error tests
         if Request::from_value(op, case["request"].clone())
             .and_then(|r| execute(&r, &Limits::default()))

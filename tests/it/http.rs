@@ -48,6 +48,21 @@ async fn every_public_fixture_over_http() {
     for case in &cases {
         let op = case["op"].as_str().unwrap();
         let (status, _, body) = post(&c, &base, &format!("/v1/{op}"), &case["request"]).await;
+        if case.get("expect_error").is_some() {
+            let errs = if (400..500).contains(&status) {
+                crate::compare::check_error(
+                    case,
+                    body["code"].as_str().unwrap_or(""),
+                    body["field"].as_str(),
+                )
+            } else {
+                vec![format!("expected a 4xx, got HTTP {status} {body}")]
+            };
+            if !errs.is_empty() {
+                failures.push(format!("{}: {}", case["id"], errs.join("; ")));
+            }
+            continue;
+        }
         if status != 200 {
             failures.push(format!("{}: HTTP {status} {body}", case["id"]));
             continue;
