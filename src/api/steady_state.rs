@@ -119,3 +119,100 @@ pub fn run(req: &SteadyStateRequest, limits: &Limits) -> Result<SteadyStateRespo
         conventions: conventions::steady_state(r.hybrid, &hold_name),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::Value;
+
+    /// `|a - e| <= abs + rel |e|`, null must be null.
+    fn check(name: &str, got: &Value, want: &Value, errs: &mut Vec<String>) {
+        match (got.as_f64(), want.as_f64()) {
+            (Some(g), Some(w)) if (g - w).abs() <= 1e-12 + 1e-9 * w.abs() => {}
+            (None, None) if got.is_null() && want.is_null() => {}
+            _ => errs.push(format!("{name}: got {got}, want {want}")),
+        }
+    }
+
+    #[test]
+    fn public_steady_state_cases() {
+        let text = include_str!("../../tests/fixtures/public.jsonl");
+        let mut n = 0;
+        let mut errs = Vec::new();
+        for line in text.lines().filter(|l| l.contains("\"steady_state\"")) {
+            let case: Value = serde_json::from_str(line).unwrap();
+            if case["op"] != "steady_state" {
+                continue;
+            }
+            n += 1;
+            let id = case["id"].as_str().unwrap();
+            let req: SteadyStateRequest = serde_json::from_value(case["request"].clone()).unwrap();
+            let got = serde_json::to_value(run(&req, &Limits::default()).unwrap()).unwrap();
+            let exp = &case["expect"];
+            assert_eq!(got["type"], exp["type"], "{id}: type");
+            assert_eq!(got["stable"], exp["stable"], "{id}: stable");
+            for k in ["kp", "kv", "ka"] {
+                check(&format!("{id} {k}"), &got[k], &exp[k], &mut errs);
+            }
+            for k in ["step", "ramp", "parabola"] {
+                check(
+                    &format!("{id} errors.{k}"),
+                    &got["errors"][k],
+                    &exp["errors"][k],
+                    &mut errs,
+                );
+            }
+            check(
+                &format!("{id} disturbance.step"),
+                &got["disturbance"]["step"],
+                &exp["disturbance"]["step"],
+                &mut errs,
+            );
+        }
+        assert!(n >= 8, "only {n} steady_state cases");
+        assert!(errs.is_empty(), "{}", errs.join("\n"));
+    }
+
+    #[test]
+    fn bad_fields_are_named() {
+        let body = |v: Value| -> SteadyStateRequest { serde_json::from_value(v).unwrap() };
+        let plant = serde_json::json!({"num": [1.0], "den": [1.0, 1.0]});
+        let e = run(
+            &body(serde_json::json!({"plant": plant, "sign": 2.0})),
+            &Limits::default(),
+        )
+        .unwrap_err();
+        assert_eq!(e.field.as_deref(), Some("/sign"));
+        let e = run(
+            &body(serde_json::json!({"plant": plant, "hold": "cubic"})),
+            &Limits::default(),
+        )
+        .unwrap_err();
+        assert_eq!(e.field.as_deref(), Some("/hold"));
+        // a biproper continuous loop with a delay: no argument-principle stability
+        let biproper = serde_json::json!({"num": [1.0, 1.0], "den": [1.0, 2.0], "delay": 0.1});
+        let e = run(
+            &body(serde_json::json!({"plant": biproper})),
+            &Limits::default(),
+        )
+        .unwrap_err();
+        assert_eq!(e.field.as_deref(), Some("/plant"));
+        assert!(e.message.contains("strictly proper"), "{}", e.message);
+        // a continuous controller before a discrete plant
+        let dplant = serde_json::json!({"num": [1.0], "den": [1.0, -0.5], "ts": 0.1});
+        let e = run(
+            &body(serde_json::json!({"plant": dplant, "controller": plant})),
+            &Limits::default(),
+        )
+        .unwrap_err();
+        assert_eq!(e.field.as_deref(), Some("/controller"));
+        // pade_order is accepted and said to be unused
+        let r = run(
+            &body(serde_json::json!({"plant": {"num": [1.0], "den": [1.0, 1.0], "delay": 0.2}, "pade_order": 3})),
+            &Limits::default(),
+        )
+        .unwrap();
+        assert_eq!(r.warnings[0].code, "pade_order_unused");
+        assert!(r.stable);
+    }
+}
