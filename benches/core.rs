@@ -1,6 +1,7 @@
 //! Criterion benches of the core: c2d with every method (2nd and 8th order), a hybrid
 //! loop, margins (3rd/8th order, with and without delay), step responses with info,
-//! grading (a compare, a whole grade line).
+//! grading (a compare, a whole grade line), steady_state of hybrid loops with a fractional
+//! delay.
 
 use std::hint::black_box;
 
@@ -11,6 +12,7 @@ use pulso::core::discretize::{Method, c2d};
 use pulso::core::interconnect::{LoopSpec, feedback};
 use pulso::core::margins::margins;
 use pulso::core::poly::Poly;
+use pulso::core::steady_state::steady_state;
 use pulso::core::system::convert::zpk_to_tf;
 use pulso::core::system::{SampleTime, Tf, Timebase, Zpk};
 use pulso::core::timeresp::{StepOptions, step};
@@ -236,8 +238,47 @@ fn bench_step_request(c: &mut Criterion) {
     group.finish();
 }
 
+/// steady_state of a hybrid loop with a fractional delay (2/(s(s+4)) e^{-0.35s} behind a
+/// zoh, D = (1.5z-1.2)/(z-1), T = 1 s), without and with a continuous sensor; issue 15's
+/// target is <= 50 us.
+fn bench_steady_state(c: &mut Criterion) {
+    let tb = Timebase::Discrete(SampleTime::new(1.0).unwrap());
+    let ctrl = Tf::new(
+        Poly::new(vec![1.5, -1.2]),
+        Poly::new(vec![1.0, -1.0]),
+        tb,
+        0.0,
+    )
+    .unwrap();
+    let mut group = c.benchmark_group("steady_state");
+    for (name, sensor) in [
+        ("hybrid_zoh_fractional_delay", None),
+        (
+            "hybrid_zoh_fractional_delay_continuous_sensor",
+            Some(tf(&[5.0], &[1.0, 5.0], 0.0)),
+        ),
+    ] {
+        group.bench_function(name, |b| {
+            b.iter_batched(
+                || LoopSpec {
+                    plant: tf(&[2.0], &[1.0, 4.0, 0.0], 0.35),
+                    controller: Some(ctrl.clone()),
+                    sensor: sensor.as_ref().map(|h| h.with_delay(0.0).unwrap()),
+                    sign: -1.0,
+                    hold: HoldKind::Zoh,
+                    pade_order: None,
+                },
+                |spec| steady_state(black_box(&spec)).unwrap(),
+                criterion::BatchSize::SmallInput,
+            )
+        });
+    }
+    group.finish();
+}
+
 criterion_group!(
     benches,
+    bench_steady_state,
     bench_c2d,
     bench_feedback,
     bench_margins,

@@ -1,4 +1,5 @@
-//! `feedback`: the closed loop `Y/R = C P / (1 - sign C P H)`, continuous, discrete or hybrid.
+//! `feedback`: the closed loop `Y/R = C P / (1 - sign C P H)`, continuous, discrete or hybrid,
+//! or another of the six loop transfers (`input` r/w, `output` y/e/u; CONVENTIONS §3).
 
 use serde::{Deserialize, Serialize};
 
@@ -176,6 +177,18 @@ fn transfer_of(
     Ok((input, output))
 }
 
+/// `Y/R`, `E/W`, ...: the transfer's name for `conventions`.
+fn transfer_name(input: LoopInput, output: LoopOutput) -> &'static str {
+    match (input, output) {
+        (LoopInput::R, LoopOutput::Y) => "Y/R",
+        (LoopInput::R, LoopOutput::E) => "E/R",
+        (LoopInput::R, LoopOutput::U) => "U/R",
+        (LoopInput::W, LoopOutput::Y) => "Y/W",
+        (LoopInput::W, LoopOutput::E) => "E/W",
+        (LoopInput::W, LoopOutput::U) => "U/W",
+    }
+}
+
 /// Runs a feedback request.
 pub fn run(req: &FeedbackRequest, limits: &Limits) -> Result<FeedbackResponse, ApiError> {
     let ValidLoop { spec, hold_name } = build_loop(
@@ -220,6 +233,10 @@ pub fn run(req: &FeedbackRequest, limits: &Limits) -> Result<FeedbackResponse, A
         poles: r.poles.iter().map(|&p| Complex::from(p)).collect(),
         stable: r.stable,
         warnings,
-        conventions: conventions::feedback(r.hybrid, &hold_name),
+        conventions: {
+            let mut c = conventions::feedback(r.hybrid, &hold_name);
+            c.insert("loop_transfer".into(), transfer_name(input, output).into());
+            c
+        },
     })
 }
