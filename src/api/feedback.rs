@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::conventions::{self, Conventions};
+use super::operation::{Operation, RequestSummary, order};
 use super::system::{Complex, SystemOut, SystemSpec, build_optional, build_system, system_out};
 use super::{Limits, WarningOut, core_err};
 use crate::core::discretize::hold::HoldKind;
@@ -68,6 +69,50 @@ pub struct FeedbackResponse {
     pub conventions: Conventions,
 }
 
+/// The hold of a hybrid loop when the request names none.
+pub const DEFAULT_HOLD: &str = "zoh";
+
+/// A loop whose parts' orders sum to at most this closes in a few microseconds.
+const LIGHT_MAX_TOTAL_ORDER: usize = 10;
+/// Padé approximants of a delay up to this order keep a loop light.
+const LIGHT_MAX_PADE_ORDER: u32 = 2;
+
+/// The `feedback` operation.
+pub struct Feedback;
+
+impl Operation for Feedback {
+    const NAME: &'static str = "feedback";
+    const SUMMARY: &'static str =
+        "Closed loop Y/R = C P / (1 - sign C P H) or another loop transfer (input r/w, output y/e/u): continuous, discrete or hybrid";
+    type Request = FeedbackRequest;
+    type Response = FeedbackResponse;
+
+    fn run(req: &FeedbackRequest, limits: &Limits) -> Result<FeedbackResponse, ApiError> {
+        run(req, limits)
+    }
+
+    fn is_light(req: &FeedbackRequest) -> bool {
+        loop_is_light(
+            [Some(&req.plant), req.controller.as_ref(), req.sensor.as_ref()],
+            req.pade_order,
+        )
+    }
+
+    fn summary(req: &FeedbackRequest) -> RequestSummary {
+        RequestSummary {
+            method: None,
+            order: order::reported(&req.plant),
+        }
+    }
+}
+
+/// A loop whose parts' orders are small (and whose Padé order, if any, is low).
+pub(crate) fn loop_is_light(parts: [Option<&SystemSpec>; 3], pade_order: Option<u32>) -> bool {
+    let total: Option<usize> = parts.iter().flatten().map(|s| order::upper_bound(s)).sum();
+    total.is_some_and(|n| n <= LIGHT_MAX_TOTAL_ORDER)
+        && pade_order.is_none_or(|p| p <= LIGHT_MAX_PADE_ORDER)
+}
+
 /// A validated loop: the parts, the sign, the hold and its name (for `conventions`).
 pub(crate) struct ValidLoop {
     /// The loop as the core takes it.
@@ -97,7 +142,7 @@ pub(crate) fn build_loop(
             format!("sign must be -1 (negative feedback) or 1 (positive), got {sign}"),
         ));
     }
-    let hold_name = hold.unwrap_or("zoh").trim().to_ascii_lowercase();
+    let hold_name = hold.unwrap_or(DEFAULT_HOLD).trim().to_ascii_lowercase();
     let hold = match hold_name.as_str() {
         "zoh" => HoldKind::Zoh,
         "foh" => HoldKind::Foh,
