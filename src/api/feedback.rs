@@ -82,8 +82,7 @@ pub struct Feedback;
 
 impl Operation for Feedback {
     const NAME: &'static str = "feedback";
-    const SUMMARY: &'static str =
-        "Closed loop Y/R = C P / (1 - sign C P H) or another loop transfer (input r/w, output y/e/u): continuous, discrete or hybrid";
+    const SUMMARY: &'static str = "Closed loop Y/R = C P / (1 - sign C P H) or another loop transfer (input r/w, output y/e/u): continuous, discrete or hybrid";
     type Request = FeedbackRequest;
     type Response = FeedbackResponse;
 
@@ -93,7 +92,11 @@ impl Operation for Feedback {
 
     fn is_light(req: &FeedbackRequest) -> bool {
         loop_is_light(
-            [Some(&req.plant), req.controller.as_ref(), req.sensor.as_ref()],
+            [
+                Some(&req.plant),
+                req.controller.as_ref(),
+                req.sensor.as_ref(),
+            ],
             req.pade_order,
         )
     }

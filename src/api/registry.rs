@@ -22,6 +22,7 @@ macro_rules! for_each_operation {
             Step step StepRequest StepResponse,
             Analyze analyze AnalyzeRequest AnalyzeResponse,
             Frequency frequency FrequencyRequest FrequencyResponse,
+            SteadyState steady_state SteadyStateRequest SteadyStateResponse,
             Compare compare CompareRequest CompareResponse,
             Grade grade GradeRequest GradeResponse,
         }

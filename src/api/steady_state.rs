@@ -1,10 +1,11 @@
 //! `steady_state`: type, error constants, steady-state errors and the effect of a step
-//! disturbance of a loop (CONVENTIONS §5c). The body is the loop of `feedback`.
+//! disturbance of a loop (docs/CONVENTIONS.md §5c). The body is the loop of `feedback`.
 
 use serde::{Deserialize, Serialize};
 
 use super::conventions::{self, Conventions};
-use super::feedback::{ValidLoop, build_loop};
+use super::feedback::{ValidLoop, build_loop, loop_is_light};
+use super::operation::{Operation, RequestSummary, order};
 use super::system::{SystemOut, SystemSpec, system_out};
 use super::{Limits, WarningOut, core_err};
 use crate::core::steady_state::steady_state;
@@ -77,6 +78,40 @@ pub struct SteadyStateResponse {
     /// Conventions applied.
     #[schema(value_type = std::collections::BTreeMap<String, String>)]
     pub conventions: Conventions,
+}
+
+/// The `steady_state` operation.
+pub struct SteadyState;
+
+impl Operation for SteadyState {
+    const NAME: &'static str = "steady_state";
+    const SUMMARY: &'static str = "Type, error constants, steady-state errors to step/ramp/parabola and the step-disturbance effect of a loop, exact";
+    type Request = SteadyStateRequest;
+    type Response = SteadyStateResponse;
+
+    fn run(req: &SteadyStateRequest, limits: &Limits) -> Result<SteadyStateResponse, ApiError> {
+        run(req, limits)
+    }
+
+    /// Small loops, except a continuous loop with a delay (its stability needs the
+    /// argument principle's search).
+    fn is_light(req: &SteadyStateRequest) -> bool {
+        let parts = [
+            Some(&req.plant),
+            req.controller.as_ref(),
+            req.sensor.as_ref(),
+        ];
+        let continuous = parts.iter().flatten().all(|s| s.ts.is_none());
+        let delayed = parts.iter().flatten().any(|s| order::continuous_delayed(s));
+        loop_is_light(parts, None) && !(continuous && delayed)
+    }
+
+    fn summary(req: &SteadyStateRequest) -> RequestSummary {
+        RequestSummary {
+            method: None,
+            order: order::reported(&req.plant),
+        }
+    }
 }
 
 /// Runs a steady_state request.

@@ -33,6 +33,9 @@ use crate::api::feedback::{FeedbackRequest, FeedbackResponse};
 use crate::api::frequency::{FrequencyRequest, FrequencyResponse};
 use crate::api::grade::{FieldGrade, GradeRequest, GradeResponse, GradeTolerance};
 use crate::api::margins::{GainMarginOut, MarginOut, MarginsRequest, MarginsResponse};
+use crate::api::steady_state::{
+    DisturbanceOut, ErrorsOut, SteadyStateRequest, SteadyStateResponse,
+};
 use crate::api::step::{StepInfoOut, StepRequest, StepResponse};
 use crate::api::system::{Complex, ScalarOrRows, SystemOut, SystemSpec, VecOrRows};
 use crate::api::{Request, Response, WarningOut};
@@ -185,6 +188,49 @@ impl From<FeedbackResponse> for pb::FeedbackResponse {
             system: Some(r.system.into()),
             open_loop: Some(r.open_loop.into()),
             poles: complexes(r.poles),
+            stable: r.stable,
+            warnings: warnings(r.warnings),
+            conventions: conventions_pb(r.conventions),
+        }
+    }
+}
+
+impl TryFrom<pb::SteadyStateRequest> for SteadyStateRequest {
+    type Error = ApiError;
+    fn try_from(r: pb::SteadyStateRequest) -> Result<Self, ApiError> {
+        Ok(SteadyStateRequest {
+            plant: required_system(r.plant, "/plant", "plant")?,
+            controller: r.controller.map(SystemSpec::from),
+            sensor: r.sensor.map(SystemSpec::from),
+            sign: r.sign,
+            hold: r.hold,
+            pade_order: r.pade_order,
+        })
+    }
+}
+
+impl From<SteadyStateResponse> for pb::SteadyStateResponse {
+    fn from(r: SteadyStateResponse) -> Self {
+        let ErrorsOut {
+            step,
+            ramp,
+            parabola,
+        } = r.errors;
+        let DisturbanceOut { step: d_step } = r.disturbance;
+        pb::SteadyStateResponse {
+            open_loop: Some(r.open_loop.into()),
+            r#type: r.system_type,
+            kp: finite(r.kp),
+            kv: finite(r.kv),
+            ka: finite(r.ka),
+            errors: Some(pb::SteadyStateErrors {
+                step: finite(step),
+                ramp: finite(ramp),
+                parabola: finite(parabola),
+            }),
+            disturbance: Some(pb::SteadyStateDisturbance {
+                step: finite(d_step),
+            }),
             stable: r.stable,
             warnings: warnings(r.warnings),
             conventions: conventions_pb(r.conventions),

@@ -243,6 +243,23 @@ async fn call_and_compare(
                 .then_some(())
                 .ok_or_else(mismatch)
         }
+        (Op::SteadyState, Response::SteadyState(e)) => {
+            let got = client
+                .steady_state(pb::SteadyStateRequest {
+                    plant: system(&b["plant"]),
+                    controller: system(&b["controller"]),
+                    sensor: system(&b["sensor"]),
+                    sign: b["sign"].as_f64(),
+                    hold: string(&b["hold"]),
+                    pade_order: b["pade_order"].as_u64().map(|n| n as u32),
+                })
+                .await
+                .map_err(|s| format!("{s:?}"))?
+                .into_inner();
+            (got == pb::SteadyStateResponse::from(e))
+                .then_some(())
+                .ok_or_else(mismatch)
+        }
         (Op::Compare, Response::Compare(e)) => {
             let tolerance = b.get("tolerance").map(|t| pb::Tolerance {
                 rel: t["rel"].as_f64(),

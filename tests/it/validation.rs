@@ -194,6 +194,43 @@ fn bad_options_name_their_field() {
         "/hold",
         "zoh, foh",
     );
+    rejects(
+        Op::Feedback,
+        json!({"plant": sys, "input": "d"}),
+        "/input",
+        "accepted: r",
+    );
+    rejects(
+        Op::Feedback,
+        json!({"plant": sys, "output": "v"}),
+        "/output",
+        "accepted: y",
+    );
+    // a disturbance input in a hybrid loop has no pulse transfer function
+    rejects(
+        Op::Feedback,
+        json!({"plant": sys, "controller": {"num": [2.0], "den": [1.0, -1.0], "ts": 0.1}, "input": "w"}),
+        "/input",
+        "unsampled",
+    );
+    rejects(
+        Op::SteadyState,
+        json!({"plant": sys, "sign": 0.5}),
+        "/sign",
+        "-1",
+    );
+    rejects(
+        Op::SteadyState,
+        json!({"plant": sys, "hold": "toh"}),
+        "/hold",
+        "zoh, foh",
+    );
+    rejects(
+        Op::SteadyState,
+        json!({"plant": {"num": [1.0, 2.0], "den": [1.0, 1.0], "delay": 0.3}}),
+        "/plant",
+        "strictly proper",
+    );
     let delayed = json!({"num": [1.0], "den": [1.0, 1.0], "delay": 0.3});
     rejects(
         Op::Feedback,
