@@ -55,7 +55,7 @@ pub struct PartialFractionsOut {
     pub direct: Vec<f64>,
 }
 
-/// The difference equation of a discrete system (CONVENTIONS §4b):
+/// The difference equation of a discrete system (docs/CONVENTIONS.md §4b):
 /// `y[k] = -sum_{i>=1} a_i y[k-i] + sum_j b_j u[k-input_delay-j]`.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 pub struct DifferenceEquationOut {

@@ -1,5 +1,5 @@
 //! `feedback`: the closed loop `Y/R = C P / (1 - sign C P H)`, continuous, discrete or hybrid,
-//! or another of the six loop transfers (`input` r/w, `output` y/e/u; CONVENTIONS §3).
+//! or another of the six loop transfers (`input` r/w, `output` y/e/u; docs/CONVENTIONS.md §3).
 
 use serde::{Deserialize, Serialize};
 
@@ -42,11 +42,11 @@ pub struct FeedbackRequest {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub minreal_tolerance: Option<f64>,
     /// Where the loop transfer is entered: `r` (default, the reference) or `w` (a
-    /// disturbance at the plant input; not in a hybrid loop). CONVENTIONS §3.
+    /// disturbance at the plant input; not in a hybrid loop). docs/CONVENTIONS.md §3.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub input: Option<String>,
     /// Which signal it ends at: `y` (default, the output), `e` (the comparator output) or
-    /// `u` (the controller output). CONVENTIONS §3.
+    /// `u` (the controller output). docs/CONVENTIONS.md §3.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub output: Option<String>,
 }

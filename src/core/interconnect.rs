@@ -188,7 +188,7 @@ pub struct LoopSpec {
     pub pade_order: Option<usize>,
 }
 
-/// Where a loop transfer is entered (CONVENTIONS §3 "Loop transfers").
+/// Where a loop transfer is entered (docs/CONVENTIONS.md §3 "Loop transfers").
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum LoopInput {
     /// The reference r at the comparator.
@@ -198,7 +198,7 @@ pub enum LoopInput {
     W,
 }
 
-/// Which signal a loop transfer ends at (CONVENTIONS §3 "Loop transfers").
+/// Which signal a loop transfer ends at (docs/CONVENTIONS.md §3 "Loop transfers").
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum LoopOutput {
     /// The plant output y.
@@ -276,7 +276,7 @@ pub fn feedback(spec: &LoopSpec) -> Result<LoopResult, CoreError> {
     loop_transfer(spec, LoopInput::R, LoopOutput::Y)
 }
 
-/// One of the six loop transfers of CONVENTIONS §3: with `S = 1/(1 - sign C P H)`,
+/// One of the six loop transfers of docs/CONVENTIONS.md §3: with `S = 1/(1 - sign C P H)`,
 /// Y/R = C P S, E/R = S, U/R = C S, Y/W = P S, E/W = sign H P S, U/W = sign C H P S, each
 /// one fraction over Y/R's denominator `den = D~_C D~_P D~_H - sign N_C N_P N_H` (delays
 /// folded, no cancellation), numerators `N_C N_P D~_H`, `D~_C D~_P D~_H`, `N_C D~_P D~_H`,
@@ -412,7 +412,7 @@ pub fn close_parts(
     }
 }
 
-/// The numerator and the common denominator of one loop transfer (CONVENTIONS §3) from
+/// The numerator and the common denominator of one loop transfer (docs/CONVENTIONS.md §3) from
 /// `[N_C, D~_C, N_P, D~_P, N_H, D~_H]`.
 fn loop_algebra(
     [nc, dc, np, dp, nh, dh]: [&Poly; 6],

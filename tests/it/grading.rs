@@ -493,7 +493,8 @@ fn every_fixture_expectation_scores_one_and_a_perturbed_field_is_named() {
         .map(|o| o.name())
         .collect();
     for case in load_cases() {
-        if !gradable.contains(&case["op"].as_str().unwrap()) {
+        // a case expecting an error has no answer to grade
+        if !gradable.contains(&case["op"].as_str().unwrap()) || case.get("expect_error").is_some() {
             continue;
         }
         let id = case["id"].as_str().unwrap().to_string();
