@@ -251,6 +251,22 @@ fn bench_steady_state(c: &mut Criterion) {
     )
     .unwrap();
     let mut group = c.benchmark_group("steady_state");
+    // the closed loop of the same loop: the hold equivalent and the closed-loop roots that
+    // steady_state also computes
+    group.bench_function("baseline_feedback_of_the_same_loop", |b| {
+        b.iter_batched(
+            || LoopSpec {
+                plant: tf(&[2.0], &[1.0, 4.0, 0.0], 0.35),
+                controller: Some(ctrl.clone()),
+                sensor: None,
+                sign: -1.0,
+                hold: HoldKind::Zoh,
+                pade_order: None,
+            },
+            |spec| feedback(black_box(&spec)).unwrap(),
+            criterion::BatchSize::SmallInput,
+        )
+    });
     for (name, sensor) in [
         ("hybrid_zoh_fractional_delay", None),
         (
