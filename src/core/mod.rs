@@ -23,6 +23,7 @@ pub mod linalg;
 pub mod margins;
 pub mod poly;
 pub mod roots;
+pub mod simulate;
 pub mod steady_state;
 pub mod system;
 pub mod timeresp;

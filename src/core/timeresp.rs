@@ -3,9 +3,9 @@
 //! Continuous systems are simulated exactly at the output instants: with a balanced
 //! realisation `(A, b, c, d)` the state under a held input obeys
 //! `x(t + h) = e^{Ah} x(t) + F1(h) u`, `F1(h) = int_0^h e^{As} ds b`, from one exponential of
-//! `[[A, b], [0, 0]] h` (exact for piecewise-constant inputs); monomial inputs `t^i/i!`
-//! (step, ramp, ...) use the augmented chain of integrators, which is exact too. Discrete
-//! systems run their difference equation at multiples of T. A delay shifts the response
+//! `[[A, b], [0, 0]] h` (exact for piecewise-constant inputs). Discrete systems run their
+//! difference equation at multiples of T ([`discrete_response_from`], also from past
+//! outputs). Other inputs and initial conditions: [`crate::core::simulate`]. A delay shifts the response
 //! exactly: `y(t) = 0` for `t < tau` and `y(t) = y_0(t - tau)` after, right-continuous at
 //! `tau` (`y(tau) = amplitude D`); continuous fractional delays are exact.
 //!
@@ -14,11 +14,15 @@
 //! grid instant: the grid brackets it, then Brent's method runs on the Taylor polynomial
 //! of `y` around the bracket's left end (`y^(j) = c A^(j-1)(A x + b u)`; the interval is
 //! split so that `|A| h <= 1`, where 30 terms reach double precision), so the answer does
-//! not depend on the grid. Discrete events are sample instants. Systems that are not
-//! strictly stable get `stable = false` and every info field `None`.
+//! not depend on the grid. The bracketing grid is the output grid when that is fine
+//! enough, else an internal one of the automatic step over the same horizon
+//! ([`event_grid`]): a coarse `n_points` changes the samples returned, never the peak,
+//! rise or settling figures. The jump of a biproper system at `tau` (`y(tau) = amplitude
+//! D`) is a value of y like any other: it can be the peak, `t_hi` (when it lands beyond
+//! `y_hi`) and the settling extremes. Discrete events are sample instants. Systems that
+//! are not strictly stable get `stable = false` and every info field `None`.
 
 use crate::core::brent::brent;
-use crate::core::interconnect::pole_is_stable;
 use crate::core::linalg::{self, Mat};
 use crate::core::roots::cluster_roots;
 use crate::core::system::convert::realize;
@@ -96,8 +100,8 @@ pub struct StepResponse {
 
 /// Every pole strictly stable (marginal poles count as not stable).
 pub fn strictly_stable(g: &Tf) -> Result<bool, CoreError> {
-    let d = g.timebase().is_discrete();
-    Ok(g.poles()?.into_iter().all(|p| pole_is_stable(p, d)))
+    let tb = g.timebase();
+    Ok(g.poles()?.into_iter().all(|p| tb.is_stable(p)))
 }
 
 /// Equivalent continuous poles: `p` or `ln(z)/T` (z = 0 is skipped).
@@ -198,7 +202,7 @@ fn envelope_t_final(g: &Tf, tol: f64) -> Option<f64> {
     let target = 0.25 * tol * yf.abs();
     let tb = g.timebase();
     // Y = G / s  (continuous) or Y(z)/z = G(z)/(z - 1) (discrete): one more pole at the DC point
-    let x0 = crate::core::system::dc_point(tb);
+    let x0 = tb.dc_point();
     let y = Tf::new(
         g.num().clone(),
         g.den().mul(&crate::core::poly::Poly::new(vec![1.0, -x0])),
@@ -335,6 +339,50 @@ pub fn step_grid(g: &Tf, o: &StepOptions) -> Result<(f64, f64, usize), CoreError
     }
 }
 
+/// The grid on which the events of a continuous step (extrema, level and band crossings)
+/// are bracketed, when the output grid is too coarse for the response: coarser than 200
+/// intervals over the horizon or than 10 points per period of the fastest lightly damped
+/// oscillation ([`resolves_events`]). The events are then bracketed on the automatic grid
+/// of [`auto_dt`] over the same horizon `[0, t_last]` (about 1000 intervals, 25 per
+/// period), so the step information is that of the exact response whatever `n_points` or
+/// `dt` the caller chose (docs/CONVENTIONS.md §5: exact event times, not grid points).
+/// `None` when the output grid itself is fine enough (the default grid always is).
+fn event_grid(
+    g: &Tf,
+    run: &Run,
+    dt: f64,
+    o: &StepOptions,
+) -> Result<Option<(Vec<f64>, f64)>, CoreError> {
+    let t_last = run.t[run.t.len() - 1];
+    if t_last <= 0.0 || resolves_events(g, t_last, dt)? {
+        return Ok(None);
+    }
+    let target = auto_dt(g, t_last, o.max_points)?;
+    if dt <= target {
+        return Ok(None);
+    }
+    let m = ((t_last / target).ceil() as usize).clamp(1, o.max_points.max(2) - 1);
+    let h = t_last / m as f64;
+    let te = (0..=m)
+        .map(|k| if k == m { t_last } else { k as f64 * h })
+        .collect();
+    Ok(Some((te, h)))
+}
+
+/// A grid step `dt` fine enough to bracket every extremum of the step response over
+/// `[0, t_last]`: at most `t_last / 200`, and at most a tenth of the period `2 pi / |Im p|`
+/// of every oscillating pole with `|Re p| < 5 |Im p|` (y' then changes sign at most once
+/// between grid points).
+fn resolves_events(g: &Tf, t_last: f64, dt: f64) -> Result<bool, CoreError> {
+    let mut need = t_last / 200.0;
+    for p in s_poles(g)? {
+        if p.im.abs() > 0.0 && p.re.abs() < 5.0 * p.im.abs() {
+            need = need.min(std::f64::consts::TAU / (10.0 * p.im.abs()));
+        }
+    }
+    Ok(dt <= need * (1.0 + 1e-9))
+}
+
 fn too_many(n: f64, max: usize) -> CoreError {
     CoreError::invalid(format!(
         "the time grid would have {n} points, above the limit of {max}; use a larger dt, fewer n_points or a shorter t_final"
@@ -373,7 +421,12 @@ pub fn step(g: &Tf, o: &StepOptions) -> Result<StepResponse, CoreError> {
             let t: Vec<f64> = (0..count).map(|k| k as f64 * dt).collect();
             let run = sim.run(t, dt)?;
             let info = if stable {
-                continuous_info(&sim, &run, y_final.unwrap_or(0.0), o)?
+                let yf = y_final.unwrap_or(0.0);
+                match event_grid(g, &run, dt, o)? {
+                    // the output grid is as fine as the events need
+                    None => continuous_info(&sim, &run, yf, o)?,
+                    Some((te, h)) => continuous_info(&sim, &sim.run(te, h)?, yf, o)?,
+                }
             } else {
                 StepInfo::default()
             };
@@ -394,27 +447,90 @@ pub fn step(g: &Tf, o: &StepOptions) -> Result<StepResponse, CoreError> {
 
 /// The response of a discrete system to the input sequence `u` (u_k at k T), by its
 /// difference equation `y_k = sum b_i u_{k-i-lag} - sum a_i y_{k-i}` (den monic), delay
-/// included.
+/// included, on the system's own coefficients.
+///
+/// The recursion runs in double-double arithmetic: each `y_k` is kept as an unevaluated sum
+/// `hi + lo`, every product `c x` is split exactly (`fma`) and the sum is compensated
+/// (Knuth's TwoSum), so the samples are those of the exact recursion rounded once, to
+/// within ~1e-30 relative times the recursion's growth. On clustered poles near z = 1
+/// (a servo sampled fast, where `sum a_i` is 1e-7) the plain double recursion loses
+/// digits that this keeps: the result is never less accurate than the direct form.
 pub fn discrete_response(g: &Tf, u: &[f64]) -> Vec<f64> {
+    discrete_response_from(g, u, &[])
+}
+
+/// As [`discrete_response`], run from the past outputs `past = [y_-1, y_-2, ...]` (missing
+/// ones 0, past inputs 0): the difference equation of docs/CONVENTIONS.md §4b,
+/// `y[k] = -sum_{i>=1} a_i y[k-i] + sum_j b_j u[k - input_delay - j]` with
+/// `input_delay = N + n - m`, in the same double-double arithmetic. With no past outputs
+/// the operations are those of a start from rest, bit for bit.
+pub fn discrete_response_from(g: &Tf, u: &[f64], past: &[f64]) -> Vec<f64> {
     let den = g.den().coeffs();
     let num = g.num().coeffs();
     let n = den.len() - 1;
     let lag = g.delay_samples() + (n + 1 - num.len().min(n + 1));
-    let mut y = vec![0.0; u.len()];
+    let past = &past[..past.len().min(n)];
+    let mut hi = vec![0.0; u.len()];
+    let mut lo = vec![0.0; u.len()];
     for k in 0..u.len() {
-        let mut acc = 0.0;
+        let mut acc = Dd::ZERO;
         for (i, &b) in num.iter().enumerate() {
             let j = k as i64 - (lag + i) as i64;
             if j >= 0 {
-                acc += b * u[j as usize];
+                acc.add_product(b, u[j as usize], 0.0);
             }
         }
         for i in 1..=n.min(k) {
-            acc -= den[i] * y[k - i];
+            acc.add_product(-den[i], hi[k - i], lo[k - i]);
         }
-        y[k] = acc;
+        // y[k - i] for i > k is the past output y[-(i - k)] = past[i - k - 1]
+        for i in k + 1..=(k + past.len()).min(n) {
+            acc.add_product(-den[i], past[i - k - 1], 0.0);
+        }
+        (hi[k], lo[k]) = acc.normalized();
     }
-    y
+    hi
+}
+
+/// A compensated accumulator: the running sum `s + c` of products `a (x + x_lo)`, each
+/// `a x` split exactly into `p + e` by a fused multiply-add and `s + p` by TwoSum
+/// (Ogita, Rump & Oishi, "Accurate sum and dot product", SIAM J. Sci. Comput. 26(6), 2005).
+#[derive(Clone, Copy, Debug)]
+struct Dd {
+    s: f64,
+    c: f64,
+}
+
+impl Dd {
+    const ZERO: Dd = Dd { s: 0.0, c: 0.0 };
+
+    /// Adds `a (x + x_lo)`: `a x` exactly, `a x_lo` to first order.
+    #[inline]
+    fn add_product(&mut self, a: f64, x: f64, x_lo: f64) {
+        let p = a * x;
+        let e = a.mul_add(x, -p);
+        // TwoSum: s + p = t + r exactly
+        let t = self.s + p;
+        let z = t - self.s;
+        let r = (self.s - (t - z)) + (p - z);
+        self.s = t;
+        // near overflow the error terms are not finite: keep the plain sum then
+        let extra = r + e + a * x_lo;
+        if extra.is_finite() {
+            self.c += extra;
+        }
+    }
+
+    /// `(hi, lo)` with `hi = fl(s + c)` and `lo` the rest (FastTwoSum).
+    #[inline]
+    fn normalized(self) -> (f64, f64) {
+        let hi = self.s + self.c;
+        if !hi.is_finite() {
+            return (hi, 0.0);
+        }
+        let lo = self.c - (hi - self.s);
+        (hi, if lo.is_finite() { lo } else { 0.0 })
+    }
 }
 
 fn discrete_info(y: &[f64], ts: f64, yf: f64, o: &StepOptions) -> StepInfo {
@@ -439,8 +555,9 @@ fn discrete_info(y: &[f64], ts: f64, yf: f64, o: &StepOptions) -> StepInfo {
     let beta = o.settling_tolerance * yf.abs();
     let maxs = y.iter().map(|v| sgn * v).fold(f64::NEG_INFINITY, f64::max);
     let mins = y.iter().map(|v| sgn * v).fold(f64::INFINITY, f64::min);
-    info.overshoot = Some((100.0 * (maxs - yf.abs()) / yf.abs()).max(0.0));
-    info.undershoot = Some((-100.0 * mins / yf.abs()).max(0.0));
+    // (+ 0.0: no -0.0 when y never goes below 0)
+    info.overshoot = Some((100.0 * (maxs - yf.abs()) / yf.abs()).max(0.0) + 0.0);
+    info.undershoot = Some((-100.0 * mins / yf.abs()).max(0.0) + 0.0);
     if let Some(ihi) = y.iter().position(|v| sgn * (v - yh) >= 0.0) {
         let ilo = y[..ihi].iter().rposition(|v| sgn * (v - yl) < 0.0);
         let start = ilo.map(|i| (i + 1) as f64 * ts).unwrap_or(0.0);
@@ -1002,23 +1119,25 @@ fn continuous_info(
     if yf == 0.0 {
         return Ok(info);
     }
-    info.overshoot = Some((100.0 * (maxs - yf.abs()) / yf.abs()).max(0.0));
-    info.undershoot = Some((-100.0 * mins / yf.abs()).max(0.0));
+    // (+ 0.0: no -0.0 when y never goes below 0)
+    info.overshoot = Some((100.0 * (maxs - yf.abs()) / yf.abs()).max(0.0) + 0.0);
+    info.undershoot = Some((-100.0 * mins / yf.abs()).max(0.0) + 0.0);
     let yl = o.rise_limits.0 * yf;
     let yh = o.rise_limits.1 * yf;
     let beta = o.settling_tolerance * yf.abs();
     let g_hi = move |v: f64| sgn * (v - yh);
     let g_lo = move |v: f64| sgn * (v - yl);
-    // t_hi: first t with sgn (y - yh) >= 0
+    // t_hi: first t with sgn (y - yh) >= 0, and y there: the jump y(tau) = amplitude D
+    // when it lands beyond yh, else yh itself (a continuous crossing)
     let hi = if g_hi(segs[0].ya) >= 0.0 {
-        Some((segs[0].a, 0))
+        Some((segs[0].a, 0, segs[0].ya))
     } else {
         match segs.iter().position(|s| g_hi(s.yb) >= 0.0) {
-            Some(i) => Some((sg.root(segs[i], g_hi)?, i)),
+            Some(i) => Some((sg.root(segs[i], g_hi)?, i, yh)),
             None => None,
         }
     };
-    if let Some((thi, ihi)) = hi {
+    if let Some((thi, ihi, y_thi)) = hi {
         // t_lo: the last rise through yl before t_hi (tau when above it from tau on)
         let mut t_lo = sim.tau;
         for i in (0..=ihi).rev() {
@@ -1033,9 +1152,11 @@ fn continuous_info(
             }
         }
         info.rise_time = Some(thi - t_lo);
-        let (mut lo, mut hi) = (yh, yh);
+        // min / max of y over [t_hi, t_final], y(t_hi) included (segments are monotone:
+        // their ends are the candidates)
+        let (mut lo, mut hi) = (y_thi, y_thi);
         for (t, y) in points() {
-            if t > thi {
+            if t >= thi {
                 if y < lo {
                     lo = y;
                 }
@@ -1067,168 +1188,6 @@ fn continuous_info(
     };
     info.settling_time = Some(settle.min(run.t[last]));
     Ok(info)
-}
-
-// ------------------------------------------------------------------------------------
-// other inputs
-// ------------------------------------------------------------------------------------
-
-/// An input signal for [`simulate`].
-#[derive(Clone, Copy, Debug)]
-pub enum Input<'a> {
-    /// Unit impulse (continuous: `y = c e^{At} b`, the direct term's impulse omitted;
-    /// discrete: the unit pulse at k = 0).
-    Impulse,
-    /// The monomial reference `r_i(t) = t^i / i!` (0 = step, 1 = ramp, 2 = parabola, ...).
-    Monomial(u32),
-    /// Samples `u_k` at the grid instants, held constant in between (continuous) or used
-    /// as the input sequence (discrete).
-    Samples(&'a [f64]),
-}
-
-/// The response to `input` at `t_k = k dt` (continuous) or `k T` (discrete), k < `count`,
-/// exact at the instants (module documentation). Delays included.
-pub fn simulate(g: &Tf, input: Input, dt: f64, count: usize) -> Result<Vec<f64>, CoreError> {
-    if !g.is_proper() {
-        return Err(CoreError::invalid(
-            "the system is improper; its response contains impulses",
-        ));
-    }
-    if let Input::Samples(u) = input
-        && u.len() != count
-    {
-        return Err(CoreError::invalid(format!(
-            "{} input samples for {count} instants",
-            u.len()
-        )));
-    }
-    match g.timebase() {
-        Timebase::Discrete(ts) => {
-            let t = ts.get();
-            let u: Vec<f64> = match input {
-                Input::Impulse => (0..count).map(|k| if k == 0 { 1.0 } else { 0.0 }).collect(),
-                Input::Monomial(i) => (0..count).map(|k| monomial(k as f64 * t, i)).collect(),
-                Input::Samples(u) => u.to_vec(),
-            };
-            Ok(discrete_response(g, &u))
-        }
-        Timebase::Continuous => continuous_simulate(g, input, dt, count),
-    }
-}
-
-fn monomial(t: f64, i: u32) -> f64 {
-    (1..=i).fold(1.0, |acc, j| acc * t / j as f64)
-}
-
-fn continuous_simulate(g: &Tf, input: Input, dt: f64, count: usize) -> Result<Vec<f64>, CoreError> {
-    let ss = realize(&g.without_delay())?;
-    let n = ss.order();
-    let tau = g.delay();
-    let mut y = vec![0.0; count];
-    match input {
-        Input::Impulse | Input::Monomial(_) => {
-            // augmented chain: z = [x; w_i .. w_0], x' = A x + b w_i, w_j' = w_{j-1}, w_0' = 0
-            let i = match input {
-                Input::Monomial(i) => i as usize + 1,
-                _ => 0,
-            };
-            let m = n + i;
-            let mut big = Mat::zeros(m, m);
-            for r in 0..n {
-                for c in 0..n {
-                    big[(r, c)] = ss.a[(r, c)];
-                }
-                if i > 0 {
-                    big[(r, n)] = ss.b[r];
-                }
-            }
-            for j in 0..i.saturating_sub(1) {
-                big[(n + j, n + j + 1)] = 1.0;
-            }
-            let mut z0 = vec![0.0; m];
-            if i == 0 {
-                z0[..n].copy_from_slice(ss.b.as_slice());
-            } else {
-                z0[m - 1] = 1.0;
-            }
-            let out = |z: &[f64]| -> f64 {
-                let mut v: f64 = (0..n).map(|r| ss.c[r] * z[r]).sum();
-                if i > 0 {
-                    v += ss.d * z[n];
-                }
-                v
-            };
-            let expm_at = |h: f64| {
-                linalg::expm(&(&big * h))
-                    .map_err(|_| CoreError::not_computable("e^{A dt} overflows"))
-            };
-            let k0 = (0..count)
-                .find(|&k| k as f64 * dt >= tau - 1e-9 * dt)
-                .unwrap_or(count);
-            if k0 < count {
-                let s0 = (k0 as f64 * dt - tau).max(0.0);
-                let e0 = expm_at(s0)?;
-                let step = expm_at(dt)?;
-                let mut z = nalgebra::DVector::from_vec(z0);
-                z = &e0 * z;
-                for (k, yk) in y.iter_mut().enumerate().skip(k0) {
-                    *yk = out(z.as_slice());
-                    if k + 1 < count {
-                        z = &step * z;
-                    }
-                }
-            }
-        }
-        Input::Samples(u) => {
-            // delay tau = N dt + theta: on [t_k, t_k+theta) the held input is u_{k-N-1}, then u_{k-N}
-            let split = crate::core::discretize::split_delay(tau, dt);
-            let aug = |h: f64| -> Result<(Mat, nalgebra::DVector<f64>), CoreError> {
-                let mut mm = Mat::zeros(n + 1, n + 1);
-                for r in 0..n {
-                    for c in 0..n {
-                        mm[(r, c)] = ss.a[(r, c)] * h;
-                    }
-                    mm[(r, n)] = ss.b[r] * h;
-                }
-                let e = linalg::expm(&mm)
-                    .map_err(|_| CoreError::not_computable("e^{A dt} overflows"))?;
-                Ok((
-                    e.view((0, 0), (n, n)).into_owned(),
-                    e.view((0, n), (n, 1)).column(0).into_owned(),
-                ))
-            };
-            let theta = split.theta;
-            let (e1, g1) = aug(theta)?;
-            let (e2, g2) = aug(dt - theta)?;
-            let held = |k: i64| {
-                if k >= 0 && (k as usize) < count {
-                    u[k as usize]
-                } else {
-                    0.0
-                }
-            };
-            let mut x = nalgebra::DVector::<f64>::zeros(n);
-            let nd = split.whole as i64;
-            for k in 0..count {
-                let cur = held(k as i64 - nd);
-                y[k] = ss.c.dot(&x)
-                    + ss.d
-                        * if theta > 0.0 {
-                            held(k as i64 - nd - 1)
-                        } else {
-                            cur
-                        };
-                let prev = held(k as i64 - nd - 1);
-                let mid = if theta > 0.0 {
-                    &e1 * &x + &g1 * prev
-                } else {
-                    x.clone()
-                };
-                x = &e2 * mid + &g2 * cur;
-            }
-        }
-    }
-    Ok(y)
 }
 
 #[cfg(test)]
@@ -1310,6 +1269,102 @@ mod tests {
     }
 
     #[test]
+    fn biproper_jump_is_a_value_of_y() {
+        // (6.25 s + 7.54)/(s + 2): y = 3.77 + 2.48 e^{-2t}, jumping to 6.25 at t = 0 (beyond
+        // y_hi): t_hi = 0, settling extremes over [0, t_final] are y(t_final) and 6.25
+        let g = ctf(&[6.25, 7.54], &[1.0, 2.0], 0.0);
+        let r = step(&g, &opts(5.0, 0.1)).unwrap();
+        let y = |t: f64| 3.77 + 2.48 * (-2.0 * t).exp();
+        let i = &r.info;
+        assert_eq!(i.rise_time, Some(0.0));
+        assert_eq!(i.settling_max, Some(6.25));
+        assert!((i.settling_min.unwrap() - y(5.0)).abs() < 1e-13, "{i:?}");
+        assert_eq!((i.peak, i.peak_time), (Some(6.25), Some(0.0)));
+        let ts = (2.48f64 / (0.02 * 3.77)).ln() / 2.0;
+        assert!((i.settling_time.unwrap() - ts).abs() < 1e-12, "{i:?}");
+        // a pure gain, delayed: every value of y after tau is k
+        let k = ctf(&[2.0], &[1.0], 0.35);
+        let i = step(&k, &opts(2.0, 0.1)).unwrap().info;
+        assert_eq!((i.settling_min, i.settling_max), (Some(2.0), Some(2.0)));
+        assert_eq!((i.rise_time, i.settling_time), (Some(0.0), Some(0.35)));
+        assert_eq!((i.peak, i.peak_time), (Some(2.0), Some(0.35)));
+    }
+
+    #[test]
+    fn info_does_not_depend_on_n_points() {
+        // 1/(s^2 + 0.8 s + 1): the peak at pi/wd with overshoot e^{-zeta pi/sqrt(1-zeta^2)},
+        // on grids of 3 to 9 points as on the default one
+        let g = ctf(&[1.0], &[1.0, 0.8, 1.0], 0.0);
+        let wd = (1.0f64 - 0.16).sqrt();
+        let os = 100.0 * (-0.4 * std::f64::consts::PI / wd).exp();
+        let fine = step(&g, &StepOptions::default()).unwrap().info;
+        for n in 3..10 {
+            let o = StepOptions {
+                n_points: Some(n),
+                ..StepOptions::default()
+            };
+            let r = step(&g, &o).unwrap();
+            assert_eq!(r.t.len(), n);
+            let i = r.info;
+            assert!(
+                (i.peak_time.unwrap() - std::f64::consts::PI / wd).abs() < 1e-9,
+                "{n}: {i:?}"
+            );
+            assert!((i.overshoot.unwrap() - os).abs() < 1e-9, "{n}: {i:?}");
+            for (a, b) in [
+                (i.rise_time, fine.rise_time),
+                (i.settling_time, fine.settling_time),
+                (i.settling_min, fine.settling_min),
+                (i.settling_max, fine.settling_max),
+                (i.peak, fine.peak),
+            ] {
+                let (a, b) = (a.unwrap(), b.unwrap());
+                assert!((a - b).abs() <= 1e-9 * b.abs(), "{n}: {a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn discrete_recursion_on_a_pole_near_one() {
+        // (1-p)/(z-p) with p = 1 - 2^-20 (exact coefficients): y_k = 1 - p^k, evaluated in
+        // closed form as -expm1(k ln p) (a few ulps). The plain double recursion
+        // y_k = (1-p) + p y_(k-1) drifts by several ulps; the compensated one rounds once.
+        let e = 2f64.powi(-20);
+        let p = 1.0 - e;
+        let tb = Timebase::Discrete(SampleTime::new(1.0).unwrap());
+        let g = Tf::new(Poly::new(vec![e]), Poly::new(vec![1.0, -p]), tb, 0.0).unwrap();
+        let n = 4000;
+        let y = discrete_response(&g, &vec![1.0; n]);
+        let lnp = (-e).ln_1p();
+        let (mut plain, mut worst_plain) = (0.0f64, 0.0f64);
+        for (k, &yk) in y.iter().enumerate() {
+            let want = -(k as f64 * lnp).exp_m1();
+            assert!(
+                (yk - want).abs() <= 4.0 * f64::EPSILON * want.abs(),
+                "{k}: {yk} vs {want}"
+            );
+            if k > 0 {
+                plain = e + p * plain;
+            }
+            worst_plain = worst_plain.max((plain - want).abs() / want.abs().max(1e-300));
+        }
+        // (the plain recursion misses the compensated bound: ~8 eps here)
+        assert!(worst_plain > 4.0 * f64::EPSILON, "{worst_plain:e}");
+    }
+
+    #[test]
+    fn compensated_products_are_exact() {
+        // 0.1 * 3 - 0.3 (the doubles): exactly 2^-55, which a plain evaluation returns as 2^-54
+        let mut acc = Dd::ZERO;
+        acc.add_product(0.1, 3.0, 0.0);
+        acc.add_product(-1.0, 0.3, 0.0);
+        let (hi, lo) = acc.normalized();
+        assert_eq!(hi, 2f64.powi(-55));
+        assert_eq!(lo, 0.0);
+        assert_eq!(0.1 * 3.0 - 0.3, 2f64.powi(-54));
+    }
+
+    #[test]
     fn unstable_has_no_info() {
         let tb = Timebase::Discrete(SampleTime::new(1.0).unwrap());
         let g = Tf::new(
@@ -1330,27 +1385,5 @@ mod tests {
         assert!(!r.stable);
         assert_eq!(r.info, StepInfo::default());
         assert_eq!(r.y[..6], [0.0, 1.0, -2.0, 5.0, -10.0, 21.0]);
-    }
-
-    #[test]
-    fn ramp_and_impulse_closed_forms() {
-        // 1/(s+1): impulse e^{-t}; ramp t - 1 + e^{-t}
-        let g = ctf(&[1.0], &[1.0, 1.0], 0.0);
-        let imp = simulate(&g, Input::Impulse, 0.1, 30).unwrap();
-        let ramp = simulate(&g, Input::Monomial(1), 0.1, 30).unwrap();
-        for k in 0..30 {
-            let t = k as f64 * 0.1;
-            assert!((imp[k] - (-t).exp()).abs() < 1e-14);
-            assert!((ramp[k] - (t - 1.0 + (-t).exp())).abs() < 1e-14);
-        }
-        // held samples with a fractional delay: a constant input is a delayed step
-        let gd = ctf(&[1.0], &[1.0, 1.0], 0.25);
-        let u = vec![1.0; 20];
-        let y = simulate(&gd, Input::Samples(&u), 0.1, 20).unwrap();
-        for k in 0..20 {
-            let t = k as f64 * 0.1 - 0.25;
-            let want = if t > 0.0 { 1.0 - (-t).exp() } else { 0.0 };
-            assert!((y[k] - want).abs() < 1e-13, "{k}: {} vs {want}", y[k]);
-        }
     }
 }

@@ -33,6 +33,7 @@ use crate::api::feedback::{FeedbackRequest, FeedbackResponse};
 use crate::api::frequency::{FrequencyRequest, FrequencyResponse};
 use crate::api::grade::{FieldGrade, GradeRequest, GradeResponse, GradeTolerance};
 use crate::api::margins::{GainMarginOut, MarginOut, MarginsRequest, MarginsResponse};
+use crate::api::simulate::{InitialSpec, InputSpec, SimulateRequest, SimulateResponse};
 use crate::api::steady_state::{
     DisturbanceOut, ErrorsOut, SteadyStateRequest, SteadyStateResponse,
 };
@@ -331,6 +332,53 @@ impl From<StepResponse> for pb::StepResponse {
     }
 }
 
+impl TryFrom<pb::SimulateRequest> for SimulateRequest {
+    type Error = ApiError;
+    fn try_from(r: pb::SimulateRequest) -> Result<Self, ApiError> {
+        let input = r.input.ok_or_else(|| {
+            ApiError::invalid(
+                "/input",
+                "input is missing; give {\"kind\": \"step\"} or another input kind",
+            )
+        })?;
+        Ok(SimulateRequest {
+            system: required_system(r.system, "/system", "system")?,
+            input: InputSpec {
+                kind: input.kind,
+                amplitude: input.amplitude,
+                order: input.order,
+                rate: input.rate,
+                frequency: input.frequency,
+                phase: input.phase,
+                values: present(input.values),
+                hold: input.hold,
+                impulse_scaling: input.impulse_scaling,
+            },
+            initial: r.initial.map(|i| InitialSpec {
+                output: present(i.output),
+                state: present(i.state),
+            }),
+            t_final: r.t_final,
+            dt: r.dt,
+            n_points: r.n_points,
+        })
+    }
+}
+
+impl From<SimulateResponse> for pb::SimulateResponse {
+    fn from(r: SimulateResponse) -> Self {
+        pb::SimulateResponse {
+            t: r.t,
+            y: r.y,
+            u: r.u,
+            output_impulse: r.output_impulse,
+            final_value: finite(r.final_value),
+            stable: r.stable,
+            conventions: conventions_pb(r.conventions),
+        }
+    }
+}
+
 impl TryFrom<pb::AnalyzeRequest> for AnalyzeRequest {
     type Error = ApiError;
     fn try_from(r: pb::AnalyzeRequest) -> Result<Self, ApiError> {
@@ -410,15 +458,29 @@ impl TryFrom<pb::FrequencyRequest> for FrequencyRequest {
     }
 }
 
+/// A list whose elements may be JSON null, as `google.protobuf.Value`s (number or null):
+/// the canonical JSON mapping of the message is then the HTTP body, nulls included.
+fn nullable(v: Vec<Option<f64>>) -> Vec<prost_types::Value> {
+    use prost_types::value::Kind;
+    v.into_iter()
+        .map(|x| prost_types::Value {
+            kind: Some(match x {
+                Some(x) => Kind::NumberValue(x),
+                None => Kind::NullValue(prost_types::NullValue::NullValue as i32),
+            }),
+        })
+        .collect()
+}
+
 impl From<FrequencyResponse> for pb::FrequencyResponse {
     fn from(r: FrequencyResponse) -> Self {
         pb::FrequencyResponse {
             frequencies: r.frequencies,
-            magnitude: r.magnitude,
-            magnitude_db: r.magnitude_db,
-            phase: r.phase,
-            real: r.real,
-            imag: r.imag,
+            magnitude: nullable(r.magnitude),
+            magnitude_db: nullable(r.magnitude_db),
+            phase: nullable(r.phase),
+            real: nullable(r.real),
+            imag: nullable(r.imag),
             bandwidth: finite(r.bandwidth),
             conventions: conventions_pb(r.conventions),
         }

@@ -1,5 +1,6 @@
 //! The one integration-test binary (one link on 2 cores): fixtures, validation, properties, CLI, gRPC, plots.
 
+mod accuracy;
 mod cli;
 mod compare;
 mod fixtures;
@@ -12,6 +13,7 @@ mod openapi;
 mod plot;
 mod properties;
 mod security;
+mod simulate;
 mod stream;
 mod validation;
 
