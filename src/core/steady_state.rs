@@ -119,10 +119,9 @@ impl Laurent {
         }
         let mut cc = vec![0.0; len];
         let mut mm = vec![0.0; len];
-        for j in 0..len.min(c.len() - k) {
-            cc[j] = c[k + j];
-            mm[j] = m[k + j];
-        }
+        let n = len.min(c.len() - k);
+        cc[..n].copy_from_slice(&c[k..k + n]);
+        mm[..n].copy_from_slice(&m[k..k + n]);
         Laurent {
             v: k as i64,
             c: cc,
@@ -505,8 +504,8 @@ mod tests {
     use super::*;
     use crate::core::interconnect::loop_transfer;
     use crate::core::poly::Poly;
+    use crate::core::simulate::{Initial, Input, Signal, simulate};
     use crate::core::system::SampleTime;
-    use crate::core::timeresp::{Input, simulate};
 
     fn ctf(num: &[f64], den: &[f64], delay: f64) -> Tf {
         Tf::new(
@@ -654,13 +653,26 @@ mod tests {
                 (0.05, 2000)
             };
             for i in 0..3u32 {
-                let y = simulate(&e, Input::Monomial(i), dt, count).unwrap();
+                let input = Input {
+                    signal: Signal::Monomial(i),
+                    amplitude: 1.0,
+                };
+                let sim = simulate(&e, &input, &Initial::Rest, dt, count).unwrap();
+                let y = sim.y;
                 let last = y[count - 1];
                 match r.errors[i as usize] {
-                    Some(v) => assert!(
-                        (last - v).abs() <= 1e-6 * v.abs().max(1.0),
-                        "loop {n} e_{i}: limit {v}, response ends at {last}"
-                    ),
+                    Some(v) => {
+                        assert!(
+                            (last - v).abs() <= 1e-6 * v.abs().max(1.0),
+                            "loop {n} e_{i}: limit {v}, response ends at {last}"
+                        );
+                        // simulate's own final value theorem agrees
+                        let fv = sim.final_value.unwrap_or(f64::NAN);
+                        assert!(
+                            (fv - v).abs() <= 1e-9 * v.abs().max(1.0),
+                            "loop {n} e_{i}: limit {v}, simulate's final value {fv}"
+                        );
+                    }
                     // infinite: still growing
                     None => assert!(
                         (last - y[count / 2]).abs() > 1.0,
