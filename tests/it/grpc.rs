@@ -243,6 +243,38 @@ async fn call_and_compare(
                 .then_some(())
                 .ok_or_else(mismatch)
         }
+        (Op::Simulate, Response::Simulate(e)) => {
+            let i = &b["input"];
+            let initial = b["initial"].as_object().map(|_| pb::SimulateInitial {
+                output: f64s(&b["initial"]["output"]),
+                state: f64s(&b["initial"]["state"]),
+            });
+            let got = client
+                .simulate(pb::SimulateRequest {
+                    system: system(&b["system"]),
+                    input: Some(pb::SimulateInput {
+                        kind: i["kind"].as_str().unwrap_or_default().to_string(),
+                        amplitude: i["amplitude"].as_f64(),
+                        order: i["order"].as_i64(),
+                        rate: i["rate"].as_f64(),
+                        frequency: i["frequency"].as_f64(),
+                        phase: i["phase"].as_f64(),
+                        values: f64s(&i["values"]),
+                        hold: string(&i["hold"]),
+                        impulse_scaling: string(&i["impulse_scaling"]),
+                    }),
+                    initial,
+                    t_final: b["t_final"].as_f64(),
+                    dt: b["dt"].as_f64(),
+                    n_points: b["n_points"].as_u64(),
+                })
+                .await
+                .map_err(|s| format!("{s:?}"))?
+                .into_inner();
+            (got == pb::SimulateResponse::from(e))
+                .then_some(())
+                .ok_or_else(mismatch)
+        }
         (Op::SteadyState, Response::SteadyState(e)) => {
             let got = client
                 .steady_state(pb::SteadyStateRequest {
