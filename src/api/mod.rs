@@ -19,6 +19,7 @@ pub mod ndjson;
 pub mod operation;
 pub mod registry;
 pub mod simulate;
+pub mod steady_state;
 pub mod step;
 pub mod system;
 

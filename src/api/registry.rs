@@ -23,6 +23,7 @@ macro_rules! for_each_operation {
             Simulate simulate SimulateRequest SimulateResponse,
             Analyze analyze AnalyzeRequest AnalyzeResponse,
             Frequency frequency FrequencyRequest FrequencyResponse,
+            SteadyState steady_state SteadyStateRequest SteadyStateResponse,
             Compare compare CompareRequest CompareResponse,
             Grade grade GradeRequest GradeResponse,
         }

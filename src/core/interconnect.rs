@@ -173,10 +173,32 @@ pub struct LoopSpec {
     pub pade_order: Option<usize>,
 }
 
+/// Where a loop transfer is entered (docs/CONVENTIONS.md §3 "Loop transfers").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LoopInput {
+    /// The reference r at the comparator.
+    #[default]
+    R,
+    /// A disturbance w added at the plant input.
+    W,
+}
+
+/// Which signal a loop transfer ends at (docs/CONVENTIONS.md §3 "Loop transfers").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LoopOutput {
+    /// The plant output y.
+    #[default]
+    Y,
+    /// The comparator output e = r + sign H y.
+    E,
+    /// The controller output u = C e.
+    U,
+}
+
 /// A closed loop and what was computed along the way.
 #[derive(Clone, Debug)]
 pub struct LoopResult {
-    /// The closed loop Y/R.
+    /// The closed loop Y/R (or the loop transfer asked for).
     pub closed: Tf,
     /// The open loop C P H (for hybrid loops: D HGH, discrete).
     pub open_loop: Tf,
@@ -188,9 +210,83 @@ pub struct LoopResult {
     pub hybrid: bool,
 }
 
-/// Closes a loop (see the module documentation).
+/// A loop with its parts on one timebase, as the closed-loop algebra uses them.
+#[derive(Clone, Debug)]
+pub enum LoopParts {
+    /// Every part continuous (delays still attached; absent parts are 1).
+    Continuous {
+        /// Controller C.
+        c: Tf,
+        /// Plant P.
+        p: Tf,
+        /// Sensor H.
+        h: Tf,
+    },
+    /// Every part discrete: either a discrete plant, or (`hybrid`) a continuous plant
+    /// replaced by its hold equivalent HG with a discrete or absent sensor.
+    Discrete {
+        /// Controller C (D).
+        c: Tf,
+        /// Plant P (or HG).
+        p: Tf,
+        /// Sensor H.
+        h: Tf,
+        /// The plant is a hold equivalent.
+        hybrid: bool,
+    },
+    /// Hybrid loop with a continuous sensor (sampler after the sensor).
+    HybridSensor {
+        /// Controller D.
+        d: Tf,
+        /// Hold equivalent of P.
+        hg: Tf,
+        /// Hold equivalent of P H.
+        hgh: Tf,
+    },
+}
+
+impl LoopParts {
+    /// True when the plant is a hold equivalent (a hybrid loop).
+    pub fn is_hybrid(&self) -> bool {
+        match self {
+            LoopParts::Continuous { .. } => false,
+            LoopParts::Discrete { hybrid, .. } => *hybrid,
+            LoopParts::HybridSensor { .. } => true,
+        }
+    }
+}
+
+/// Closes a loop: `Y/R` (see the module documentation).
 pub fn feedback(spec: &LoopSpec) -> Result<LoopResult, CoreError> {
-    let sign = spec.sign;
+    loop_transfer(spec, LoopInput::R, LoopOutput::Y)
+}
+
+/// One of the six loop transfers of docs/CONVENTIONS.md §3: with `S = 1/(1 - sign C P H)`,
+/// Y/R = C P S, E/R = S, U/R = C S, Y/W = P S, E/W = sign H P S, U/W = sign C H P S, each
+/// one fraction over Y/R's denominator `den = D~_C D~_P D~_H - sign N_C N_P N_H` (delays
+/// folded, no cancellation), numerators `N_C N_P D~_H`, `D~_C D~_P D~_H`, `N_C D~_P D~_H`,
+/// `D~_C N_P D~_H`, `sign D~_C N_P N_H`, `sign N_C N_P N_H`. In a hybrid loop P is HG (a
+/// continuous sensor: HGH in den) and `input` W is rejected: w enters the continuous plant
+/// unsampled, so the W transfers are not pulse transfer functions.
+pub fn loop_transfer(
+    spec: &LoopSpec,
+    input: LoopInput,
+    output: LoopOutput,
+) -> Result<LoopResult, CoreError> {
+    let parts = loop_parts(spec)?;
+    if input == LoopInput::W && parts.is_hybrid() {
+        return Err(CoreError::invalid(
+            "input 'w' is not available in a hybrid loop: the disturbance enters the continuous plant unsampled, so Y/W, E/W and U/W are not pulse transfer functions; use input 'r', or steady_state for the effect of a step disturbance",
+        )
+        .at("input"));
+    }
+    close_parts(&parts, spec.sign, spec.pade_order, input, output)
+}
+
+/// The loop's parts on one timebase (see [`LoopParts`]): checks the timebases (discrete
+/// parts share T; no continuous controller before a discrete plant; no continuous sensor
+/// around a discrete plant) and computes the hold equivalents of a hybrid loop.
+pub fn loop_parts(spec: &LoopSpec) -> Result<LoopParts, CoreError> {
     let p = &spec.plant;
     let c = spec.controller.as_ref();
     let h = spec.sensor.as_ref();
@@ -198,7 +294,12 @@ pub fn feedback(spec: &LoopSpec) -> Result<LoopResult, CoreError> {
         || h.is_some_and(|x| x.timebase().is_discrete())
         || p.timebase().is_discrete();
     if !any_discrete {
-        return continuous_loop(spec);
+        let one = Tf::gain_only(1.0, Timebase::Continuous)?;
+        return Ok(LoopParts::Continuous {
+            c: c.cloned().unwrap_or_else(|| one.clone()),
+            p: p.clone(),
+            h: h.cloned().unwrap_or(one),
+        });
     }
     // the loop's sample time: every discrete part must share it
     let mut tb: Option<Timebase> = None;
@@ -223,8 +324,7 @@ pub fn feedback(spec: &LoopSpec) -> Result<LoopResult, CoreError> {
     let Timebase::Discrete(ts) = tb else {
         return Err(CoreError::invalid("internal: no discrete part"));
     };
-    if let Some(cx) = c.filter(|x| !x.timebase().is_discrete()) {
-        let _ = cx;
+    if c.is_some_and(|x| !x.timebase().is_discrete()) {
         return Err(CoreError::invalid(
             "a continuous controller cannot drive a loop with discrete parts; discretize the controller (c2d) or give a continuous plant and sensor",
         )
@@ -233,15 +333,18 @@ pub fn feedback(spec: &LoopSpec) -> Result<LoopResult, CoreError> {
     let one = Tf::gain_only(1.0, tb)?;
     let d = c.cloned().unwrap_or_else(|| one.clone());
     if p.timebase().is_discrete() {
-        if let Some(hx) = h.filter(|x| !x.timebase().is_discrete()) {
-            let _ = hx;
+        if h.is_some_and(|x| !x.timebase().is_discrete()) {
             return Err(CoreError::invalid(
                 "a continuous sensor cannot close a loop around a discrete plant; discretize the sensor (c2d)",
             )
             .at("sensor"));
         }
-        let hh = h.cloned().unwrap_or_else(|| one.clone());
-        return discrete_loop(&d, p, &hh, sign, false);
+        return Ok(LoopParts::Discrete {
+            c: d,
+            p: p.clone(),
+            h: h.cloned().unwrap_or(one),
+            hybrid: false,
+        });
     }
     // hybrid: continuous plant behind a hold
     if c.is_none() {
@@ -258,13 +361,61 @@ pub fn feedback(spec: &LoopSpec) -> Result<LoopResult, CoreError> {
             let ph = series(p, hx)?;
             let hgh = hold_equivalent(&ph, ts, spec.hold, split_delay(ph.delay(), t))
                 .map_err(|e| e.at("sensor"))?;
-            hybrid_sensor_loop(&d, &hg, &hgh, sign)
+            Ok(LoopParts::HybridSensor { d, hg, hgh })
         }
-        _ => {
-            let hh = h.cloned().unwrap_or_else(|| one.clone());
-            discrete_loop(&d, &hg, &hh, sign, true)
-        }
+        _ => Ok(LoopParts::Discrete {
+            c: d,
+            p: hg,
+            h: h.cloned().unwrap_or(one),
+            hybrid: true,
+        }),
     }
+}
+
+/// Closes a loop given by its parts (the algebra of [`loop_transfer`]; the W transfers of
+/// a hybrid loop are the caller's to reject).
+pub fn close_parts(
+    parts: &LoopParts,
+    sign: f64,
+    pade_order: Option<usize>,
+    input: LoopInput,
+    output: LoopOutput,
+) -> Result<LoopResult, CoreError> {
+    match parts {
+        LoopParts::Continuous { c, p, h } => {
+            continuous_loop(c, p, h, sign, pade_order, input, output)
+        }
+        LoopParts::Discrete { c, p, h, hybrid } => {
+            let (nc, dc) = folded(c);
+            let (np, dp) = folded(p);
+            let (nh, dh) = folded(h);
+            let (num, den) = loop_algebra([&nc, &dc, &np, &dp, &nh, &dh], sign, input, output);
+            let open_loop = series(&series(c, p)?, h)?;
+            finish(num, den, p.timebase(), open_loop, *hybrid)
+        }
+        LoopParts::HybridSensor { d, hg, hgh } => hybrid_sensor_loop(d, hg, hgh, sign, output),
+    }
+}
+
+/// The numerator and the common denominator of one loop transfer (docs/CONVENTIONS.md §3) from
+/// `[N_C, D~_C, N_P, D~_P, N_H, D~_H]`.
+fn loop_algebra(
+    [nc, dc, np, dp, nh, dh]: [&Poly; 6],
+    sign: f64,
+    input: LoopInput,
+    output: LoopOutput,
+) -> (Poly, Poly) {
+    let ncp = nc.mul(np);
+    let den = dc.mul(dp).mul(dh).sub(&ncp.mul(nh).scale(sign));
+    let num = match (input, output) {
+        (LoopInput::R, LoopOutput::Y) => ncp.mul(dh),
+        (LoopInput::R, LoopOutput::E) => dc.mul(dp).mul(dh),
+        (LoopInput::R, LoopOutput::U) => nc.mul(dp).mul(dh),
+        (LoopInput::W, LoopOutput::Y) => dc.mul(np).mul(dh),
+        (LoopInput::W, LoopOutput::E) => dc.mul(np).mul(nh).scale(sign),
+        (LoopInput::W, LoopOutput::U) => ncp.mul(nh).scale(sign),
+    };
+    (num, den)
 }
 
 fn finish(
@@ -292,24 +443,24 @@ fn finish(
     })
 }
 
-fn discrete_loop(c: &Tf, p: &Tf, h: &Tf, sign: f64, hybrid: bool) -> Result<LoopResult, CoreError> {
-    let (nc, dc) = folded(c);
-    let (np, dp) = folded(p);
-    let (nh, dh) = folded(h);
-    let ncp = nc.mul(&np);
-    let num = ncp.mul(&dh);
-    let den = dc.mul(&dp).mul(&dh).sub(&ncp.mul(&nh).scale(sign));
-    let open_loop = series(&series(c, p)?, h)?;
-    finish(num, den, p.timebase(), open_loop, hybrid)
-}
-
-/// `Y/R = D HG / (1 - sign D HGH)`, with the factor HG and HGH share divided out.
-fn hybrid_sensor_loop(d: &Tf, hg: &Tf, hgh: &Tf, sign: f64) -> Result<LoopResult, CoreError> {
+/// `Y/R = D HG / (1 - sign D HGH)`, with the factor HG and HGH share divided out; E/R and
+/// U/R over the same denominator (`u1 D~_D d2` and `u1 N_D d2`).
+fn hybrid_sensor_loop(
+    d: &Tf,
+    hg: &Tf,
+    hgh: &Tf,
+    sign: f64,
+    output: LoopOutput,
+) -> Result<LoopResult, CoreError> {
     let (nd, dd) = folded(d);
     let (n1, d1) = folded(hg);
     let (n2, d2) = folded(hgh);
     let (u1, u2) = split_common(&d1, &d2);
-    let num = nd.mul(&n1).mul(&u2);
+    let num = match output {
+        LoopOutput::Y => nd.mul(&n1).mul(&u2),
+        LoopOutput::E => u1.mul(&dd).mul(&d2),
+        LoopOutput::U => u1.mul(&nd).mul(&d2),
+    };
     let den = u1.mul(&dd.mul(&d2).sub(&nd.mul(&n2).scale(sign)));
     let open_loop = series(d, hgh)?;
     finish(num, den, hg.timebase(), open_loop, true)
@@ -338,17 +489,18 @@ fn split_common(d1: &Poly, d2: &Poly) -> (Poly, Poly) {
     }
 }
 
-fn continuous_loop(spec: &LoopSpec) -> Result<LoopResult, CoreError> {
-    let parts = [
-        ("plant", Some(&spec.plant)),
-        ("controller", spec.controller.as_ref()),
-        ("sensor", spec.sensor.as_ref()),
-    ];
-    for (name, part) in parts {
-        if let Some(x) = part
-            && x.delay() > 0.0
-            && spec.pade_order.is_none()
-        {
+#[allow(clippy::too_many_arguments)]
+fn continuous_loop(
+    c: &Tf,
+    p: &Tf,
+    h: &Tf,
+    sign: f64,
+    pade_order: Option<usize>,
+    input: LoopInput,
+    output: LoopOutput,
+) -> Result<LoopResult, CoreError> {
+    for (name, x) in [("plant", p), ("controller", c), ("sensor", h)] {
+        if x.delay() > 0.0 && pade_order.is_none() {
             return Err(CoreError::invalid(format!(
                 "the {name} has a delay of {} s inside a continuous loop, which has no rational closed loop; discretize the loop first (a discrete controller, or c2d), or pass pade_order to approximate the delay",
                 x.delay()
@@ -357,24 +509,16 @@ fn continuous_loop(spec: &LoopSpec) -> Result<LoopResult, CoreError> {
             .member("delay"));
         }
     }
-    let order = spec.pade_order.unwrap_or(0);
-    let p = pade_system(&spec.plant, order)?;
-    let one = Tf::gain_only(1.0, Timebase::Continuous)?;
-    let c = match &spec.controller {
-        Some(x) => pade_system(x, order)?,
-        None => one.clone(),
-    };
-    let h = match &spec.sensor {
-        Some(x) => pade_system(x, order)?,
-        None => one,
-    };
-    let ncp = c.num().mul(p.num());
-    let num = ncp.mul(h.den());
-    let den = c
-        .den()
-        .mul(p.den())
-        .mul(h.den())
-        .sub(&ncp.mul(h.num()).scale(spec.sign));
+    let order = pade_order.unwrap_or(0);
+    let p = pade_system(p, order)?;
+    let c = pade_system(c, order)?;
+    let h = pade_system(h, order)?;
+    let (num, den) = loop_algebra(
+        [c.num(), c.den(), p.num(), p.den(), h.num(), h.den()],
+        sign,
+        input,
+        output,
+    );
     let open_loop = series(&series(&c, &p)?, &h)?;
     finish(num, den, Timebase::Continuous, open_loop, false)
 }
@@ -460,6 +604,117 @@ mod tests {
             e.message.contains("0.1") && e.message.contains("0.2"),
             "{}",
             e.message
+        );
+    }
+
+    fn close_coeffs(a: &[f64], b: &[f64], rel: f64) {
+        let s = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert_eq!(a.len(), b.len(), "{a:?} vs {b:?}");
+        for (x, y) in a.iter().zip(b) {
+            assert!((x - y).abs() <= rel * s, "{a:?} vs {b:?}");
+        }
+    }
+
+    #[test]
+    fn six_loop_transfers_of_a_continuous_loop() {
+        // C = 2/(s+3), P = 1/(s+1), H = 4/(s+5), negative feedback:
+        // den = (s+3)(s+1)(s+5) + 8 = s^3 + 9s^2 + 23s + 23
+        let spec = LoopSpec {
+            plant: ctf(&[1.0], &[1.0, 1.0]),
+            controller: Some(ctf(&[2.0], &[1.0, 3.0])),
+            sensor: Some(ctf(&[4.0], &[1.0, 5.0])),
+            sign: -1.0,
+            hold: HoldKind::Zoh,
+            pade_order: None,
+        };
+        let den = [1.0, 9.0, 23.0, 23.0];
+        let cases: [(LoopInput, LoopOutput, Vec<f64>); 6] = [
+            (LoopInput::R, LoopOutput::Y, vec![2.0, 10.0]), // N_C N_P D_H
+            (LoopInput::R, LoopOutput::E, vec![1.0, 9.0, 23.0, 15.0]), // D_C D_P D_H
+            (LoopInput::R, LoopOutput::U, vec![2.0, 12.0, 10.0]), // N_C D_P D_H
+            (LoopInput::W, LoopOutput::Y, vec![1.0, 8.0, 15.0]), // D_C N_P D_H
+            (LoopInput::W, LoopOutput::E, vec![-4.0, -12.0]), // sign D_C N_P N_H
+            (LoopInput::W, LoopOutput::U, vec![-8.0]),      // sign N_C N_P N_H
+        ];
+        for (i, o, num) in cases {
+            let r = loop_transfer(&spec, i, o).unwrap();
+            close_coeffs(r.closed.num().coeffs(), &num, 1e-15);
+            close_coeffs(r.closed.den().coeffs(), &den, 1e-15);
+            assert!(r.stable);
+            // the open loop stays C P H
+            close_coeffs(r.open_loop.num().coeffs(), &[8.0], 1e-15);
+        }
+        // the sensitivity at s = 0: S(0) = 1/(1 + L(0)) = 15/23
+        let s0 = loop_transfer(&spec, LoopInput::R, LoopOutput::E)
+            .unwrap()
+            .closed
+            .dc_gain()
+            .unwrap();
+        assert!((s0 - 15.0 / 23.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn discrete_loop_transfers_fold_delays() {
+        // P = z^-1 0.5/(z-0.5), C = 2 (T = 1): D~_P = z(z-0.5), den = z^2 - 0.5z + 1
+        let d = Timebase::Discrete(SampleTime::new(1.0).unwrap());
+        let p = Tf::new(Poly::constant(0.5), Poly::new(vec![1.0, -0.5]), d, 1.0).unwrap();
+        let c = Tf::new(Poly::constant(2.0), Poly::constant(1.0), d, 0.0).unwrap();
+        let spec = LoopSpec {
+            plant: p,
+            controller: Some(c),
+            sensor: None,
+            sign: -1.0,
+            hold: HoldKind::Zoh,
+            pade_order: None,
+        };
+        let yw = loop_transfer(&spec, LoopInput::W, LoopOutput::Y).unwrap();
+        close_coeffs(yw.closed.num().coeffs(), &[0.5], 1e-15);
+        close_coeffs(yw.closed.den().coeffs(), &[1.0, -0.5, 1.0], 1e-15);
+        assert_eq!(yw.closed.delay(), 0.0);
+        assert!(!yw.stable); // |z|^2 = 1: on the unit circle
+        let er = loop_transfer(&spec, LoopInput::R, LoopOutput::E).unwrap();
+        close_coeffs(er.closed.num().coeffs(), &[1.0, -0.5, 0.0], 1e-15);
+    }
+
+    #[test]
+    fn hybrid_loop_rejects_the_disturbance_input() {
+        let d = Timebase::Discrete(SampleTime::new(1.0).unwrap());
+        let spec = LoopSpec {
+            plant: ctf(&[2.0], &[1.0, 4.0, 0.0]),
+            controller: Some(
+                Tf::new(
+                    Poly::new(vec![1.5, -1.2]),
+                    Poly::new(vec![1.0, -1.0]),
+                    d,
+                    0.0,
+                )
+                .unwrap(),
+            ),
+            sensor: None,
+            sign: -1.0,
+            hold: HoldKind::Zoh,
+            pade_order: None,
+        };
+        let e = loop_transfer(&spec, LoopInput::W, LoopOutput::Y).unwrap_err();
+        assert_eq!(e.arg, Some("input"));
+        assert!(e.message.contains("unsampled"), "{}", e.message);
+        // E/R = (z-1)^2 (z - e^-4) / (z^3 - 1.45238z^2 + 0.754213z - 0.154579) (§7)
+        let er = loop_transfer(&spec, LoopInput::R, LoopOutput::E).unwrap();
+        let a = (-4.0f64).exp();
+        close_coeffs(
+            er.closed.num().coeffs(),
+            &[1.0, -(2.0 + a), 1.0 + 2.0 * a, -a],
+            1e-14,
+        );
+        close_coeffs(
+            er.closed.den().coeffs(),
+            &[
+                1.0,
+                -1.4523814565970965,
+                0.7542130204859699,
+                -0.15457890972218355,
+            ],
+            1e-12,
         );
     }
 

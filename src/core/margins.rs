@@ -474,7 +474,7 @@ fn rational_closed_loop_stable(l: &Tf) -> Result<bool, CoreError> {
 type Tracker<'a> = dyn FnMut(&dyn Fn(f64) -> C64, f64, f64, usize) + 'a;
 
 /// Nyquist criterion for a continuous strictly proper loop with delay.
-fn nyquist_stable(l: &Tf) -> Result<bool, CoreError> {
+pub(crate) fn nyquist_stable(l: &Tf) -> Result<bool, CoreError> {
     let poles = l.poles()?;
     let on_axis: Vec<C64> = poles
         .iter()

@@ -14,6 +14,7 @@ pub mod analysis;
 pub mod brent;
 pub mod budget;
 pub mod compare;
+pub mod difference;
 pub mod discretize;
 pub mod error;
 pub mod freqresp;
@@ -23,6 +24,7 @@ pub mod margins;
 pub mod poly;
 pub mod roots;
 pub mod simulate;
+pub mod steady_state;
 pub mod system;
 pub mod timeresp;
 

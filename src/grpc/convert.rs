@@ -34,6 +34,9 @@ use crate::api::frequency::{FrequencyRequest, FrequencyResponse};
 use crate::api::grade::{FieldGrade, GradeRequest, GradeResponse, GradeTolerance};
 use crate::api::margins::{GainMarginOut, MarginOut, MarginsRequest, MarginsResponse};
 use crate::api::simulate::{InitialSpec, InputSpec, SimulateRequest, SimulateResponse};
+use crate::api::steady_state::{
+    DisturbanceOut, ErrorsOut, SteadyStateRequest, SteadyStateResponse,
+};
 use crate::api::step::{StepInfoOut, StepRequest, StepResponse};
 use crate::api::system::{Complex, ScalarOrRows, SystemOut, SystemSpec, VecOrRows};
 use crate::api::{Request, Response, WarningOut};
@@ -174,6 +177,8 @@ impl TryFrom<pb::FeedbackRequest> for FeedbackRequest {
             pade_order: r.pade_order,
             minreal: r.minreal,
             minreal_tolerance: r.minreal_tolerance,
+            input: r.input,
+            output: r.output,
         })
     }
 }
@@ -184,6 +189,49 @@ impl From<FeedbackResponse> for pb::FeedbackResponse {
             system: Some(r.system.into()),
             open_loop: Some(r.open_loop.into()),
             poles: complexes(r.poles),
+            stable: r.stable,
+            warnings: warnings(r.warnings),
+            conventions: conventions_pb(r.conventions),
+        }
+    }
+}
+
+impl TryFrom<pb::SteadyStateRequest> for SteadyStateRequest {
+    type Error = ApiError;
+    fn try_from(r: pb::SteadyStateRequest) -> Result<Self, ApiError> {
+        Ok(SteadyStateRequest {
+            plant: required_system(r.plant, "/plant", "plant")?,
+            controller: r.controller.map(SystemSpec::from),
+            sensor: r.sensor.map(SystemSpec::from),
+            sign: r.sign,
+            hold: r.hold,
+            pade_order: r.pade_order,
+        })
+    }
+}
+
+impl From<SteadyStateResponse> for pb::SteadyStateResponse {
+    fn from(r: SteadyStateResponse) -> Self {
+        let ErrorsOut {
+            step,
+            ramp,
+            parabola,
+        } = r.errors;
+        let DisturbanceOut { step: d_step } = r.disturbance;
+        pb::SteadyStateResponse {
+            open_loop: Some(r.open_loop.into()),
+            r#type: r.system_type,
+            kp: finite(r.kp),
+            kv: finite(r.kv),
+            ka: finite(r.ka),
+            errors: Some(pb::SteadyStateErrors {
+                step: finite(step),
+                ramp: finite(ramp),
+                parabola: finite(parabola),
+            }),
+            disturbance: Some(pb::SteadyStateDisturbance {
+                step: finite(d_step),
+            }),
             stable: r.stable,
             warnings: warnings(r.warnings),
             conventions: conventions_pb(r.conventions),
@@ -387,6 +435,12 @@ impl From<AnalyzeResponse> for pb::AnalyzeResponse {
             }),
             impulse_samples: r.impulse_samples.unwrap_or_default(),
             conventions: conventions_pb(r.conventions),
+            difference_equation: r.difference_equation.map(|d| pb::DifferenceEquation {
+                a: d.a,
+                b: d.b,
+                input_delay: d.input_delay,
+                text: d.text,
+            }),
         }
     }
 }
@@ -842,12 +896,15 @@ mod tests {
             pade_order: Some(3),
             minreal: Some(true),
             minreal_tolerance: Some(1e-6),
+            input: Some("w".into()),
+            output: Some("u".into()),
         };
         let from_pb = FeedbackRequest::try_from(pb_req).unwrap();
         let from_json: FeedbackRequest = serde_json::from_value(json!({
             "plant": {"poles": [{"re": -1.0, "im": 2.0}, {"re": -1.0, "im": -2.0}], "gain": 3.0, "delay": 0.25},
             "controller": {"expr": "(1.5*z-1.2)/(z-1)", "ts": 0.1},
-            "sign": -1.0, "hold": "foh", "pade_order": 3, "minreal": true, "minreal_tolerance": 1e-6
+            "sign": -1.0, "hold": "foh", "pade_order": 3, "minreal": true, "minreal_tolerance": 1e-6,
+            "input": "w", "output": "u"
         }))
         .unwrap();
         assert_eq!(from_pb, from_json);

@@ -174,6 +174,8 @@ async fn call_and_compare(
                     pade_order: b["pade_order"].as_u64().map(|n| n as u32),
                     minreal: b["minreal"].as_bool(),
                     minreal_tolerance: b["minreal_tolerance"].as_f64(),
+                    input: string(&b["input"]),
+                    output: string(&b["output"]),
                 })
                 .await
                 .map_err(|s| format!("{s:?}"))?
@@ -238,6 +240,55 @@ async fn call_and_compare(
                 .map_err(|s| format!("{s:?}"))?
                 .into_inner();
             (got == pb::FrequencyResponse::from(e))
+                .then_some(())
+                .ok_or_else(mismatch)
+        }
+        (Op::Simulate, Response::Simulate(e)) => {
+            let i = &b["input"];
+            let initial = b["initial"].as_object().map(|_| pb::SimulateInitial {
+                output: f64s(&b["initial"]["output"]),
+                state: f64s(&b["initial"]["state"]),
+            });
+            let got = client
+                .simulate(pb::SimulateRequest {
+                    system: system(&b["system"]),
+                    input: Some(pb::SimulateInput {
+                        kind: i["kind"].as_str().unwrap_or_default().to_string(),
+                        amplitude: i["amplitude"].as_f64(),
+                        order: i["order"].as_i64(),
+                        rate: i["rate"].as_f64(),
+                        frequency: i["frequency"].as_f64(),
+                        phase: i["phase"].as_f64(),
+                        values: f64s(&i["values"]),
+                        hold: string(&i["hold"]),
+                        impulse_scaling: string(&i["impulse_scaling"]),
+                    }),
+                    initial,
+                    t_final: b["t_final"].as_f64(),
+                    dt: b["dt"].as_f64(),
+                    n_points: b["n_points"].as_u64(),
+                })
+                .await
+                .map_err(|s| format!("{s:?}"))?
+                .into_inner();
+            (got == pb::SimulateResponse::from(e))
+                .then_some(())
+                .ok_or_else(mismatch)
+        }
+        (Op::SteadyState, Response::SteadyState(e)) => {
+            let got = client
+                .steady_state(pb::SteadyStateRequest {
+                    plant: system(&b["plant"]),
+                    controller: system(&b["controller"]),
+                    sensor: system(&b["sensor"]),
+                    sign: b["sign"].as_f64(),
+                    hold: string(&b["hold"]),
+                    pade_order: b["pade_order"].as_u64().map(|n| n as u32),
+                })
+                .await
+                .map_err(|s| format!("{s:?}"))?
+                .into_inner();
+            (got == pb::SteadyStateResponse::from(e))
                 .then_some(())
                 .ok_or_else(mismatch)
         }
@@ -393,7 +444,10 @@ async fn every_rpc_equals_execute_on_every_fixture() {
     let mut seen = std::collections::BTreeSet::new();
     for case in &cases {
         let id = case["id"].as_str().unwrap();
-        let op = Op::from_name(case["op"].as_str().unwrap()).unwrap();
+        let Some(op) = Op::from_name(case["op"].as_str().unwrap()) else {
+            failures.push(format!("{id}: unknown op {}", case["op"]));
+            continue;
+        };
         // cases that expect an error are checked through the error tests
         if Request::from_value(op, case["request"].clone())
             .and_then(|r| execute(&r, &Limits::default()))
