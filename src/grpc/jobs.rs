@@ -28,6 +28,8 @@ pub mod methods {
     pub const RESULTS: &str = "/pulso.v1.JobsService/Results";
     /// `Cancel`.
     pub const CANCEL: &str = "/pulso.v1.JobsService/Cancel";
+    /// `Delete`.
+    pub const DELETE: &str = "/pulso.v1.JobsService/Delete";
 }
 
 /// Rows read from the store at a time.
@@ -160,6 +162,18 @@ impl JobsService for JobsDoor {
             require_id(&msg.id)?;
             let rec = jobs.cancel(&caller.label, &msg.id).await?;
             Ok(job_pb(JobView::of(&rec, now_ms()), false))
+        })
+        .await
+    }
+
+    async fn delete(
+        &self,
+        request: tonic::Request<pb::DeleteJobRequest>,
+    ) -> Result<tonic::Response<pb::DeleteJobResponse>, Status> {
+        self.frame(methods::DELETE, request, |jobs, caller, msg| async move {
+            require_id(&msg.id)?;
+            jobs.delete(&caller.label, &msg.id).await?;
+            Ok(pb::DeleteJobResponse { id: msg.id })
         })
         .await
     }

@@ -1,5 +1,5 @@
 //! `/v1/jobs`: submit (JSON or streamed NDJSON upload, `Idempotency-Key`), status, results
-//! (JSON pages or a followed NDJSON stream), cancel. The job logic is in [`crate::jobs`];
+//! (JSON pages or a followed NDJSON stream), cancel, delete. The job logic is in [`crate::jobs`];
 //! these handlers only translate.
 
 use std::time::Duration;
@@ -220,7 +220,22 @@ pub async fn get(
     Ok(super::json_response(&JobView::of(&rec, now_ms())))
 }
 
-/// `DELETE /v1/jobs/{id}`: cancels (a finished job is left as it is).
+/// `DELETE /v1/jobs/{id}`: cancels the job if it runs, then deletes it and its results
+/// (204; afterwards the job is a 404).
+pub async fn delete(
+    State(app): State<AppState>,
+    Path(id): Path<String>,
+    req: Request,
+) -> Result<Response, ProblemResponse> {
+    tracing::Span::current().record("op", "jobs.delete");
+    jobs(&app)?.delete(&owner(req.extensions()), &id).await?;
+    let mut resp = StatusCode::NO_CONTENT.into_response();
+    resp.extensions_mut().insert(Outcome("ok"));
+    Ok(resp)
+}
+
+/// `POST /v1/jobs/{id}/cancel`: items not started are not run; what was computed is kept
+/// (a finished job is left as it is).
 pub async fn cancel(
     State(app): State<AppState>,
     Path(id): Path<String>,

@@ -186,7 +186,7 @@ fn store_error(e: StoreError) -> ApiError {
 fn not_found(id: &str) -> ApiError {
     ApiError::new(
         ErrorKind::NotFound,
-        format!("no job '{id}' (unknown, expired after its retention time, or not yours)"),
+        format!("no job '{id}' (unknown, deleted, expired after its retention time, or not yours)"),
     )
 }
 
@@ -469,6 +469,24 @@ impl Jobs {
             .ok_or_else(|| not_found(id))?;
         tracing::info!(job_id = %id, status = rec.status.as_str(), "job cancel requested");
         Ok(rec)
+    }
+
+    /// Deletes a job of `owner`: cancels it first when it is queued or running (no chunk
+    /// not yet claimed runs; one that computes stores nothing), then removes it with its
+    /// input and results. Afterwards the job is unknown (404 / NOT_FOUND).
+    pub async fn delete(&self, owner: &str, id: &str) -> Result<(), ApiError> {
+        let job = self.get(owner, id).await?;
+        if !job.status.is_terminal() {
+            self.store()
+                .cancel(id, now_ms(), self.inner.cfg.retention.as_millis() as i64)
+                .await
+                .map_err(store_error)?;
+        }
+        if !self.store().delete(id).await.map_err(store_error)? {
+            return Err(not_found(id));
+        }
+        tracing::info!(job_id = %id, status = job.status.as_str(), "job deleted");
+        Ok(())
     }
 
     /// SHA-256 (hex) of a submission body.

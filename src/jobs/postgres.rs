@@ -349,6 +349,17 @@ impl JobStore for PgStore {
     ) -> StoreFuture<'a, ()> {
         Box::pin(self.with(async move |client| {
             let tx = client.transaction().await?;
+            // the chunk row, locked against a concurrent deletion of its job
+            let held = tx
+                .query_opt(
+                    "SELECT 1 FROM chunks WHERE job_id = $1 AND chunk = $2 FOR UPDATE",
+                    &[&chunk.job_id, &(chunk.chunk as i32)],
+                )
+                .await?;
+            if held.is_none() {
+                // the job was deleted while this chunk computed
+                return Ok(());
+            }
             let idx: Vec<i64> = results.iter().map(|r| r.idx as i64).collect();
             let ok: Vec<bool> = results.iter().map(|r| r.ok).collect();
             let body: Vec<&str> = results.iter().map(|r| r.body.as_str()).collect();
@@ -394,6 +405,17 @@ impl JobStore for PgStore {
             }
             tx.commit().await?;
             Ok(())
+        }))
+    }
+
+    fn delete<'a>(&'a self, id: &'a str) -> StoreFuture<'a, bool> {
+        // chunks and results go with the row (ON DELETE CASCADE); autovacuum makes the
+        // space of the dead rows reusable
+        Box::pin(self.with(async move |client| {
+            Ok(client
+                .execute("DELETE FROM jobs WHERE id = $1", &[&id])
+                .await?
+                > 0)
         }))
     }
 

@@ -92,6 +92,14 @@ impl SqliteStore {
         conn.pragma_update(None, "journal_mode", "WAL")?;
         conn.pragma_update(None, "synchronous", "NORMAL")?;
         conn.pragma_update(None, "foreign_keys", "ON")?;
+        // deleted rows are overwritten, and their pages can be handed back to the file
+        // system ([`reclaim`]); an older database file is converted once (VACUUM)
+        conn.pragma_update(None, "secure_delete", "ON")?;
+        let auto_vacuum: i64 = conn.query_row("PRAGMA auto_vacuum", [], |r| r.get(0))?;
+        if auto_vacuum != AUTO_VACUUM_INCREMENTAL {
+            conn.pragma_update(None, "auto_vacuum", AUTO_VACUUM_INCREMENTAL)?;
+            conn.execute_batch("VACUUM")?;
+        }
         migrate(&conn)?;
         conn.execute(
             "UPDATE chunks SET state = 'pending', lease_owner = NULL, lease_until = NULL \
@@ -119,6 +127,21 @@ impl SqliteStore {
             .map_err(|e| StoreError(format!("the store task failed: {e}")))?
         })
     }
+}
+
+/// `PRAGMA auto_vacuum` value of incremental vacuuming (free pages are kept in the file
+/// until `PRAGMA incremental_vacuum` truncates them off).
+const AUTO_VACUUM_INCREMENTAL: i64 = 2;
+
+/// Gives the pages freed by a deletion back to the file system (the file shrinks; with
+/// `secure_delete` the deleted content was already overwritten), and checkpoints the WAL so
+/// no copy of the deleted pages stays in it.
+fn reclaim(conn: &Connection) -> Result<(), StoreError> {
+    conn.execute_batch("PRAGMA incremental_vacuum")?;
+    // a checkpoint that cannot complete now (a reader holds the WAL) is retried by the next
+    // deletion or SQLite's automatic checkpoints; it is not an error of the deletion
+    let _ = conn.query_row("PRAGMA wal_checkpoint(TRUNCATE)", [], |_| Ok(()));
+    Ok(())
 }
 
 fn migrate(conn: &Connection) -> Result<(), StoreError> {
@@ -343,6 +366,15 @@ impl JobStore for SqliteStore {
         let (job, n) = (chunk.job_id.clone(), chunk.chunk);
         self.run(move |conn| {
             let tx = conn.transaction_with_behavior(rusqlite::TransactionBehavior::Immediate)?;
+            let exists: bool = tx.query_row(
+                "SELECT EXISTS (SELECT 1 FROM chunks WHERE job_id = ?1 AND chunk = ?2)",
+                params![job, n],
+                |r| r.get(0),
+            )?;
+            if !exists {
+                // the job was deleted while this chunk computed
+                return Ok(());
+            }
             let (mut inserted, mut failed) = (0i64, 0i64);
             {
                 let mut ins = tx.prepare_cached(
@@ -384,12 +416,27 @@ impl JobStore for SqliteStore {
         })
     }
 
+    fn delete<'a>(&'a self, id: &'a str) -> StoreFuture<'a, bool> {
+        let id = id.to_string();
+        self.run(move |conn| {
+            // chunks and results go with the row (ON DELETE CASCADE)
+            let n = conn.execute("DELETE FROM jobs WHERE id = ?1", params![id])?;
+            if n > 0 {
+                reclaim(conn)?;
+            }
+            Ok(n > 0)
+        })
+    }
+
     fn expire(&self, now_ms: i64) -> StoreFuture<'_, u64> {
         self.run(move |conn| {
             let n = conn.execute(
                 "DELETE FROM jobs WHERE expires_ms IS NOT NULL AND expires_ms <= ?1",
                 params![now_ms],
             )?;
+            if n > 0 {
+                reclaim(conn)?;
+            }
             Ok(n as u64)
         })
     }

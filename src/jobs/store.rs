@@ -240,7 +240,7 @@ pub trait JobStore: Send + Sync {
 
     /// Stores a chunk's results (each index at most once), marks the chunk done, updates
     /// the counters by the rows really inserted, and finishes the job when no chunk is
-    /// left.
+    /// left. A chunk whose job was deleted meanwhile stores nothing (and is no error).
     fn complete<'a>(
         &'a self,
         chunk: &'a ClaimedChunk,
@@ -248,6 +248,11 @@ pub trait JobStore: Send + Sync {
         now_ms: i64,
         retention_ms: i64,
     ) -> StoreFuture<'a, ()>;
+
+    /// Deletes a job with its input chunks and results (whatever its status; a chunk a
+    /// worker still computes is then dropped by [`JobStore::complete`]) and gives the space
+    /// back; false when there was no such job.
+    fn delete<'a>(&'a self, id: &'a str) -> StoreFuture<'a, bool>;
 
     /// Deletes the jobs (and results) expired at `now`; returns how many.
     fn expire(&self, now_ms: i64) -> StoreFuture<'_, u64>;
