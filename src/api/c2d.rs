@@ -44,27 +44,43 @@ pub struct C2dResponse {
 /// The method names accepted (canonical first, then aliases).
 pub const METHOD_NAMES: &str = "zoh, foh, impulse, pulse, tustin (bilinear), matched, forward_euler (forward, left_rectangle), backward_euler (backward, right_rectangle), simpson";
 
+/// Every method name and alias with the method it names (`prewarp` is set by
+/// [`parse_method`]); the OpenAPI enum of `method` lists these names.
+pub const METHOD_ALIASES: &[(&str, Method)] = &[
+    ("zoh", Method::Zoh),
+    ("zero_order_hold", Method::Zoh),
+    ("foh", Method::Foh),
+    ("first_order_hold", Method::Foh),
+    ("triangle", Method::Foh),
+    ("impulse", Method::Impulse),
+    ("impulse_invariant", Method::Impulse),
+    ("pulse", Method::Pulse),
+    ("sampler", Method::Pulse),
+    ("tustin", Method::Tustin { prewarp: None }),
+    ("bilinear", Method::Tustin { prewarp: None }),
+    ("trapezoid", Method::Tustin { prewarp: None }),
+    ("matched", Method::Matched),
+    ("forward_euler", Method::ForwardEuler),
+    ("forward", Method::ForwardEuler),
+    ("left_rectangle", Method::ForwardEuler),
+    ("euler", Method::ForwardEuler),
+    ("backward_euler", Method::BackwardEuler),
+    ("backward", Method::BackwardEuler),
+    ("right_rectangle", Method::BackwardEuler),
+    ("simpson", Method::Simpson),
+];
+
 /// Parses a method name or alias (case-insensitive, '-' or ' ' as '_').
 pub fn parse_method(name: &str, prewarp: Option<f64>, ptr: &str) -> Result<Method, ApiError> {
     let key = name.trim().to_ascii_lowercase().replace(['-', ' '], "_");
-    let m = match key.as_str() {
-        "zoh" | "zero_order_hold" => Method::Zoh,
-        "foh" | "first_order_hold" | "triangle" => Method::Foh,
-        "impulse" | "impulse_invariant" => Method::Impulse,
-        "pulse" | "sampler" => Method::Pulse,
-        "tustin" | "bilinear" | "trapezoid" => Method::Tustin { prewarp },
-        "matched" => Method::Matched,
-        "forward_euler" | "forward" | "left_rectangle" | "euler" => Method::ForwardEuler,
-        "backward_euler" | "backward" | "right_rectangle" => Method::BackwardEuler,
-        "simpson" => Method::Simpson,
-        _ => {
-            return Err(ApiError::invalid(
-                ptr,
-                format!("unknown method '{name}'; accepted: {METHOD_NAMES}"),
-            ));
-        }
-    };
-    Ok(m)
+    match METHOD_ALIASES.iter().find(|(n, _)| *n == key) {
+        Some((_, Method::Tustin { .. })) => Ok(Method::Tustin { prewarp }),
+        Some((_, m)) => Ok(*m),
+        None => Err(ApiError::invalid(
+            ptr,
+            format!("unknown method '{name}'; accepted: {METHOD_NAMES}"),
+        )),
+    }
 }
 
 /// The method when the request names none.

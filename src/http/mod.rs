@@ -3,6 +3,7 @@
 //! health and readiness, the OpenAPI document, SVG plots (`/v1/plot/{kind}`) and the
 //! playground page (`/`, `/static/{file}`).
 
+pub mod contract;
 pub mod extract;
 pub mod guard;
 pub mod handlers;

@@ -232,31 +232,14 @@ pub fn document_json() -> String {
             post.summary = Some(op.summary().to_string());
         }
     }
-    system_or_expression(&mut doc);
-    doc.to_pretty_json().unwrap_or_else(|_| "{}".to_string())
-}
-
-/// A system is an object or a bare expression string (see [`SystemSpec`]'s
-/// deserialiser): the derived object schema becomes one branch of a `oneOf`.
-fn system_or_expression(doc: &mut utoipa::openapi::OpenApi) {
-    use utoipa::openapi::schema::{ObjectBuilder, OneOfBuilder, Schema, Type};
-    let Some(schemas) = doc.components.as_mut().map(|c| &mut c.schemas) else {
-        return;
+    let mut value = match serde_json::to_value(&doc) {
+        Ok(v) => v,
+        Err(_) => return "{}".to_string(),
     };
-    let Some(object) = schemas.remove("SystemSpec") else {
-        return;
-    };
-    let expr = ObjectBuilder::new()
-        .schema_type(Type::String)
-        .description(Some(
-            "An expression, read as {\"expr\": string}: a continuous system in s (a discrete one in z needs its ts, so the object form {\"expr\", \"ts\"})",
-        ))
-        .examples(["5/(s+3)^2"]);
-    let both = OneOfBuilder::new()
-        .description(Some(
-            "A system: an expression string, or an object in exactly one form",
-        ))
-        .item(expr)
-        .item(object);
-    schemas.insert("SystemSpec".to_string(), Schema::OneOf(both.build()).into());
+    super::contract::refine(
+        &mut value,
+        &crate::api::Limits::default(),
+        crate::jobs::JobsConfig::default().max_items,
+    );
+    serde_json::to_string_pretty(&value).unwrap_or_else(|_| "{}".to_string())
 }

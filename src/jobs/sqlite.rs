@@ -137,7 +137,10 @@ const AUTO_VACUUM_INCREMENTAL: i64 = 2;
 /// `secure_delete` the deleted content was already overwritten), and checkpoints the WAL so
 /// no copy of the deleted pages stays in it.
 fn reclaim(conn: &Connection) -> Result<(), StoreError> {
-    conn.execute_batch("PRAGMA incremental_vacuum")?;
+    // each step of the pragma frees one page: step it to the end
+    let mut vacuum = conn.prepare("PRAGMA incremental_vacuum")?;
+    let mut steps = vacuum.query([])?;
+    while steps.next()?.is_some() {}
     // a checkpoint that cannot complete now (a reader holds the WAL) is retried by the next
     // deletion or SQLite's automatic checkpoints; it is not an error of the deletion
     let _ = conn.query_row("PRAGMA wal_checkpoint(TRUNCATE)", [], |_| Ok(()));

@@ -232,6 +232,63 @@ async fn store_contract(store: &dyn JobStore) {
         JobStatus::Cancelled
     );
 
+    // deletion of a running job: the row, its chunks and results go; a chunk that was
+    // computing stores nothing afterwards, and nothing of the job comes back
+    let id3 = uuid::Uuid::new_v4().to_string();
+    store.submit(two_chunk_job(&id3, None, "h4")).await.unwrap();
+    let mut running = Vec::new();
+    for _ in 0..50 {
+        match store.claim("w5", now, 60_000).await.unwrap() {
+            Some(c) if c.job_id == id3 => running.push(c),
+            Some(_) => {}
+            None => break,
+        }
+        if running.len() == 2 {
+            break;
+        }
+    }
+    assert_eq!(running.len(), 2);
+    store
+        .complete(&running[0], results_of(&running[0], true), now, 1000)
+        .await
+        .unwrap();
+    assert_eq!(store.results(&id3, 0, 10).await.unwrap().len(), 2);
+    assert!(store.delete(&id3).await.unwrap());
+    assert!(store.get(&id3).await.unwrap().is_none());
+    assert!(store.results(&id3, 0, 10).await.unwrap().is_empty());
+    store
+        .complete(&running[1], results_of(&running[1], true), now, 1000)
+        .await
+        .unwrap();
+    assert!(store.get(&id3).await.unwrap().is_none());
+    assert!(store.results(&id3, 0, 10).await.unwrap().is_empty());
+    assert!(!store.renew(&running[1], "w5", now + 90_000).await.unwrap());
+    for _ in 0..50 {
+        match store.claim("w6", now + 120_000, 60_000).await.unwrap() {
+            Some(c) => assert_ne!(c.job_id, id3, "a deleted job's chunk was claimed"),
+            None => break,
+        }
+    }
+    assert!(!store.delete(&id3).await.unwrap(), "deleted twice");
+    // the job's idempotency key is free again
+    let key4 = uuid::Uuid::new_v4().to_string();
+    let id4 = uuid::Uuid::new_v4().to_string();
+    store
+        .submit(two_chunk_job(&id4, Some(&key4), "h5"))
+        .await
+        .unwrap();
+    assert!(store.delete(&id4).await.unwrap());
+    assert!(store.find_by_key("", &key4).await.unwrap().is_none());
+    match store
+        .submit(two_chunk_job(&id4, Some(&key4), "h6"))
+        .await
+        .unwrap()
+    {
+        Submitted::Created(r) => assert_eq!(r.id, id4),
+        other => panic!("{other:?}"),
+    }
+    assert!(store.delete(&id4).await.unwrap());
+
     // retention
     assert!(store.expire(now + 10).await.unwrap() >= 1);
     assert!(store.get(&id2).await.unwrap().is_none());
@@ -249,6 +306,67 @@ async fn sqlite_store_contract() {
     drop(store);
     let store = SqliteStore::open(&dir).unwrap();
     assert_eq!(store.queue_depth().await.unwrap().jobs, 0);
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// Bytes of the SQLite database with its WAL.
+fn sqlite_bytes(dir: &std::path::Path) -> (u64, Vec<u8>) {
+    let mut all = Vec::new();
+    for f in ["pulso-jobs.sqlite3", "pulso-jobs.sqlite3-wal"] {
+        if let Ok(b) = std::fs::read(dir.join(f)) {
+            all.extend_from_slice(&b);
+        }
+    }
+    (all.len() as u64, all)
+}
+
+fn contains(hay: &[u8], needle: &[u8]) -> bool {
+    hay.windows(needle.len()).any(|w| w == needle)
+}
+
+#[tokio::test]
+async fn sqlite_deletion_gives_the_space_back_and_leaves_no_copy() {
+    let dir = temp_dir("sqlite-delete");
+    let store = SqliteStore::open(&dir).unwrap();
+    let (empty, _) = sqlite_bytes(&dir);
+    // 4 MiB of input marked with a student's name, and its results
+    let marker = b"student-Ada-Lovelace-7f3a";
+    let mut line = marker.to_vec();
+    line.resize(4096, b'x');
+    let chunks: Vec<NewChunk> = (0..16)
+        .map(|k| NewChunk {
+            first_idx: k * 64,
+            n_items: 64,
+            payload: vec![line.as_slice(); 64].join(&b'\n'),
+        })
+        .collect();
+    let id = uuid::Uuid::new_v4().to_string();
+    store
+        .submit(NewJob {
+            record: record(&id, None, "big", 16 * 64),
+            chunks,
+        })
+        .await
+        .unwrap();
+    let c = store.claim("w", now_ms(), 60_000).await.unwrap().unwrap();
+    let body = format!("{{\"name\":\"{}\"}}", String::from_utf8_lossy(marker));
+    let results = (0..64)
+        .map(|k| ItemResult {
+            idx: k,
+            ok: true,
+            body: body.clone(),
+        })
+        .collect();
+    store.complete(&c, results, now_ms(), 60_000).await.unwrap();
+    let (full, bytes) = sqlite_bytes(&dir);
+    assert!(full > empty + 4_000_000, "{empty} -> {full}");
+    assert!(contains(&bytes, marker));
+    assert!(store.delete(&id).await.unwrap());
+    let (after, bytes) = sqlite_bytes(&dir);
+    // the file is back to within 64 KiB of the empty store's, and holds no copy
+    assert!(after <= empty + 65_536, "empty {empty}, full {full}, after {after}");
+    assert!(!contains(&bytes, marker), "the deleted data is still in the file");
+    drop(store);
     std::fs::remove_dir_all(dir).ok();
 }
 
@@ -402,6 +520,39 @@ async fn jobs_over_http_match_the_synchronous_batch() {
     let r = c.get(format!("{base}/v1/jobs/nope")).send().await.unwrap();
     assert_eq!(r.status(), 404);
     assert_eq!(r.headers()["content-type"], "application/problem+json");
+
+    // DELETE removes a finished job and its results: 204, then 404 everywhere
+    let r = c.delete(format!("{base}/v1/jobs/{id}")).send().await.unwrap();
+    assert_eq!(r.status(), 204);
+    for url in [
+        format!("{base}/v1/jobs/{id}"),
+        format!("{base}/v1/jobs/{id}/results"),
+    ] {
+        let r = c.get(url).send().await.unwrap();
+        assert_eq!(r.status(), 404);
+    }
+    let r = c.delete(format!("{base}/v1/jobs/{id}")).send().await.unwrap();
+    assert_eq!(r.status(), 404);
+    let r = c
+        .post(format!("{base}/v1/jobs/{id}/cancel"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 404);
+    // and a job that is still queued or running: cancelled, then gone
+    let running = submit(&c, &base, &mixed_items(2000)).await;
+    let r = c
+        .delete(format!("{base}/v1/jobs/{running}"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 204);
+    let r = c
+        .get(format!("{base}/v1/jobs/{running}"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 404);
     srv.shutdown().await;
     std::fs::remove_dir_all(dir).ok();
 }
@@ -500,7 +651,7 @@ async fn queue_limits_cancellation_and_retention() {
         .unwrap()
         .to_string();
     let v: Value = c
-        .delete(format!("{base}/v1/jobs/{id}"))
+        .post(format!("{base}/v1/jobs/{id}/cancel"))
         .send()
         .await
         .unwrap()
@@ -513,9 +664,9 @@ async fn queue_limits_cancellation_and_retention() {
     );
     let v = wait_done(&c, &base, &id, Duration::from_secs(30)).await;
     assert!(v["completed"].as_u64().unwrap() <= 40);
-    // a second DELETE leaves it as it is
+    // a second cancel leaves it as it is, and what was computed stays readable
     let again: Value = c
-        .delete(format!("{base}/v1/jobs/{id}"))
+        .post(format!("{base}/v1/jobs/{id}/cancel"))
         .send()
         .await
         .unwrap()
@@ -523,6 +674,18 @@ async fn queue_limits_cancellation_and_retention() {
         .await
         .unwrap();
     assert_eq!(again["status"], v["status"]);
+    let page: Value = c
+        .get(format!("{base}/v1/jobs/{id}/results"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(
+        page["results"].as_array().unwrap().len() as u64,
+        v["completed"].as_u64().unwrap()
+    );
 
     // retention: 1 s after the end the job is gone
     let t = Instant::now();
@@ -789,6 +952,39 @@ async fn jobs_over_grpc() {
         .await
         .unwrap_err();
     assert_eq!(e.code(), tonic::Code::InvalidArgument);
+
+    // Delete: the job and its results are gone, over gRPC and HTTP
+    let gone = c
+        .delete(pb::DeleteJobRequest { id: job.id.clone() })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(gone.id, job.id);
+    let e = c
+        .get(pb::GetJobRequest { id: job.id.clone() })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::NotFound);
+    let e = c
+        .results(pb::JobResultsRequest {
+            id: job.id.clone(),
+            offset: 0,
+            follow: false,
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::NotFound);
+    let e = c
+        .delete(pb::DeleteJobRequest { id: job.id.clone() })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), tonic::Code::NotFound);
+    let r = http
+        .get(format!("{base}/v1/jobs/{}/results", job.id))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 404);
     srv.shutdown().await;
     std::fs::remove_dir_all(dir).ok();
 }

@@ -1,0 +1,434 @@
+//! What the OpenAPI document adds to the schemas derived from the request types, so that it
+//! says what the service accepts: the `system` as `oneOf` its forms, the bounds of the
+//! configured default [`Limits`], the names of methods, holds, operations and plot kinds
+//! (from the lists the handlers use), the job and paging bounds, and every status a route
+//! can answer with its problem schema. Everything here is read from the same constants the
+//! validation uses; `tests/it/openapi.rs` checks the committed document equals it.
+//!
+//! What JSON Schema cannot say is in the descriptions: rules across members (a proper
+//! transfer function for `c2d`, the sizes of `b` and `c` matching `a`, `w_min < w_max`, a
+//! discrete delay in whole samples, an expression's grammar, ...). Such a request is
+//! schema-valid and still answered 400 (or 422 when its result cannot be computed).
+
+use serde_json::{Map, Value, json};
+
+use crate::api::Limits;
+use crate::api::c2d::METHOD_ALIASES;
+use crate::api::grade::GRADABLE;
+use crate::plot::{HEIGHT_RANGE, PlotKind, WIDTH_RANGE};
+
+/// The problem-details media type.
+const PROBLEM: &str = "application/problem+json";
+
+/// Longest idempotency key (the rule of [`crate::api::jobs::check_idempotency_key`]).
+pub const IDEMPOTENCY_KEY_PATTERN: &str = "^[!-~]{1,255}$";
+
+/// Largest continuous delay in seconds (see `api::system` `check_delay`).
+const MAX_DELAY_SECONDS: f64 = 1e9;
+
+fn schemas(doc: &mut Value) -> Option<&mut Map<String, Value>> {
+    doc.pointer_mut("/components/schemas")?.as_object_mut()
+}
+
+/// `ts` and `delay` of every form.
+fn timing() -> Map<String, Value> {
+    let mut m = Map::new();
+    m.insert(
+        "ts".into(),
+        json!({
+            "type": ["number", "null"],
+            "exclusiveMinimum": 0,
+            "description": "Sample time in seconds (> 0); absent or null: a continuous system"
+        }),
+    );
+    m.insert(
+        "delay".into(),
+        json!({
+            "type": ["number", "null"],
+            "minimum": 0,
+            "maximum": MAX_DELAY_SECONDS,
+            "description": "Delay >= 0: seconds (continuous), or whole samples (discrete; at most max_delay_samples)"
+        }),
+    );
+    m.insert(
+        "display".into(),
+        json!({"type": ["string", "null"], "description": "Ignored on input (systems returned by the service carry it)"}),
+    );
+    m
+}
+
+fn coefficients(limits: &Limits, what: &str) -> Value {
+    json!({
+        "type": "array",
+        "items": {"type": "number"},
+        "minItems": 1,
+        "maxItems": limits.max_order + 1,
+        "description": format!("{what} coefficients, highest power first (degree at most max_order = {})", limits.max_order)
+    })
+}
+
+fn roots(limits: &Limits, what: &str) -> Value {
+    json!({
+        "type": "array",
+        "items": {"$ref": "#/components/schemas/Complex"},
+        "maxItems": limits.max_order,
+        "description": what
+    })
+}
+
+fn form(title: &str, description: &str, props: Value, required: &[&str]) -> Value {
+    let mut p = timing();
+    if let Value::Object(own) = props {
+        p.extend(own);
+    }
+    json!({
+        "title": title,
+        "type": "object",
+        "description": description,
+        "properties": p,
+        "required": required,
+        "additionalProperties": false
+    })
+}
+
+/// The `system` schema: a bare expression string or an object in exactly one form.
+fn system_schema(limits: &Limits) -> Value {
+    let n = limits.max_order;
+    let vec_n = json!({
+        "oneOf": [
+            {"type": "array", "items": {"type": "number"}, "minItems": 1, "maxItems": n},
+            {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 1, "maxItems": n}, "minItems": 1, "maxItems": n}
+        ]
+    });
+    let expr = json!({
+        "type": "string",
+        "minLength": 1,
+        "maxLength": limits.max_expr_len,
+        "description": "An expression in s (continuous) or z (discrete, with ts), e.g. 5/(s+3)^2, exp(-0.2*s)/(s+1), 0.5/(z-0.5); its grammar: docs/API.md"
+    });
+    let tf = form(
+        "SystemTf",
+        "Transfer function num/den",
+        json!({"num": coefficients(limits, "Numerator"), "den": coefficients(limits, "Denominator (not all zeros)")}),
+        &["num", "den"],
+    );
+    let zpk = form(
+        "SystemZpk",
+        "Zeros, poles and gain (complex roots in conjugate pairs)",
+        json!({
+            "zeros": roots(limits, "Zeros (default none)"),
+            "poles": roots(limits, "Poles (default none)"),
+            "gain": {"type": "number"}
+        }),
+        &["gain"],
+    );
+    let ss = form(
+        "SystemSs",
+        "State space a (n×n), b (n×1), c (1×n), d (1×1, default 0); the sizes must agree",
+        json!({
+            "a": {
+                "type": "array",
+                "items": {"type": "array", "items": {"type": "number"}, "minItems": 1, "maxItems": n},
+                "minItems": 1,
+                "maxItems": n,
+                "description": "State matrix, rows"
+            },
+            "b": vec_n.clone(),
+            "c": vec_n,
+            "d": {"oneOf": [
+                {"type": "number"},
+                {"type": "array", "items": {"type": "number"}, "minItems": 1, "maxItems": 1},
+                {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 1, "maxItems": 1}, "minItems": 1, "maxItems": 1}
+            ]}
+        }),
+        &["a", "b", "c"],
+    );
+    let expr_form = form(
+        "SystemExpr",
+        "An expression (with ts: in z)",
+        json!({"expr": expr.clone()}),
+        &["expr"],
+    );
+    let returned = form(
+        "SystemReturned",
+        "A system object as the service returns it (read through num/den)",
+        json!({
+            "num": coefficients(limits, "Numerator"),
+            "den": coefficients(limits, "Denominator"),
+            "zeros": roots(limits, "Zeros"),
+            "poles": roots(limits, "Poles"),
+            "gain": {"type": "number"}
+        }),
+        &["num", "den", "zeros", "poles", "gain"],
+    );
+    json!({
+        "description": "A system: an expression string (read as {\"expr\": string}), or an object in exactly one form, each with ts and delay",
+        "oneOf": [expr, tf, zpk, ss, expr_form, returned],
+        "examples": ["5/(s+3)^2", {"num": [1], "den": [1, 1]}]
+    })
+}
+
+/// Sets `patch`'s members on the property `prop` of `schema` (when it has it).
+fn patch_property(schema: &mut Value, prop: &str, patch: &Value) {
+    let Some(target) = schema
+        .get_mut("properties")
+        .and_then(|p| p.get_mut(prop))
+        .and_then(Value::as_object_mut)
+    else {
+        return;
+    };
+    if let Value::Object(p) = patch {
+        for (k, v) in p {
+            if k == "enum" {
+                // an optional member may also be null
+                let nullable = target
+                    .get("type")
+                    .and_then(Value::as_array)
+                    .is_some_and(|t| t.iter().any(|x| x == "null"));
+                let mut values = v.as_array().cloned().unwrap_or_default();
+                if nullable {
+                    values.push(Value::Null);
+                }
+                target.insert(k.clone(), Value::Array(values));
+            } else {
+                target.insert(k.clone(), v.clone());
+            }
+        }
+    }
+}
+
+/// The bounds and names of request members, `(component, member, patch)`; `*` is every
+/// request component.
+fn member_rules(limits: &Limits) -> Vec<(&'static str, &'static str, Value)> {
+    let methods: Vec<&str> = METHOD_ALIASES.iter().map(|(name, _)| *name).collect();
+    let gradable: Vec<&str> = GRADABLE.iter().map(|op| op.name()).collect();
+    vec![
+        ("*", "ts", json!({"exclusiveMinimum": 0})),
+        ("*", "method", json!({"enum": methods})),
+        ("FeedbackRequest", "hold", json!({"enum": ["zoh", "foh"]})),
+        (
+            "FeedbackRequest",
+            "pade_order",
+            json!({"minimum": 0, "maximum": limits.max_pade_order}),
+        ),
+        (
+            "FeedbackRequest",
+            "sign",
+            json!({"enum": [-1, 1]}),
+        ),
+        (
+            "StepRequest",
+            "n_points",
+            json!({"minimum": 2, "maximum": limits.max_points}),
+        ),
+        (
+            "FrequencyRequest",
+            "n_points",
+            json!({"minimum": 1, "maximum": limits.max_points}),
+        ),
+        (
+            "FrequencyRequest",
+            "frequencies",
+            json!({"minItems": 1, "maxItems": limits.max_frequencies, "items": {"type": "number", "exclusiveMinimum": 0}}),
+        ),
+        (
+            "FrequencyRequest",
+            "w_min",
+            json!({"exclusiveMinimum": 0}),
+        ),
+        (
+            "FrequencyRequest",
+            "w_max",
+            json!({"exclusiveMinimum": 0}),
+        ),
+        (
+            "AnalyzeRequest",
+            "n_samples",
+            json!({"maximum": limits.max_impulse_samples}),
+        ),
+        ("GradeRequest", "op", json!({"enum": gradable})),
+        ("*", "prewarp_frequency", json!({"exclusiveMinimum": 0})),
+        (
+            "PlotOptions",
+            "width",
+            json!({"minimum": WIDTH_RANGE.0, "maximum": WIDTH_RANGE.1}),
+        ),
+        (
+            "PlotOptions",
+            "height",
+            json!({"minimum": HEIGHT_RANGE.0, "maximum": HEIGHT_RANGE.1}),
+        ),
+    ]
+}
+
+/// A job's body: a batch of at least one item, at most the default `--max-job-items`.
+fn job_submission(batch: &Value, max_items: usize) -> Value {
+    let mut s = batch.clone();
+    if let Some(r) = s.pointer_mut("/properties/requests").and_then(Value::as_object_mut) {
+        r.insert("minItems".into(), json!(1));
+        r.insert("maxItems".into(), json!(max_items));
+    }
+    if let Some(o) = s.as_object_mut() {
+        o.insert(
+            "description".into(),
+            json!("A job: {\"requests\": [...]} with at least one batch item (or, with Content-Type: application/x-ndjson, one item per line)"),
+        );
+    }
+    s
+}
+
+/// One batch item.
+fn batch_item(limits: &Limits) -> Value {
+    let ops: Vec<&str> = crate::api::Op::ALL.iter().map(|op| op.name()).collect();
+    let _ = limits;
+    json!({
+        "type": "object",
+        "description": "One request: `op` names the operation, `params` is its request body; `id` (any JSON value) is echoed in its result",
+        "properties": {
+            "id": {"description": "Echoed in the result"},
+            "op": {"type": "string", "enum": ops},
+            "params": {"type": "object", "description": "The operation's request body"}
+        },
+        "required": ["op", "params"],
+        "additionalProperties": false
+    })
+}
+
+fn problem_response(description: &str) -> Value {
+    json!({
+        "description": description,
+        "content": {PROBLEM: {"schema": {"$ref": "#/components/schemas/Problem"}}}
+    })
+}
+
+/// Adds the response `status` to an operation unless it has it.
+fn ensure_response(op: &mut Value, status: &str, description: &str) {
+    if let Some(r) = op.get_mut("responses").and_then(Value::as_object_mut)
+        && !r.contains_key(status)
+    {
+        r.insert(status.to_string(), problem_response(description));
+    }
+}
+
+/// The statuses every `/v1/` route can answer besides its own.
+fn common_statuses(path: &str, method: &str, op: &mut Value) {
+    if path.starts_with("/v1/") {
+        ensure_response(
+            op,
+            "401",
+            "API keys are on and the request has no valid `Authorization: Bearer <key>` (WWW-Authenticate)",
+        );
+        ensure_response(
+            op,
+            "429",
+            "The caller's request or item rate limit (Retry-After)",
+        );
+        if method == "post" {
+            ensure_response(
+                op,
+                "400",
+                "Invalid input; `field` is the JSON pointer of the offending member",
+            );
+            ensure_response(op, "408", "The body did not arrive within the body timeout");
+            ensure_response(op, "413", "Body larger than the limit");
+            ensure_response(op, "415", "Body is not JSON");
+        }
+        if path.starts_with("/v1/jobs") {
+            ensure_response(
+                op,
+                "503",
+                "Async jobs are not enabled, or the job store is unavailable (Retry-After)",
+            );
+        }
+    }
+    if path == "/metrics" {
+        ensure_response(
+            op,
+            "401",
+            "/metrics has its own key (--metrics-key) and the request does not carry it",
+        );
+    }
+}
+
+fn parameter_schema(op: &mut Value, name: &str, schema: Value) {
+    if let Some(params) = op.get_mut("parameters").and_then(Value::as_array_mut) {
+        for p in params {
+            if p["name"] == name {
+                p["schema"] = schema.clone();
+            }
+        }
+    }
+}
+
+/// Adds to the derived document what makes it exact (see the module doc).
+pub fn refine(doc: &mut Value, limits: &Limits, max_job_items: usize) {
+    if let Some(s) = schemas(doc) {
+        s.insert("SystemSpec".into(), system_schema(limits));
+        s.insert("BatchItem".into(), batch_item(limits));
+        if let Some(batch) = s.get_mut("BatchRequest") {
+            if let Some(r) = batch.pointer_mut("/properties/requests").and_then(Value::as_object_mut) {
+                r.insert("items".into(), json!({"$ref": "#/components/schemas/BatchItem"}));
+                r.insert("maxItems".into(), json!(limits.max_batch));
+            }
+        }
+        let job = s
+            .get("BatchRequest")
+            .map(|b| job_submission(b, max_job_items));
+        if let Some(job) = job {
+            s.insert("JobSubmission".into(), job);
+        }
+        let rules = member_rules(limits);
+        for (name, schema) in s.iter_mut() {
+            let request = name.ends_with("Request")
+                || matches!(name.as_str(), "C2dOverlay" | "PlotOptions" | "PlotBody");
+            if !request {
+                continue;
+            }
+            for (component, prop, patch) in &rules {
+                if *component == name || (*component == "*" && request) {
+                    patch_property(schema, prop, patch);
+                }
+            }
+        }
+    }
+    let Some(paths) = doc.get_mut("paths").and_then(Value::as_object_mut) else {
+        return;
+    };
+    for (path, item) in paths.iter_mut() {
+        let Some(item) = item.as_object_mut() else {
+            continue;
+        };
+        for (method, op) in item.iter_mut() {
+            common_statuses(path, method, op);
+            match (path.as_str(), method.as_str()) {
+                ("/v1/plot/{kind}", _) => {
+                    let kinds: Vec<&str> = PlotKind::ALL.iter().map(|k| k.name()).collect();
+                    parameter_schema(op, "kind", json!({"type": "string", "enum": kinds}));
+                }
+                ("/v1/jobs", "post") => {
+                    parameter_schema(
+                        op,
+                        "Idempotency-Key",
+                        json!({"type": "string", "pattern": IDEMPOTENCY_KEY_PATTERN, "minLength": 1, "maxLength": 255}),
+                    );
+                    if let Some(c) = op.pointer_mut("/requestBody/content/application~1json/schema") {
+                        *c = json!({"$ref": "#/components/schemas/JobSubmission"});
+                    }
+                }
+                ("/v1/jobs/{id}/results", "get") => {
+                    parameter_schema(
+                        op,
+                        "offset",
+                        json!({"type": "integer", "minimum": 0, "maximum": u64::MAX >> 1}),
+                    );
+                    parameter_schema(
+                        op,
+                        "limit",
+                        json!({"type": "integer", "minimum": 0, "maximum": crate::http::jobs::MAX_PAGE}),
+                    );
+                }
+                _ => {}
+            }
+        }
+    }
+}
