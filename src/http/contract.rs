@@ -360,6 +360,57 @@ fn parameter_schema(op: &mut Value, name: &str, schema: Value) {
     }
 }
 
+/// One real request per operation, the example of its body (the `c2d` one is the seed's
+/// G(s) = 6/((s+1)(s+4)) of tests/fixtures/public.jsonl); each is run in the tests below.
+pub const EXAMPLES: &[(&str, &str)] = &[
+    (
+        "c2d",
+        r#"{"system": {"num": [6], "den": [1, 5, 4]}, "ts": 1, "method": "pulse"}"#,
+    ),
+    (
+        "feedback",
+        r#"{"plant": {"num": [2], "den": [1, 4, 0]}, "controller": {"num": [1.5, -1.2], "den": [1, -1], "ts": 1}, "sign": -1, "hold": "zoh"}"#,
+    ),
+    (
+        "margins",
+        r#"{"system": {"num": [25], "den": [1, 10, 10, 10]}}"#,
+    ),
+    (
+        "step",
+        r#"{"system": {"num": [1, 0], "den": [1, 3, 2], "ts": 1}, "t_final": 10}"#,
+    ),
+    (
+        "analyze",
+        r#"{"system": {"num": [1, 0], "den": [1, 3, 2], "ts": 1}, "n_samples": 5}"#,
+    ),
+    (
+        "frequency",
+        r#"{"system": "25/(s^3+10*s^2+10*s+10)", "frequencies": [0.1, 1, 10]}"#,
+    ),
+    (
+        "compare",
+        r#"{"reference": {"num": [1], "den": [1, 1]}, "candidate": "1/(s+1)"}"#,
+    ),
+    (
+        "grade",
+        r#"{"op": "c2d", "params": {"system": "1/(s+1)", "ts": 0.1}, "answer": {"system": {"num": [0.09516258196404048], "den": [1, -0.9048374180359595]}}}"#,
+    ),
+];
+
+/// The security scheme of the API keys (optional: a server runs with or without them).
+fn security(doc: &mut Value) {
+    if let Some(c) = doc.get_mut("components").and_then(Value::as_object_mut) {
+        c.insert(
+            "securitySchemes".into(),
+            json!({"bearer": {
+                "type": "http",
+                "scheme": "bearer",
+                "description": "An API key (`pulso new-key LABEL`), required on /v1/ when the server runs with --api-keys-file"
+            }}),
+        );
+    }
+}
+
 /// Adds to the derived document what makes it exact (see the module doc).
 pub fn refine(doc: &mut Value, limits: &Limits, max_job_items: usize) {
     if let Some(s) = schemas(doc) {
@@ -391,6 +442,7 @@ pub fn refine(doc: &mut Value, limits: &Limits, max_job_items: usize) {
             }
         }
     }
+    security(doc);
     let Some(paths) = doc.get_mut("paths").and_then(Value::as_object_mut) else {
         return;
     };
@@ -400,6 +452,16 @@ pub fn refine(doc: &mut Value, limits: &Limits, max_job_items: usize) {
         };
         for (method, op) in item.iter_mut() {
             common_statuses(path, method, op);
+            if path.starts_with("/v1/") {
+                op["security"] = json!([{}, {"bearer": []}]);
+            }
+            let name = path.strip_prefix("/v1/").unwrap_or("");
+            if let Some((_, example)) = EXAMPLES.iter().find(|(n, _)| *n == name)
+                && let Ok(v) = serde_json::from_str::<Value>(example)
+                && let Some(c) = op.pointer_mut("/requestBody/content/application~1json")
+            {
+                c["example"] = v;
+            }
             match (path.as_str(), method.as_str()) {
                 ("/v1/plot/{kind}", _) => {
                     let kinds: Vec<&str> = PlotKind::ALL.iter().map(|k| k.name()).collect();
@@ -430,5 +492,45 @@ pub fn refine(doc: &mut Value, limits: &Limits, max_job_items: usize) {
                 _ => {}
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::api::{Op, Request, execute};
+
+    #[test]
+    fn every_operation_has_an_example_that_the_service_answers() {
+        for op in Op::ALL {
+            let (_, body) = EXAMPLES
+                .iter()
+                .find(|(n, _)| *n == op.name())
+                .unwrap_or_else(|| panic!("no example for {}", op.name()));
+            let req = Request::from_slice(*op, body.as_bytes())
+                .unwrap_or_else(|e| panic!("{}: {}", op.name(), e.message));
+            execute(&req, &Limits::default())
+                .unwrap_or_else(|e| panic!("{}: {}", op.name(), e.message));
+        }
+    }
+
+    #[test]
+    fn the_method_enum_is_what_parse_method_accepts() {
+        for (name, _) in METHOD_ALIASES {
+            assert!(crate::api::c2d::parse_method(name, None, "/method").is_ok());
+        }
+        assert!(crate::api::c2d::parse_method("nope", None, "/method").is_err());
+    }
+
+    #[test]
+    fn the_idempotency_pattern_is_the_check() {
+        // the pattern's class [!-~] is the visible ASCII of check_idempotency_key
+        for key in ["a", "course-7-hw-3", &"k".repeat(255), "!~"] {
+            assert!(crate::api::jobs::check_idempotency_key(key).is_ok(), "{key}");
+        }
+        for key in ["", " a", "caf\u{e9}", &"k".repeat(256)] {
+            assert!(crate::api::jobs::check_idempotency_key(key).is_err(), "{key}");
+        }
+        assert_eq!(IDEMPOTENCY_KEY_PATTERN, "^[!-~]{1,255}$");
     }
 }

@@ -65,6 +65,7 @@ macro_rules! api_doc {
                 jobs_submit,
                 jobs_get,
                 jobs_cancel,
+                jobs_delete,
                 jobs_results,
                 healthz,
                 readyz,
@@ -172,22 +173,33 @@ fn jobs_submit() {}
     path = "/v1/jobs/{id}",
     summary = "A job's status, counters, timestamps and ETA",
     params(("id" = String, Path, description = "The job id")),
-    responses((status = 200, description = "The job", body = JobView), (status = 404, description = "Unknown, expired or not yours", body = Problem, content_type = "application/problem+json")),
+    responses((status = 200, description = "The job", body = JobView), (status = 404, description = "Unknown, deleted, expired or not yours", body = Problem, content_type = "application/problem+json")),
     tag = "jobs"
 )]
 #[allow(dead_code)]
 fn jobs_get() {}
 
 #[utoipa::path(
-    delete,
-    path = "/v1/jobs/{id}",
-    summary = "Cancel a job: items not started are not run (a finished job is left as it is)",
+    post,
+    path = "/v1/jobs/{id}/cancel",
+    summary = "Cancel a job: items not started are not run; the results computed are kept until the job expires (a finished job is left as it is)",
     params(("id" = String, Path, description = "The job id")),
-    responses((status = 200, description = "The job after the request", body = JobView), (status = 404, description = "Unknown, expired or not yours", body = Problem, content_type = "application/problem+json")),
+    responses((status = 200, description = "The job after the request", body = JobView), (status = 404, description = "Unknown, deleted, expired or not yours", body = Problem, content_type = "application/problem+json")),
     tag = "jobs"
 )]
 #[allow(dead_code)]
 fn jobs_cancel() {}
+
+#[utoipa::path(
+    delete,
+    path = "/v1/jobs/{id}",
+    summary = "Delete a job: cancelled if it runs, then removed with its input and results; afterwards every request about it is a 404",
+    params(("id" = String, Path, description = "The job id")),
+    responses((status = 204, description = "Deleted"), (status = 404, description = "Unknown, already deleted, expired or not yours", body = Problem, content_type = "application/problem+json")),
+    tag = "jobs"
+)]
+#[allow(dead_code)]
+fn jobs_delete() {}
 
 #[utoipa::path(
     get,
@@ -198,7 +210,7 @@ fn jobs_cancel() {}
         ("offset" = Option<u64>, Query, description = "First item index (default 0)"),
         ("limit" = Option<u64>, Query, description = "Items per page (default 1000, at most 10000; a page also stops at 16 MiB)")
     ),
-    responses((status = 200, description = "A page of results (while the job runs: the consecutive run from offset)"), (status = 404, description = "Unknown, expired or not yours", body = Problem, content_type = "application/problem+json")),
+    responses((status = 200, description = "A page of results (while the job runs: the consecutive run from offset)"), (status = 400, description = "`offset` or `limit` is not a whole number in its range (`field`: /query/offset, /query/limit)", body = Problem, content_type = "application/problem+json"), (status = 404, description = "Unknown, expired or not yours", body = Problem, content_type = "application/problem+json")),
     tag = "jobs"
 )]
 #[allow(dead_code)]
