@@ -77,15 +77,14 @@ schemathesis_run() {
   local name=$1
   shift
   step "schemathesis ($name): all checks, phases examples,coverage,fuzzing,stateful, seed $SEED, $EXAMPLES examples per operation"
-  (cd "$ROOT/scripts" && "$VENV/bin/schemathesis" run "$BASE/openapi.json" \
-    --config-file "$ROOT/scripts/schemathesis.toml" \
+  (cd "$ROOT/scripts" && "$VENV/bin/schemathesis" --config-file "$ROOT/scripts/schemathesis.toml" --no-color \
+    run "$BASE/openapi.json" \
     --checks all \
     --phases examples,coverage,fuzzing,stateful \
     --seed "$SEED" \
     --max-examples "$EXAMPLES" \
     --workers 2 \
     --request-timeout 30 \
-    --no-color \
     --report junit --report-dir "$REPORT/$name" \
     "$@") 2>&1 | tee "$WORK/schemathesis-$name.txt" | tail -n 60
   local rc=${PIPESTATUS[0]}
@@ -112,8 +111,12 @@ EOF
 echo "the served document validates and equals openapi.json"
 
 step "a client generated from the document (openapi-python-client) calls c2d"
-"$VENV/bin/openapi-python-client" generate --path "$WORK/openapi.json" --output-path "$WORK/client" \
-  --meta none --overwrite >"$WORK/generate.log" 2>&1 || { cat "$WORK/generate.log" >&2; exit 1; }
+# (no formatter hooks; the generator skips the SVG answer of /v1/plot, a media type it
+# does not support, and says so)
+echo 'post_hooks: []' >"$WORK/generator.yaml"
+"$VENV/bin/openapi-python-client" generate --path "$WORK/openapi.json" --output-path "$WORK/client/pulso_client" \
+  --meta none --overwrite --config "$WORK/generator.yaml" >"$WORK/generate.log" 2>&1 || { cat "$WORK/generate.log" >&2; exit 1; }
+grep -E '^(WARNING|Cannot)' "$WORK/generate.log" || true
 PYTHONPATH=$WORK/client "$PY" "$ROOT/scripts/generated_client_check.py" "$BASE"
 
 schemathesis_run keys-off

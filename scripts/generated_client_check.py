@@ -10,17 +10,17 @@ import sys
 
 from pulso_client import Client
 from pulso_client.api.analysis import c2d
-from pulso_client.models import C2dRequest, C2dResponse
+from pulso_client.models import C2DRequest, C2DResponse
 
 
 def main() -> None:
     base = sys.argv[1]
     client = Client(base_url=base, raise_on_unexpected_status=True)
     # G(s) = 1/(s+1) with a zero-order hold at T = 0.1 s
-    body = C2dRequest.from_dict({"system": {"num": [1], "den": [1, 1]}, "ts": 0.1, "method": "zoh"})
+    body = C2DRequest.from_dict({"system": {"num": [1], "den": [1, 1]}, "ts": 0.1, "method": "zoh"})
     answer = c2d.sync(client=client, body=body)
-    if not isinstance(answer, C2dResponse):
-        sys.exit(f"c2d did not answer a C2dResponse: {answer!r}")
+    if not isinstance(answer, C2DResponse):
+        sys.exit(f"c2d did not answer a C2DResponse: {answer!r}")
     # ZOH of 1/(s+1): (1 - e^-T) / (z - e^-T)
     a = math.exp(-0.1)
     system = answer.system
@@ -38,8 +38,8 @@ def main() -> None:
     if not ok:
         sys.exit(f"unexpected c2d answer: method {answer.method}, num {num}, den {den}, ts {system.ts}")
     # the bare expression form of a system goes through the generated types too
-    again = c2d.sync(client=client, body=C2dRequest.from_dict({"system": "1/(s+1)", "ts": 0.1}))
-    if not isinstance(again, C2dResponse) or list(again.system.den) != den:
+    again = c2d.sync(client=client, body=C2DRequest.from_dict({"system": "1/(s+1)", "ts": 0.1}))
+    if not isinstance(again, C2DResponse) or list(again.system.den) != den:
         sys.exit(f"the expression form answered {again!r}")
     print(f"generated client: c2d answered num {num}, den {den} (1 - e^-0.1, -e^-0.1)")
 

@@ -14,6 +14,7 @@ pub mod grade;
 pub mod grid_json_cache;
 pub mod jobs;
 pub mod limits;
+pub mod maps_only;
 pub mod margins;
 pub mod ndjson;
 pub mod operation;
@@ -168,15 +169,24 @@ pub fn missing_field(ptr: &str, name: &str) -> ApiError {
     ApiError::invalid(ptr, message)
 }
 
-/// Decodes a value of `T` with JSON-pointer errors.
+/// Decodes a value of `T` with JSON-pointer errors (structs only from JSON objects: see
+/// [`maps_only`]).
 pub fn decode_value<T: DeserializeOwned>(v: serde_json::Value) -> Result<T, ApiError> {
-    serde_path_to_error::deserialize(v).map_err(path_error)
+    serde_path_to_error::deserialize(maps_only::MapsOnly(v)).map_err(path_error)
 }
 
 pub(crate) fn decode_from<'de, T: DeserializeOwned>(
     de: &mut serde_json::Deserializer<serde_json::de::SliceRead<'de>>,
 ) -> Result<T, ApiError> {
-    serde_path_to_error::deserialize(de).map_err(path_error)
+    serde_path_to_error::deserialize(maps_only::MapsOnly(de)).map_err(path_error)
+}
+
+/// The fast decoding of a body (no path tracking; see [`decode_from`] for the errors).
+pub(crate) fn decode_fast<T: DeserializeOwned>(body: &[u8]) -> Option<T> {
+    let mut de = serde_json::Deserializer::from_slice(body);
+    let v = T::deserialize(maps_only::MapsOnly(&mut de)).ok()?;
+    de.end().ok()?;
+    Some(v)
 }
 
 /// Decodes JSON bytes into `T` with JSON-pointer errors.

@@ -4,7 +4,7 @@
 //! OpenAPI paths and the gRPC handlers. See [`super::operation`] for how to add one.
 
 use super::operation::{Operation, RequestSummary};
-use super::{Limits, decode_from, decode_value, json_error};
+use super::{Limits, decode_fast, decode_from, decode_value, json_error};
 use crate::error::ApiError;
 
 /// The table of operations, in documentation order: `Variant module Request Response`.
@@ -110,9 +110,9 @@ macro_rules! define_operations {
             /// with path tracking to name the offending field.
             pub fn from_slice(op: Op, body: &[u8]) -> Result<Request, ApiError> {
                 let fast = match op {
-                    $(Op::$variant => serde_json::from_slice(body).map(Request::$variant),)*
+                    $(Op::$variant => decode_fast(body).map(Request::$variant),)*
                 };
-                if let Ok(r) = fast {
+                if let Some(r) = fast {
                     return Ok(r);
                 }
                 let mut de = serde_json::Deserializer::from_slice(body);

@@ -69,7 +69,7 @@ fn coefficients(limits: &Limits, what: &str) -> Value {
 
 fn roots(limits: &Limits, what: &str) -> Value {
     json!({
-        "type": "array",
+        "type": ["array", "null"],
         "items": {"$ref": "#/components/schemas/Complex"},
         "maxItems": limits.max_order,
         "description": what
@@ -136,7 +136,7 @@ fn system_schema(limits: &Limits) -> Value {
             "b": vec_n.clone(),
             "c": vec_n,
             "d": {"oneOf": [
-                {"type": "number"},
+                {"type": ["number", "null"]},
                 {"type": "array", "items": {"type": "number"}, "minItems": 1, "maxItems": 1},
                 {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 1, "maxItems": 1}, "minItems": 1, "maxItems": 1}
             ]}
@@ -277,21 +277,34 @@ fn job_submission(batch: &Value, max_items: usize) -> Value {
     s
 }
 
-/// One batch item.
-fn batch_item(limits: &Limits) -> Value {
+/// One batch item: any JSON value is taken (an item that is not a valid request gets an
+/// error result of its own, in its place, and the others still run).
+fn batch_item() -> Value {
     let ops: Vec<&str> = crate::api::Op::ALL.iter().map(|op| op.name()).collect();
-    let _ = limits;
     json!({
-        "type": "object",
-        "description": "One request: `op` names the operation, `params` is its request body; `id` (any JSON value) is echoed in its result",
-        "properties": {
-            "id": {"description": "Echoed in the result"},
-            "op": {"type": "string", "enum": ops},
-            "params": {"type": "object", "description": "The operation's request body"}
-        },
-        "required": ["op", "params"],
-        "additionalProperties": false
+        "description": format!(
+            "One request {{\"id\", \"op\", \"params\"}}: `op` is one of {}, `params` its request body, `id` (any JSON value) is echoed in its result. Any JSON value is accepted here: an item that is not a valid request gets an error result in its place",
+            ops.join(", ")
+        ),
+        "examples": [{"id": 1, "op": "c2d", "params": {"system": "1/(s+1)", "ts": 0.1}}]
     })
+}
+
+/// serde_json writes a number that is not finite (an infinite gain margin, the dB of a
+/// zero) as null: every number of a response may be null.
+fn nullable_numbers(schema: &mut Value) {
+    match schema {
+        Value::Object(o) => {
+            if o.get("type") == Some(&json!("number")) {
+                o.insert("type".into(), json!(["number", "null"]));
+            }
+            for v in o.values_mut() {
+                nullable_numbers(v);
+            }
+        }
+        Value::Array(a) => a.iter_mut().for_each(nullable_numbers),
+        _ => {}
+    }
 }
 
 fn problem_response(description: &str) -> Value {
@@ -415,7 +428,13 @@ fn security(doc: &mut Value) {
 pub fn refine(doc: &mut Value, limits: &Limits, max_job_items: usize) {
     if let Some(s) = schemas(doc) {
         s.insert("SystemSpec".into(), system_schema(limits));
-        s.insert("BatchItem".into(), batch_item(limits));
+        s.insert("BatchItem".into(), batch_item());
+        // an output delay is a whole number of samples or seconds: one number >= 0 (a
+        // oneOf of integer and number would match 0 twice)
+        s.insert(
+            "DelayOut".into(),
+            json!({"type": "number", "minimum": 0, "description": "The delay: whole samples (discrete) or seconds (continuous)"}),
+        );
         if let Some(batch) = s.get_mut("BatchRequest") {
             if let Some(r) = batch.pointer_mut("/properties/requests").and_then(Value::as_object_mut) {
                 r.insert("items".into(), json!({"$ref": "#/components/schemas/BatchItem"}));
@@ -427,6 +446,17 @@ pub fn refine(doc: &mut Value, limits: &Limits, max_job_items: usize) {
             .map(|b| job_submission(b, max_job_items));
         if let Some(job) = job {
             s.insert("JobSubmission".into(), job);
+        }
+        for (name, schema) in s.iter_mut() {
+            let input = name.ends_with("Request")
+                || name.starts_with("System")
+                || matches!(
+                    name.as_str(),
+                    "C2dOverlay" | "PlotOptions" | "PlotBody" | "Complex" | "VecOrRows" | "ScalarOrRows" | "BatchItem" | "JobSubmission" | "Tolerance" | "GradeTolerance"
+                );
+            if !input {
+                nullable_numbers(schema);
+            }
         }
         let rules = member_rules(limits);
         for (name, schema) in s.iter_mut() {
@@ -463,6 +493,13 @@ pub fn refine(doc: &mut Value, limits: &Limits, max_job_items: usize) {
                 c["example"] = v;
             }
             match (path.as_str(), method.as_str()) {
+                ("/static/{file}", _) => {
+                    let files: Vec<&str> = crate::http::playground::STATIC_FILES
+                        .iter()
+                        .map(|(name, _, _)| *name)
+                        .collect();
+                    parameter_schema(op, "file", json!({"type": "string", "enum": files}));
+                }
                 ("/v1/plot/{kind}", _) => {
                     let kinds: Vec<&str> = PlotKind::ALL.iter().map(|k| k.name()).collect();
                     parameter_schema(op, "kind", json!({"type": "string", "enum": kinds}));

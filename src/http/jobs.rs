@@ -5,6 +5,7 @@
 use std::time::Duration;
 
 use axum::body::Body;
+use axum::extract::rejection::QueryRejection;
 use axum::extract::{Path, Query, Request, State};
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
@@ -273,10 +274,17 @@ fn number(v: Option<&str>, name: &str, default: u64, max: u64) -> Result<u64, Ap
 pub async fn results(
     State(app): State<AppState>,
     Path(id): Path<String>,
-    Query(paging): Query<Paging>,
+    paging: Result<Query<Paging>, QueryRejection>,
     req: Request,
 ) -> Result<Response, ProblemResponse> {
     tracing::Span::current().record("op", "jobs.results");
+    let Query(paging) = paging.map_err(|e| {
+        ApiError::new(
+            ErrorKind::InvalidArgument,
+            format!("the query is not offset=N&limit=N (each at most once): {e}"),
+        )
+        .with_field("/query")
+    })?;
     let jobs = jobs(&app)?.clone();
     let who = owner(req.extensions());
     let offset = number(paging.offset.as_deref(), "offset", 0, u64::MAX >> 1)?;
