@@ -76,8 +76,15 @@ fn roots(limits: &Limits, what: &str) -> Value {
     })
 }
 
+/// The members of every form of a system object.
+const FORM_MEMBERS: [&str; 10] = ["num", "den", "zeros", "poles", "gain", "a", "b", "c", "d", "expr"];
+
 fn form(title: &str, description: &str, props: Value, required: &[&str]) -> Value {
     let mut p = timing();
+    // a member given as null is absent, so another form's members may be null
+    for m in FORM_MEMBERS {
+        p.insert(m.into(), json!({"type": "null"}));
+    }
     if let Value::Object(own) = props {
         p.extend(own);
     }
