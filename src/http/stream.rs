@@ -74,11 +74,8 @@ async fn compute(
     }
     let mut results = service.lines(lines).await;
     for (i, number) in too_long {
-        // the message already names the line; error.line carries it for programs
-        let mut r = BatchResult::failed(serde_json::Value::Null, &line_too_long(number, max_line));
-        if let Some(e) = r.error.as_mut() {
-            e.line = Some(number);
-        }
+        let r = BatchResult::failed(serde_json::Value::Null, &line_too_long(number, max_line))
+            .at_line(Some(number));
         results.insert(i.min(results.len()), r);
     }
     encode(&results)
