@@ -15,7 +15,7 @@ ROOT=$PWD
 BIN=${1:-$ROOT/target/release/pulso}
 VENV=${PULSO_CI_VENV:-$ROOT/target/ci-venv}
 SEED=${CONTRACT_SEED:-20261215}
-EXAMPLES=${CONTRACT_EXAMPLES:-25}
+EXAMPLES=${CONTRACT_EXAMPLES:-100}
 REPORT=${CONTRACT_REPORT:-$ROOT/target/contract-report}
 WORK=$(mktemp -d /tmp/pulso-contract.XXXXXX)
 PIDS=()
@@ -77,7 +77,7 @@ schemathesis_run() {
   local name=$1
   shift
   step "schemathesis ($name): all checks, phases examples,coverage,fuzzing,stateful, seed $SEED, $EXAMPLES examples per operation"
-  (cd "$ROOT/scripts" && "$VENV/bin/schemathesis" --config-file "$ROOT/scripts/schemathesis.toml" --no-color \
+  (cd "$WORK" && "$VENV/bin/schemathesis" --config-file "$ROOT/scripts/schemathesis.toml" --no-color \
     run "$BASE/openapi.json" \
     --checks all \
     --phases examples,coverage,fuzzing,stateful \

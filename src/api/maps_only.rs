@@ -262,7 +262,8 @@ mod tests {
 
     #[test]
     fn objects_read_as_before_and_arrays_are_no_structs() {
-        let ok: Outer = read(r#"{"tol": {"rel": 0.5}, "list": [{"abs": 1}], "x": [1, {"a": 2}]}"#).unwrap();
+        let ok: Outer =
+            read(r#"{"tol": {"rel": 0.5}, "list": [{"abs": 1}], "x": [1, {"a": 2}]}"#).unwrap();
         assert_eq!(
             ok.tol,
             Some(Inner {

@@ -77,7 +77,9 @@ fn roots(limits: &Limits, what: &str) -> Value {
 }
 
 /// The members of every form of a system object.
-const FORM_MEMBERS: [&str; 10] = ["num", "den", "zeros", "poles", "gain", "a", "b", "c", "d", "expr"];
+const FORM_MEMBERS: [&str; 10] = [
+    "num", "den", "zeros", "poles", "gain", "a", "b", "c", "d", "expr",
+];
 
 fn form(title: &str, description: &str, props: Value, required: &[&str]) -> Value {
     let mut p = timing();
@@ -218,11 +220,7 @@ fn member_rules(limits: &Limits) -> Vec<(&'static str, &'static str, Value)> {
             "pade_order",
             json!({"minimum": 0, "maximum": limits.max_pade_order}),
         ),
-        (
-            "FeedbackRequest",
-            "sign",
-            json!({"enum": [-1, 1]}),
-        ),
+        ("FeedbackRequest", "sign", json!({"enum": [-1, 1]})),
         (
             "StepRequest",
             "n_points",
@@ -238,16 +236,8 @@ fn member_rules(limits: &Limits) -> Vec<(&'static str, &'static str, Value)> {
             "frequencies",
             json!({"minItems": 1, "maxItems": limits.max_frequencies, "items": {"type": "number", "exclusiveMinimum": 0}}),
         ),
-        (
-            "FrequencyRequest",
-            "w_min",
-            json!({"exclusiveMinimum": 0}),
-        ),
-        (
-            "FrequencyRequest",
-            "w_max",
-            json!({"exclusiveMinimum": 0}),
-        ),
+        ("FrequencyRequest", "w_min", json!({"exclusiveMinimum": 0})),
+        ("FrequencyRequest", "w_max", json!({"exclusiveMinimum": 0})),
         (
             "AnalyzeRequest",
             "n_samples",
@@ -271,7 +261,10 @@ fn member_rules(limits: &Limits) -> Vec<(&'static str, &'static str, Value)> {
 /// A job's body: a batch of at least one item, at most the default `--max-job-items`.
 fn job_submission(batch: &Value, max_items: usize) -> Value {
     let mut s = batch.clone();
-    if let Some(r) = s.pointer_mut("/properties/requests").and_then(Value::as_object_mut) {
+    if let Some(r) = s
+        .pointer_mut("/properties/requests")
+        .and_then(Value::as_object_mut)
+    {
         r.insert("minItems".into(), json!(1));
         r.insert("maxItems".into(), json!(max_items));
     }
@@ -442,11 +435,16 @@ pub fn refine(doc: &mut Value, limits: &Limits, max_job_items: usize) {
             "DelayOut".into(),
             json!({"type": "number", "minimum": 0, "description": "The delay: whole samples (discrete) or seconds (continuous)"}),
         );
-        if let Some(batch) = s.get_mut("BatchRequest") {
-            if let Some(r) = batch.pointer_mut("/properties/requests").and_then(Value::as_object_mut) {
-                r.insert("items".into(), json!({"$ref": "#/components/schemas/BatchItem"}));
-                r.insert("maxItems".into(), json!(limits.max_batch));
-            }
+        if let Some(r) = s
+            .get_mut("BatchRequest")
+            .and_then(|b| b.pointer_mut("/properties/requests"))
+            .and_then(Value::as_object_mut)
+        {
+            r.insert(
+                "items".into(),
+                json!({"$ref": "#/components/schemas/BatchItem"}),
+            );
+            r.insert("maxItems".into(), json!(limits.max_batch));
         }
         let job = s
             .get("BatchRequest")
@@ -459,7 +457,16 @@ pub fn refine(doc: &mut Value, limits: &Limits, max_job_items: usize) {
                 || name.starts_with("System")
                 || matches!(
                     name.as_str(),
-                    "C2dOverlay" | "PlotOptions" | "PlotBody" | "Complex" | "VecOrRows" | "ScalarOrRows" | "BatchItem" | "JobSubmission" | "Tolerance" | "GradeTolerance"
+                    "C2dOverlay"
+                        | "PlotOptions"
+                        | "PlotBody"
+                        | "Complex"
+                        | "VecOrRows"
+                        | "ScalarOrRows"
+                        | "BatchItem"
+                        | "JobSubmission"
+                        | "Tolerance"
+                        | "GradeTolerance"
                 );
             if !input {
                 nullable_numbers(schema);
@@ -517,7 +524,8 @@ pub fn refine(doc: &mut Value, limits: &Limits, max_job_items: usize) {
                         "Idempotency-Key",
                         json!({"type": "string", "pattern": IDEMPOTENCY_KEY_PATTERN, "minLength": 1, "maxLength": 255}),
                     );
-                    if let Some(c) = op.pointer_mut("/requestBody/content/application~1json/schema") {
+                    if let Some(c) = op.pointer_mut("/requestBody/content/application~1json/schema")
+                    {
                         *c = json!({"$ref": "#/components/schemas/JobSubmission"});
                     }
                 }
@@ -570,10 +578,16 @@ mod tests {
     fn the_idempotency_pattern_is_the_check() {
         // the pattern's class [!-~] is the visible ASCII of check_idempotency_key
         for key in ["a", "course-7-hw-3", &"k".repeat(255), "!~"] {
-            assert!(crate::api::jobs::check_idempotency_key(key).is_ok(), "{key}");
+            assert!(
+                crate::api::jobs::check_idempotency_key(key).is_ok(),
+                "{key}"
+            );
         }
         for key in ["", " a", "caf\u{e9}", &"k".repeat(256)] {
-            assert!(crate::api::jobs::check_idempotency_key(key).is_err(), "{key}");
+            assert!(
+                crate::api::jobs::check_idempotency_key(key).is_err(),
+                "{key}"
+            );
         }
         assert_eq!(IDEMPOTENCY_KEY_PATTERN, "^[!-~]{1,255}$");
     }

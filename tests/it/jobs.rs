@@ -364,8 +364,14 @@ async fn sqlite_deletion_gives_the_space_back_and_leaves_no_copy() {
     assert!(store.delete(&id).await.unwrap());
     let (after, bytes) = sqlite_bytes(&dir);
     // the file is back to within 64 KiB of the empty store's, and holds no copy
-    assert!(after <= empty + 65_536, "empty {empty}, full {full}, after {after}");
-    assert!(!contains(&bytes, marker), "the deleted data is still in the file");
+    assert!(
+        after <= empty + 65_536,
+        "empty {empty}, full {full}, after {after}"
+    );
+    assert!(
+        !contains(&bytes, marker),
+        "the deleted data is still in the file"
+    );
     drop(store);
     std::fs::remove_dir_all(dir).ok();
 }
@@ -522,7 +528,11 @@ async fn jobs_over_http_match_the_synchronous_batch() {
     assert_eq!(r.headers()["content-type"], "application/problem+json");
 
     // DELETE removes a finished job and its results: 204, then 404 everywhere
-    let r = c.delete(format!("{base}/v1/jobs/{id}")).send().await.unwrap();
+    let r = c
+        .delete(format!("{base}/v1/jobs/{id}"))
+        .send()
+        .await
+        .unwrap();
     assert_eq!(r.status(), 204);
     for url in [
         format!("{base}/v1/jobs/{id}"),
@@ -531,7 +541,11 @@ async fn jobs_over_http_match_the_synchronous_batch() {
         let r = c.get(url).send().await.unwrap();
         assert_eq!(r.status(), 404);
     }
-    let r = c.delete(format!("{base}/v1/jobs/{id}")).send().await.unwrap();
+    let r = c
+        .delete(format!("{base}/v1/jobs/{id}"))
+        .send()
+        .await
+        .unwrap();
     assert_eq!(r.status(), 404);
     let r = c
         .post(format!("{base}/v1/jobs/{id}/cancel"))
