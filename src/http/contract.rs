@@ -307,6 +307,20 @@ fn nullable_numbers(schema: &mut Value) {
     }
 }
 
+/// Points every `$ref` to `from` in `schema` at `to`.
+fn retarget(schema: &mut Value, from: &str, to: &str) {
+    match schema {
+        Value::Object(o) => {
+            if o.get("$ref").and_then(Value::as_str) == Some(from) {
+                o.insert("$ref".into(), json!(to));
+            }
+            o.values_mut().for_each(|v| retarget(v, from, to));
+        }
+        Value::Array(a) => a.iter_mut().for_each(|v| retarget(v, from, to)),
+        _ => {}
+    }
+}
+
 fn problem_response(description: &str) -> Value {
     json!({
         "description": description,
@@ -452,12 +466,18 @@ pub fn refine(doc: &mut Value, limits: &Limits, max_job_items: usize) {
         if let Some(job) = job {
             s.insert("JobSubmission".into(), job);
         }
+        // an output's complex numbers may be null too: its own component
+        if let Some(c) = s.get("Complex").cloned() {
+            let mut out = c;
+            nullable_numbers(&mut out);
+            s.insert("ComplexOut".into(), out);
+        }
         for (name, schema) in s.iter_mut() {
             let input = name.ends_with("Request")
-                || name.starts_with("System")
                 || matches!(
                     name.as_str(),
-                    "C2dOverlay"
+                    "SystemSpec"
+                        | "C2dOverlay"
                         | "PlotOptions"
                         | "PlotBody"
                         | "Complex"
@@ -470,6 +490,11 @@ pub fn refine(doc: &mut Value, limits: &Limits, max_job_items: usize) {
                 );
             if !input {
                 nullable_numbers(schema);
+                retarget(
+                    schema,
+                    "#/components/schemas/Complex",
+                    "#/components/schemas/ComplexOut",
+                );
             }
         }
         let rules = member_rules(limits);
