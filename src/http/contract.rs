@@ -592,6 +592,86 @@ mod tests {
     }
 
     #[test]
+    fn the_document_states_the_bounds_the_issue_names() {
+        let doc: Value = serde_json::from_str(&crate::http::openapi::document_json()).unwrap();
+        let at = |p: &str| doc.pointer(p).cloned().unwrap_or(Value::Null);
+        let schemas = "/components/schemas";
+        // the system: a string or exactly one of five object forms, each closed
+        let forms = at(&format!("{schemas}/SystemSpec/oneOf"));
+        assert_eq!(forms.as_array().unwrap().len(), 6);
+        assert_eq!(forms[0]["type"], "string");
+        for f in &forms.as_array().unwrap()[1..] {
+            assert_eq!(f["additionalProperties"], false, "{f}");
+            assert_eq!(f["properties"]["ts"]["exclusiveMinimum"], 0);
+            assert_eq!(f["properties"]["delay"]["minimum"], 0);
+        }
+        assert_eq!(forms[1]["required"], json!(["num", "den"]));
+        assert_eq!(forms[1]["properties"]["den"]["maxItems"], 65);
+        assert_eq!(
+            at(&format!(
+                "{schemas}/C2dRequest/properties/ts/exclusiveMinimum"
+            )),
+            0
+        );
+        let methods = at(&format!("{schemas}/C2dRequest/properties/method/enum"));
+        assert!(methods.as_array().unwrap().contains(&json!("bilinear")));
+        assert_eq!(
+            at(&format!("{schemas}/GradeRequest/properties/op/enum")),
+            json!(["c2d", "feedback", "margins", "step", "analyze", "frequency"])
+        );
+        assert_eq!(
+            at(&format!(
+                "{schemas}/StepRequest/properties/n_points/maximum"
+            )),
+            100_000
+        );
+        assert_eq!(
+            at(&format!(
+                "{schemas}/JobSubmission/properties/requests/minItems"
+            )),
+            1
+        );
+        // paths: plot kinds, paging, the key, the statuses
+        let paths = "/paths";
+        let kind = at(&format!(
+            "{paths}/~1v1~1plot~1{{kind}}/post/parameters/0/schema/enum"
+        ));
+        assert_eq!(kind, json!(["step", "bode", "nyquist", "pzmap"]));
+        let results = at(&format!("{paths}/~1v1~1jobs~1{{id}}~1results/get"));
+        let limit = results["parameters"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["name"] == "limit")
+            .unwrap();
+        assert_eq!(limit["schema"]["maximum"], 10_000);
+        for status in ["400", "401", "404", "429", "503"] {
+            assert!(results["responses"][status].is_object(), "results {status}");
+        }
+        let submit = at(&format!("{paths}/~1v1~1jobs/post"));
+        for status in ["400", "401", "409", "413", "415", "429", "503"] {
+            assert!(submit["responses"][status].is_object(), "submit {status}");
+        }
+        assert_eq!(
+            submit["parameters"][0]["schema"]["pattern"],
+            IDEMPOTENCY_KEY_PATTERN
+        );
+        assert!(at(&format!("{paths}/~1v1~1jobs~1{{id}}/delete/responses/204")).is_object());
+        assert!(
+            at(&format!(
+                "{paths}/~1v1~1jobs~1{{id}}~1cancel/post/responses/200"
+            ))
+            .is_object()
+        );
+        assert!(
+            at(&format!(
+                "{paths}/~1v1~1c2d/post/requestBody/content/application~1json/example"
+            ))
+            .is_object()
+        );
+    }
+
+    #[test]
     fn the_method_enum_is_what_parse_method_accepts() {
         for (name, _) in METHOD_ALIASES {
             assert!(crate::api::c2d::parse_method(name, None, "/method").is_ok());
