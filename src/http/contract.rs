@@ -234,7 +234,7 @@ fn member_rules(limits: &Limits) -> Vec<(&'static str, &'static str, Value)> {
         (
             "FrequencyRequest",
             "frequencies",
-            json!({"minItems": 1, "maxItems": limits.max_frequencies, "items": {"type": "number", "exclusiveMinimum": 0}}),
+            json!({"minItems": 1, "maxItems": limits.max_frequencies, "items": {"type": "number", "minimum": 0}}),
         ),
         ("FrequencyRequest", "w_min", json!({"exclusiveMinimum": 0})),
         ("FrequencyRequest", "w_max", json!({"exclusiveMinimum": 0})),
@@ -669,6 +669,68 @@ mod tests {
             ))
             .is_object()
         );
+    }
+
+    /// The bounds stated for members are the validation's: the edge is accepted, one step
+    /// beyond it rejected (a rule changed in an operation without its bound fails here).
+    #[test]
+    fn the_stated_member_bounds_are_the_validations() {
+        let limits = Limits::default();
+        let run = |op: Op, body: Value| {
+            Request::from_value(op, body).and_then(|r| execute(&r, &limits).map(|_| ()))
+        };
+        let g = json!({"num": [1], "den": [1, 1]});
+        let cases = [
+            (
+                Op::Frequency,
+                json!({"system": g, "frequencies": [0.0]}),
+                true,
+            ),
+            (
+                Op::Frequency,
+                json!({"system": g, "frequencies": [-1e-300]}),
+                false,
+            ),
+            (Op::Frequency, json!({"system": g, "n_points": 1}), true),
+            (Op::Frequency, json!({"system": g, "n_points": 0}), false),
+            (
+                Op::Frequency,
+                json!({"system": g, "w_min": 1e-300, "w_max": 1}),
+                true,
+            ),
+            (
+                Op::Frequency,
+                json!({"system": g, "w_min": 0, "w_max": 1}),
+                false,
+            ),
+            (Op::Step, json!({"system": g, "n_points": 2}), true),
+            (Op::Step, json!({"system": g, "n_points": 1}), false),
+            (
+                Op::Step,
+                json!({"system": g, "n_points": limits.max_points + 1}),
+                false,
+            ),
+            (
+                Op::Analyze,
+                json!({"system": g, "n_samples": limits.max_impulse_samples + 1}),
+                false,
+            ),
+            (Op::C2d, json!({"system": g, "ts": 1e-300}), true),
+            (Op::C2d, json!({"system": g, "ts": 0}), false),
+            (Op::Feedback, json!({"plant": g, "hold": "foh"}), true),
+            (Op::Feedback, json!({"plant": g, "sign": 1}), true),
+            (Op::Feedback, json!({"plant": g, "sign": 0.5}), false),
+        ];
+        for (op, body, accepted) in cases {
+            let r = run(op, body.clone());
+            assert_eq!(
+                r.is_ok(),
+                accepted,
+                "{} {body}: {:?}",
+                op.name(),
+                r.err().map(|e| e.message)
+            );
+        }
     }
 
     #[test]
