@@ -1,10 +1,11 @@
 //! `/v1/jobs`: submit (JSON or streamed NDJSON upload, `Idempotency-Key`), status, results
-//! (JSON pages or a followed NDJSON stream), cancel. The job logic is in [`crate::jobs`];
+//! (JSON pages or a followed NDJSON stream), cancel, delete. The job logic is in [`crate::jobs`];
 //! these handlers only translate.
 
 use std::time::Duration;
 
 use axum::body::Body;
+use axum::extract::rejection::QueryRejection;
 use axum::extract::{Path, Query, Request, State};
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
@@ -220,7 +221,22 @@ pub async fn get(
     Ok(super::json_response(&JobView::of(&rec, now_ms())))
 }
 
-/// `DELETE /v1/jobs/{id}`: cancels (a finished job is left as it is).
+/// `DELETE /v1/jobs/{id}`: cancels the job if it runs, then deletes it and its results
+/// (204; afterwards the job is a 404).
+pub async fn delete(
+    State(app): State<AppState>,
+    Path(id): Path<String>,
+    req: Request,
+) -> Result<Response, ProblemResponse> {
+    tracing::Span::current().record("op", "jobs.delete");
+    jobs(&app)?.delete(&owner(req.extensions()), &id).await?;
+    let mut resp = StatusCode::NO_CONTENT.into_response();
+    resp.extensions_mut().insert(Outcome("ok"));
+    Ok(resp)
+}
+
+/// `POST /v1/jobs/{id}/cancel`: items not started are not run; what was computed is kept
+/// (a finished job is left as it is).
 pub async fn cancel(
     State(app): State<AppState>,
     Path(id): Path<String>,
@@ -258,10 +274,17 @@ fn number(v: Option<&str>, name: &str, default: u64, max: u64) -> Result<u64, Ap
 pub async fn results(
     State(app): State<AppState>,
     Path(id): Path<String>,
-    Query(paging): Query<Paging>,
+    paging: Result<Query<Paging>, QueryRejection>,
     req: Request,
 ) -> Result<Response, ProblemResponse> {
     tracing::Span::current().record("op", "jobs.results");
+    let Query(paging) = paging.map_err(|e| {
+        ApiError::new(
+            ErrorKind::InvalidArgument,
+            format!("the query is not offset=N&limit=N (each at most once): {e}"),
+        )
+        .with_field("/query")
+    })?;
     let jobs = jobs(&app)?.clone();
     let who = owner(req.extensions());
     let offset = number(paging.offset.as_deref(), "offset", 0, u64::MAX >> 1)?;

@@ -3,6 +3,7 @@
 //! health and readiness, the OpenAPI document, SVG plots (`/v1/plot/{kind}`) and the
 //! playground page (`/`, `/static/{file}`).
 
+pub mod contract;
 pub mod extract;
 pub mod guard;
 pub mod handlers;
@@ -85,7 +86,8 @@ pub fn router(state: AppState) -> Router {
         .route("/v1/batch", post(handlers::batch))
         .route("/v1/echo", post(handlers::echo))
         .route("/v1/jobs", post(jobs::submit))
-        .route("/v1/jobs/{id}", get(jobs::get).delete(jobs::cancel))
+        .route("/v1/jobs/{id}", get(jobs::get).delete(jobs::delete))
+        .route("/v1/jobs/{id}/cancel", post(jobs::cancel))
         .route("/v1/jobs/{id}/results", get(jobs::results))
         .route("/healthz", get(handlers::healthz))
         .route("/readyz", get(handlers::readyz))

@@ -65,6 +65,7 @@ macro_rules! api_doc {
                 jobs_submit,
                 jobs_get,
                 jobs_cancel,
+                jobs_delete,
                 jobs_results,
                 healthz,
                 readyz,
@@ -172,22 +173,33 @@ fn jobs_submit() {}
     path = "/v1/jobs/{id}",
     summary = "A job's status, counters, timestamps and ETA",
     params(("id" = String, Path, description = "The job id")),
-    responses((status = 200, description = "The job", body = JobView), (status = 404, description = "Unknown, expired or not yours", body = Problem, content_type = "application/problem+json")),
+    responses((status = 200, description = "The job", body = JobView), (status = 404, description = "Unknown, deleted, expired or not yours", body = Problem, content_type = "application/problem+json")),
     tag = "jobs"
 )]
 #[allow(dead_code)]
 fn jobs_get() {}
 
 #[utoipa::path(
-    delete,
-    path = "/v1/jobs/{id}",
-    summary = "Cancel a job: items not started are not run (a finished job is left as it is)",
+    post,
+    path = "/v1/jobs/{id}/cancel",
+    summary = "Cancel a job: items not started are not run; the results computed are kept until the job expires (a finished job is left as it is)",
     params(("id" = String, Path, description = "The job id")),
-    responses((status = 200, description = "The job after the request", body = JobView), (status = 404, description = "Unknown, expired or not yours", body = Problem, content_type = "application/problem+json")),
+    responses((status = 200, description = "The job after the request", body = JobView), (status = 404, description = "Unknown, deleted, expired or not yours", body = Problem, content_type = "application/problem+json")),
     tag = "jobs"
 )]
 #[allow(dead_code)]
 fn jobs_cancel() {}
+
+#[utoipa::path(
+    delete,
+    path = "/v1/jobs/{id}",
+    summary = "Delete a job: cancelled if it runs, then removed with its input and results; afterwards every request about it is a 404",
+    params(("id" = String, Path, description = "The job id")),
+    responses((status = 204, description = "Deleted"), (status = 404, description = "Unknown, already deleted, expired or not yours", body = Problem, content_type = "application/problem+json")),
+    tag = "jobs"
+)]
+#[allow(dead_code)]
+fn jobs_delete() {}
 
 #[utoipa::path(
     get,
@@ -198,7 +210,7 @@ fn jobs_cancel() {}
         ("offset" = Option<u64>, Query, description = "First item index (default 0)"),
         ("limit" = Option<u64>, Query, description = "Items per page (default 1000, at most 10000; a page also stops at 16 MiB)")
     ),
-    responses((status = 200, description = "A page of results (while the job runs: the consecutive run from offset)"), (status = 404, description = "Unknown, expired or not yours", body = Problem, content_type = "application/problem+json")),
+    responses((status = 200, description = "A page of results (while the job runs: the consecutive run from offset)"), (status = 400, description = "`offset` or `limit` is not a whole number in its range (`field`: /query/offset, /query/limit)", body = Problem, content_type = "application/problem+json"), (status = 404, description = "Unknown, expired or not yours", body = Problem, content_type = "application/problem+json")),
     tag = "jobs"
 )]
 #[allow(dead_code)]
@@ -232,31 +244,14 @@ pub fn document_json() -> String {
             post.summary = Some(op.summary().to_string());
         }
     }
-    system_or_expression(&mut doc);
-    doc.to_pretty_json().unwrap_or_else(|_| "{}".to_string())
-}
-
-/// A system is an object or a bare expression string (see [`SystemSpec`]'s
-/// deserialiser): the derived object schema becomes one branch of a `oneOf`.
-fn system_or_expression(doc: &mut utoipa::openapi::OpenApi) {
-    use utoipa::openapi::schema::{ObjectBuilder, OneOfBuilder, Schema, Type};
-    let Some(schemas) = doc.components.as_mut().map(|c| &mut c.schemas) else {
-        return;
+    let mut value = match serde_json::to_value(&doc) {
+        Ok(v) => v,
+        Err(_) => return "{}".to_string(),
     };
-    let Some(object) = schemas.remove("SystemSpec") else {
-        return;
-    };
-    let expr = ObjectBuilder::new()
-        .schema_type(Type::String)
-        .description(Some(
-            "An expression, read as {\"expr\": string}: a continuous system in s (a discrete one in z needs its ts, so the object form {\"expr\", \"ts\"})",
-        ))
-        .examples(["5/(s+3)^2"]);
-    let both = OneOfBuilder::new()
-        .description(Some(
-            "A system: an expression string, or an object in exactly one form",
-        ))
-        .item(expr)
-        .item(object);
-    schemas.insert("SystemSpec".to_string(), Schema::OneOf(both.build()).into());
+    super::contract::refine(
+        &mut value,
+        &crate::api::Limits::default(),
+        crate::jobs::JobsConfig::default().max_items,
+    );
+    serde_json::to_string_pretty(&value).unwrap_or_else(|_| "{}".to_string())
 }
