@@ -407,6 +407,14 @@ pub const EXAMPLES: &[(&str, &str)] = &[
         r#"{"system": {"num": [1, 0], "den": [1, 3, 2], "ts": 1}, "t_final": 10}"#,
     ),
     (
+        "simulate",
+        r#"{"system": {"num": [1], "den": [1, 1]}, "input": {"kind": "ramp"}, "initial": {"output": [1]}, "t_final": 5, "n_points": 51}"#,
+    ),
+    (
+        "steady_state",
+        r#"{"plant": {"num": [2], "den": [1, 4, 0]}, "controller": {"num": [1.5, -1.2], "den": [1, -1], "ts": 1}, "sign": -1, "hold": "zoh"}"#,
+    ),
+    (
         "analyze",
         r#"{"system": {"num": [1, 0], "den": [1, 3, 2], "ts": 1}, "n_samples": 5}"#,
     ),
