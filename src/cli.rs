@@ -10,7 +10,8 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use crate::api::Limits;
-use crate::api::batch::{BatchResult, is_blank, run_line, too_long_line};
+use crate::api::batch::{BatchResult, is_blank, run_line};
+use crate::api::ndjson::line_too_long;
 
 /// Longest accepted input line in bytes; a longer line is answered with an error result
 /// (its bytes are skipped, memory stays bounded).
@@ -139,7 +140,7 @@ pub fn run_batch_with(
             .map(|(n, l)| {
                 let r: BatchResult = match l {
                     Line::Text(t) => run_line(t, Some(*n), limits),
-                    Line::TooLong => too_long_line(MAX_LINE_BYTES, Some(*n)),
+                    Line::TooLong => line_too_long(*n, MAX_LINE_BYTES, None),
                 };
                 let mut line = Vec::with_capacity(256);
                 if serde_json::to_writer(&mut line, &r).is_err() {

@@ -176,22 +176,6 @@ pub fn run_line(line: &[u8], number: Option<u64>, limits: &Limits) -> BatchResul
     .at_line(number)
 }
 
-/// The error result of an input line longer than `max` bytes (its bytes were skipped).
-pub fn too_long_line(max: usize, number: Option<u64>) -> BatchResult {
-    BatchResult {
-        id: Value::Null,
-        ok: false,
-        result: None,
-        error: Some(ErrorBody {
-            code: ErrorKind::PayloadTooLarge.code().into(),
-            message: format!("the line is longer than {max} bytes"),
-            field: None,
-            line: None,
-        }),
-    }
-    .at_line(number)
-}
-
 /// True for a line that holds only whitespace (skipped, not an item).
 pub fn is_blank(line: &[u8]) -> bool {
     line.iter().all(|b| b.is_ascii_whitespace())

@@ -6,7 +6,7 @@
 //! longer than the limit becomes [`Line::TooLong`]: its bytes are dropped as they come, so a
 //! huge line never sits in memory, and it still gets its own error result in its place.
 
-use super::batch::is_blank;
+use super::batch::{BatchResult, is_blank};
 use crate::error::{ApiError, ErrorKind};
 
 /// One non-blank line of the input.
@@ -107,14 +107,16 @@ impl LineSplitter {
     }
 }
 
-/// The error of a line longer than `max_line` bytes.
-pub fn line_too_long(number: u64, max_line: usize) -> ApiError {
-    ApiError::new(
+/// The result of input line `number`, longer than `max_line` bytes (its bytes were
+/// skipped): a payload_too_large error at that line. `setting` names how the limit is
+/// configured (the CLI's is fixed: None).
+pub fn line_too_long(number: u64, max_line: usize, setting: Option<&str>) -> BatchResult {
+    let how = setting.map_or(String::new(), |s| format!(" (configurable: {s})"));
+    let e = ApiError::new(
         ErrorKind::PayloadTooLarge,
-        format!(
-            "line {number} is longer than the limit of {max_line} bytes per line (configurable: --max-body-bytes / PULSO_MAX_BODY_BYTES)"
-        ),
-    )
+        format!("line {number} is longer than the limit of {max_line} bytes per line{how}"),
+    );
+    BatchResult::failed(serde_json::Value::Null, &e).at_line(Some(number))
 }
 
 /// Every line of a whole body (lines of any length).
@@ -185,5 +187,12 @@ mod tests {
             ]
         );
         assert_eq!(out[1].number(), 2);
+        let r = line_too_long(2, 4, None);
+        let e = r.error.unwrap();
+        assert_eq!((e.code.as_str(), e.line), ("payload_too_large", Some(2)));
+        assert_eq!(
+            e.message,
+            "line 2 is longer than the limit of 4 bytes per line"
+        );
     }
 }

@@ -74,8 +74,11 @@ async fn compute(
     }
     let mut results = service.lines(lines).await;
     for (i, number) in too_long {
-        let r = BatchResult::failed(serde_json::Value::Null, &line_too_long(number, max_line))
-            .at_line(Some(number));
+        let r = line_too_long(
+            number,
+            max_line,
+            Some("--max-body-bytes / PULSO_MAX_BODY_BYTES"),
+        );
         results.insert(i.min(results.len()), r);
     }
     encode(&results)
