@@ -43,6 +43,18 @@ pub struct LimitArgs {
     /// Maximum order of a monomial input of simulate (t^i/i!).
     #[arg(long, env = "PULSO_MAX_MONOMIAL_ORDER", default_value_t = Limits::DEFAULT.max_monomial_order)]
     pub max_monomial_order: usize,
+    /// Maximum students of one graded class (assignments).
+    #[arg(long, env = "PULSO_MAX_STUDENTS", default_value_t = Limits::DEFAULT.max_students)]
+    pub max_students: usize,
+    /// Maximum problems of an assignment.
+    #[arg(long, env = "PULSO_MAX_PROBLEMS", default_value_t = Limits::DEFAULT.max_problems)]
+    pub max_problems: usize,
+    /// Maximum variables of one assignment problem.
+    #[arg(long, env = "PULSO_MAX_VARIABLES", default_value_t = Limits::DEFAULT.max_variables)]
+    pub max_variables: usize,
+    /// Maximum values of one assignment variable (list length or grid points).
+    #[arg(long, env = "PULSO_MAX_VARIABLE_VALUES", default_value_t = Limits::DEFAULT.max_variable_values)]
+    pub max_variable_values: usize,
     /// Work budget of one computation (the default 3e8 is about a second of the costliest loops; the public fixtures need under 3e7).
     #[arg(long, env = "PULSO_MAX_WORK", default_value_t = Limits::DEFAULT.max_work)]
     pub max_work: u64,
@@ -62,6 +74,10 @@ impl LimitArgs {
             max_pade_order: self.max_pade_order,
             max_frequencies: self.max_frequencies,
             max_monomial_order: self.max_monomial_order,
+            max_students: self.max_students,
+            max_problems: self.max_problems,
+            max_variables: self.max_variables,
+            max_variable_values: self.max_variable_values,
             max_work: self.max_work,
         }
     }

@@ -25,6 +25,16 @@ pub struct Limits {
     /// Maximum `order` of a `monomial` input of `simulate` (`t^i/i!`; each order adds a
     /// state to the exact simulation).
     pub max_monomial_order: usize,
+    /// Maximum number of students of one graded class (submissions plus roster-only
+    /// students); larger classes are a 413.
+    pub max_students: usize,
+    /// Maximum number of problems of an assignment.
+    pub max_problems: usize,
+    /// Maximum number of variables of one assignment problem.
+    pub max_variables: usize,
+    /// Maximum number of values of one assignment variable (a list's length, a grid's
+    /// points).
+    pub max_variable_values: usize,
     /// Work budget of one computation, in units of about one floating-point operation
     /// (the default 3e8 is about a second of the costliest loops on one core; every public fixture needs under 3e7); beyond it the request is a 422.
     pub max_work: u64,
@@ -44,6 +54,10 @@ impl Limits {
         max_pade_order: 10,
         max_frequencies: 100_000,
         max_monomial_order: 20,
+        max_students: 5_000,
+        max_problems: 100,
+        max_variables: 20,
+        max_variable_values: 1_000,
         max_work: 300_000_000,
     };
 }

@@ -1,6 +1,7 @@
 //! The one integration-test binary (one link on 2 cores): fixtures, validation, properties, CLI, gRPC, plots.
 
 mod accuracy;
+mod assignment;
 mod cli;
 mod compare;
 mod fixtures;
