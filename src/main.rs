@@ -47,6 +47,12 @@ enum Command {
         #[command(flatten)]
         limits: LimitArgs,
     },
+    /// Assignments: check a file, a student's sheet and key, grade a class.
+    Assignment {
+        /// What to do.
+        #[command(subcommand)]
+        command: pulso::assignment::cli::AssignmentCommand,
+    },
     /// Print a new random API key and its keys-file line (`LABEL:sha256`); the key is shown
     /// once, the file stores only its hash.
     NewKey {
@@ -76,6 +82,7 @@ fn main() -> ExitCode {
         }) => batch(input, output, limits),
         Some(Command::Healthcheck { url, timeout }) => healthcheck(url, timeout),
         Some(Command::NewKey { label }) => new_key(&label),
+        Some(Command::Assignment { command }) => pulso::assignment::cli::run(command),
     }
 }
 

@@ -22,6 +22,7 @@
 //! println!("{} / {}", result.score, result.max_score);
 //! ```
 
+pub mod cli;
 pub mod file;
 pub mod grade;
 pub mod render;

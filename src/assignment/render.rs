@@ -152,6 +152,15 @@ fn points(x: f64) -> String {
     format_sig(x, 6)
 }
 
+/// "1 point", "2.5 points".
+fn points_word(x: f64) -> String {
+    if x == 1.0 {
+        "1 point".into()
+    } else {
+        format!("{} points", points(x))
+    }
+}
+
 /// A value as a reader wants it: a system's display, a number in 6 significant digits,
 /// anything else as compact JSON.
 pub fn show(v: &Value) -> String {
@@ -196,9 +205,9 @@ pub fn sheet_md(a: &Assignment, s: &Sheet) -> String {
     for (p, sp) in a.problems.iter().zip(&s.problems) {
         let pts: f64 = sp.ask.iter().map(|f| f.points).sum();
         out.push_str(&format!(
-            "## {} ({} points)\n\n",
+            "## {} ({})\n\n",
             heading(p, sp.title.as_deref()),
-            points(pts)
+            points_word(pts)
         ));
         if let Some(st) = &sp.statement {
             out.push_str(st);
@@ -209,10 +218,10 @@ pub fn sheet_md(a: &Assignment, s: &Sheet) -> String {
         out.push_str(" response fields):\n\n");
         for f in &sp.ask {
             out.push_str(&format!(
-                "- `{}.{}` ({} points)\n",
+                "- `{}.{}` ({})\n",
                 sp.id,
                 dotted(&f.field),
-                points(f.points)
+                points_word(f.points)
             ));
         }
         out.push('\n');
@@ -247,10 +256,10 @@ pub fn sheet_html(a: &Assignment, s: &Sheet) -> String {
     for (p, sp) in a.problems.iter().zip(&s.problems) {
         let pts: f64 = sp.ask.iter().map(|f| f.points).sum();
         out.push_str(&format!(
-            "<section id=\"{}\">\n<h2>{} ({} points)</h2>\n",
+            "<section id=\"{}\">\n<h2>{} ({})</h2>\n",
             esc(&sp.id),
             esc(&heading(p, sp.title.as_deref())),
-            points(pts)
+            points_word(pts)
         ));
         if let Some(st) = &sp.statement {
             out.push_str(&format!("<p>{}</p>\n", esc(st)));
@@ -258,10 +267,10 @@ pub fn sheet_html(a: &Assignment, s: &Sheet) -> String {
         out.push_str("<ul>\n");
         for f in &sp.ask {
             out.push_str(&format!(
-                "<li><code>{}.{}</code> ({} points)</li>\n",
+                "<li><code>{}.{}</code> ({})</li>\n",
                 esc(&sp.id),
                 esc(&dotted(&f.field)),
-                points(f.points)
+                points_word(f.points)
             ));
         }
         out.push_str("</ul>\n</section>\n");

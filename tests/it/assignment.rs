@@ -436,7 +436,7 @@ fn the_sheet_has_the_students_numbers() {
         md.contains("## q1 — First order with a ZOH (4 points)"),
         "{md}"
     );
-    assert!(md.contains("- `q2.gain_margin_db` (1 points)"), "{md}");
+    assert!(md.contains("- `q2.gain_margin_db` (1 point)"), "{md}");
     let html = render::sheet_html(&a, &s);
     assert!(
         html.contains("<p>Find G(z) for G(s) = 2/(s+1) with a ZOH, T = 1 s.</p>"),
@@ -487,4 +487,151 @@ fn class_of_300_students_times_10_problems() {
         300 * 10
     );
     assert!(graded.as_secs_f64() < 30.0);
+}
+
+fn pulso(args: &[&str]) -> (i32, String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_pulso"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn the_cli_checks_sheets_keys_and_grades() {
+    let dir = std::env::temp_dir().join(format!("pulso-assignment-cli-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = |name: &str| dir.join(name).display().to_string();
+    std::fs::write(p("tarea3.toml"), TAREA).unwrap();
+    let (code, out, err) = pulso(&["assignment", "check", &p("tarea3.toml")]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.starts_with("tarea-3: valid, 2 problems, 7 points\n"),
+        "{out}"
+    );
+    assert!(
+        out.contains("q1 (c2d, 4 points): 30 variants of K (3), T (2), a (5), every one computed"),
+        "{out}"
+    );
+    // a refused file: exit 2, file:line: pointer: message
+    std::fs::write(p("bad.toml"), edited("op = \"margins\"", "op = \"margin\"")).unwrap();
+    let (code, _, err) = pulso(&["assignment", "check", &p("bad.toml")]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("bad.toml:22: /problem/1/op: grade takes an analysis problem"),
+        "{err}"
+    );
+    // the sheet (json) and the key (json: a submission) for the same student
+    let (code, out, _) = pulso(&[
+        "assignment",
+        "sheet",
+        &p("tarea3.toml"),
+        "--student",
+        "bo@uni.edu",
+        "--format",
+        "json",
+    ]);
+    assert_eq!(code, 0);
+    let sheet: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(
+        sheet["problems"][0]["variables"],
+        json!({"K": 1, "T": 0.5, "a": 1})
+    );
+    assert_eq!(
+        sheet["problems"][0]["statement"],
+        json!("Find G(z) for G(s) = 1/(s+1) with a ZOH, T = 0.5 s.")
+    );
+    let (code, out, _) = pulso(&[
+        "assignment",
+        "key",
+        &p("tarea3.toml"),
+        "--student",
+        "bo@uni.edu",
+        "--format",
+        "json",
+    ]);
+    assert_eq!(code, 0);
+    std::fs::write(p("bo.json"), &out).unwrap();
+    std::fs::write(
+        p("cy.toml"),
+        "student = \"cy@uni.edu\"\n[answers.q2]\ngain_margin_db = 17.5\nstable = true\n",
+    )
+    .unwrap();
+    std::fs::write(
+        p("roster.csv"),
+        "student\nbo@uni.edu\ncy@uni.edu\ndee@uni.edu\n",
+    )
+    .unwrap();
+    let (code, out, err) = pulso(&[
+        "assignment",
+        "grade",
+        &p("tarea3.toml"),
+        &p("bo.json"),
+        &p("cy.toml"),
+        "--roster",
+        &p("roster.csv"),
+        "--format",
+        "csv",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(
+        out,
+        "student,q1,q2,total\nbo@uni.edu,4,3,7\ncy@uni.edu,0,2,2\ndee@uni.edu,0,0,0\n"
+    );
+    let (code, out, _) = pulso(&["assignment", "grade", &p("tarea3.toml"), &p("bo.json")]);
+    assert_eq!(code, 0);
+    let results: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(results[0]["score"], json!(7.0));
+    assert_eq!(results[0]["problems"][1]["fields"][0]["points"], json!(1.0));
+    // --out: per student JSON and Markdown, the gradebook
+    let (code, _, err) = pulso(&[
+        "assignment",
+        "grade",
+        &p("tarea3.toml"),
+        &p("bo.json"),
+        &p("cy.toml"),
+        "--out",
+        &p("out"),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    for f in [
+        "bo@uni.edu.json",
+        "bo@uni.edu.md",
+        "cy@uni.edu.json",
+        "cy@uni.edu.md",
+        "gradebook.csv",
+    ] {
+        assert!(dir.join("out").join(f).exists(), "{f}");
+    }
+    let md = std::fs::read_to_string(dir.join("out/cy@uni.edu.md")).unwrap();
+    assert!(
+        md.contains("| `/system` | 0 / 4 | incorrect | no answer |"),
+        "{md}"
+    );
+    // an unreadable submission: every bad file named with its line, nothing graded
+    std::fs::write(
+        p("broken.json"),
+        "{\"student\": \"x\",\n \"answers\": {\"q1\": }}",
+    )
+    .unwrap();
+    std::fs::write(p("class.csv"), "student,q1.system\nana,1/z\nana,2/z\n").unwrap();
+    let (code, out, err) = pulso(&[
+        "assignment",
+        "grade",
+        &p("tarea3.toml"),
+        &p("broken.json"),
+        &p("class.csv"),
+    ]);
+    assert_eq!((code, out.as_str()), (2, ""));
+    assert!(err.contains("broken.json:2: not valid JSON"), "{err}");
+    assert!(
+        err.contains("class.csv:3: student 'ana' is also on line 2"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }
