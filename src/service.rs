@@ -217,6 +217,35 @@ impl Service {
         self.run_job(label, false, move |_| job()).await
     }
 
+    /// Runs a long CPU job that fans out on the pool itself (a class of an assignment
+    /// graded), within the concurrency limit and the batch time budget; `label` names it
+    /// in the metrics.
+    pub async fn compute_batch<T: Send + 'static>(
+        &self,
+        label: &'static str,
+        job: impl FnOnce(&Limits) -> Result<T, ApiError> + Send + 'static,
+    ) -> Result<T, ApiError> {
+        let permit = self.permit()?;
+        let limits = self.inner.limits.clone();
+        let start = Instant::now();
+        let r = match self
+            .on_pool(permit, self.inner.batch_timeout, move || job(&limits))
+            .await
+        {
+            Ok(Some(r)) => r,
+            Ok(None) => Err(bug(label)),
+            Err(_) => Err(ApiError::new(
+                ErrorKind::DeadlineExceeded,
+                format!(
+                    "the {label} exceeded its time budget of {} s (the batch timeout)",
+                    self.inner.batch_timeout.as_secs()
+                ),
+            )),
+        };
+        record(label, &r, start);
+        r
+    }
+
     /// Renders a plot on the compute pool (within the concurrency limit and the compute
     /// timeout; the metrics name it `plot_step`, `plot_bode`, ...). The plot module takes
     /// the limits and computes through `api`; it does not know the service.

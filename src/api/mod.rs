@@ -4,6 +4,7 @@
 //! the operations of the [`registry`].
 
 pub mod analyze;
+pub mod assignments;
 pub mod batch;
 pub mod c2d;
 pub mod compare;

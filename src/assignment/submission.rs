@@ -8,11 +8,11 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use super::file::{self, FileError, Lines};
 use super::validate::nest;
+use crate::api::assignments::SubmissionFile;
 use crate::api::decode_value;
 use crate::error::{ApiError, ErrorKind, pointer_token};
 
@@ -25,14 +25,6 @@ pub struct Submission {
     pub answers: BTreeMap<String, Value>,
     /// Where it came from (a file, `class.csv:7`), for messages.
     pub source: Option<String>,
-}
-
-#[derive(Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-struct SubmissionFile {
-    student: String,
-    #[serde(default)]
-    answers: BTreeMap<String, Value>,
 }
 
 fn csv_error(file: Option<&str>, line: Option<usize>, message: String) -> FileError {
@@ -56,6 +48,16 @@ impl Submission {
             decode_value(v.clone()).map_err(super::validate::at_unknown_member)?;
         if f.student.trim().is_empty() {
             return Err(ApiError::invalid("/student", "the student id is non-empty"));
+        }
+        for (pid, a) in &f.answers {
+            if !a.is_object() {
+                return Err(ApiError::invalid(
+                    format!("/answers/{}", pointer_token(pid)),
+                    format!(
+                        "a problem's answer is an object with fields of its operation's response (e.g. {{\"system\": \"0.5/(z-0.5)\"}}), got {a}"
+                    ),
+                ));
+            }
         }
         Ok(Submission {
             student: f.student,

@@ -446,6 +446,74 @@ fn security(doc: &mut Value) {
     }
 }
 
+/// The assignment file's bounds (the limits its validation checks) and the forms serde
+/// takes that the derived schemas do not state; a grade's `reference` is any JSON value.
+fn assignment_schemas(s: &mut Map<String, Value>, limits: &Limits) {
+    s.insert(
+        "VariableFile".into(),
+        json!({
+            "description": "A variable's values: a list of numbers or strings (one is picked), or a grid {min, max, step} (one of min, min + step, ..., max)",
+            "oneOf": [
+                {"type": "array", "minItems": 1, "maxItems": limits.max_variable_values,
+                 "items": {"type": ["number", "string"]}},
+                {"$ref": "#/components/schemas/GridFile"}
+            ]
+        }),
+    );
+    if let Some(p) = s
+        .get_mut("AssignmentFile")
+        .and_then(|a| a.pointer_mut("/properties/problem"))
+        .and_then(Value::as_object_mut)
+    {
+        p.insert("minItems".into(), json!(1));
+        p.insert("maxItems".into(), json!(limits.max_problems));
+    }
+    if let Some(pf) = s.get_mut("ProblemFile") {
+        if let Some(a) = pf
+            .pointer_mut("/properties/ask")
+            .and_then(Value::as_object_mut)
+        {
+            a.insert(
+                "additionalProperties".into(),
+                json!({"type": "number", "minimum": 0}),
+            );
+            a.insert("minProperties".into(), json!(1));
+        }
+        if let Some(v) = pf
+            .pointer_mut("/properties/variables")
+            .and_then(Value::as_object_mut)
+        {
+            v.insert("maxProperties".into(), json!(limits.max_variables));
+        }
+    }
+    if let Some(r) = s
+        .get_mut("FieldGrade")
+        .and_then(|f| f.pointer_mut("/properties/reference"))
+        .and_then(Value::as_object_mut)
+    {
+        r.remove("type");
+    }
+    for name in ["AssignmentGradeRequest", "AssignmentStudentRequest"] {
+        if let Some(v) = s
+            .get_mut(name)
+            .and_then(|g| g.pointer_mut("/properties/variables/additionalProperties"))
+            .and_then(Value::as_object_mut)
+        {
+            v.insert(
+                "additionalProperties".into(),
+                json!({"type": ["number", "string"]}),
+            );
+        }
+    }
+    if let Some(g) = s
+        .get_mut("AssignmentGradeRequest")
+        .and_then(|g| g.pointer_mut("/properties/submissions"))
+        .and_then(Value::as_object_mut)
+    {
+        g.insert("maxItems".into(), json!(limits.max_students));
+    }
+}
+
 /// Adds to the derived document what makes it exact (see the module doc).
 pub fn refine(doc: &mut Value, limits: &Limits, max_job_items: usize) {
     if let Some(s) = schemas(doc) {
@@ -495,6 +563,12 @@ pub fn refine(doc: &mut Value, limits: &Limits, max_job_items: usize) {
                         | "JobSubmission"
                         | "Tolerance"
                         | "GradeTolerance"
+                        | "AssignmentFile"
+                        | "ProblemFile"
+                        | "DefaultsFile"
+                        | "GridFile"
+                        | "VariableFile"
+                        | "SubmissionFile"
                 );
             if !input {
                 nullable_numbers(schema);
@@ -505,6 +579,7 @@ pub fn refine(doc: &mut Value, limits: &Limits, max_job_items: usize) {
                 );
             }
         }
+        assignment_schemas(s, limits);
         let rules = member_rules(limits);
         for (name, schema) in s.iter_mut() {
             let request = name.ends_with("Request")

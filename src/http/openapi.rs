@@ -5,8 +5,13 @@ use utoipa::OpenApi;
 
 use super::problem::Problem;
 use crate::api::Op;
+use crate::api::assignments::{
+    AssignmentGradeRequest, AssignmentGradeResponse, AssignmentKeyResponse,
+    AssignmentStudentRequest,
+};
 use crate::api::batch::{BatchRequest, BatchResponse};
 use crate::api::system::SystemSpec;
+use crate::assignment::render::Sheet;
 use crate::jobs::view::JobView;
 use crate::plot::{C2dOverlay, PlotOptions};
 
@@ -60,6 +65,9 @@ macro_rules! api_doc {
             paths(
                 $(operations::$module,)*
                 batch,
+                assignments_grade,
+                assignments_sheet,
+                assignments_key,
                 plot,
                 echo,
                 jobs_submit,
@@ -96,6 +104,64 @@ macro_rules! api_doc {
 )]
 #[allow(dead_code)]
 fn batch() {}
+
+#[utoipa::path(
+    post,
+    path = "/v1/assignments/grade",
+    summary = "A class's submissions to an assignment graded: points per asked field, every answer through grade (stateless: the assignment's JSON form travels in the body)",
+    description = "The assignment is validated first (its errors point into /assignment: an unknown op, a params member the op does not take, an asked field that is not in the op's response, an undefined {variable}, a variant that does not compute). Each student's variables are drawn from (seed, student, problem) by the function of docs/ASSIGNMENTS.md, or given in `variables`. A field earns its points when grade's verdict is `correct`; a missing answer is `incorrect`, \"no answer\" (\"no submission\" for a roster student without one); answers for unknown problems or unasked fields are listed in `unmatched`. Rules across members that JSON Schema cannot state are answered 400 with the member's pointer.",
+    request_body(content = AssignmentGradeRequest, content_type = "application/json"),
+    responses(
+        (status = 200, description = "One result per student", body = AssignmentGradeResponse),
+        (status = 400, description = "Invalid input; `field` is the JSON pointer of the offending member", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body larger than the limit, or more students than max_students", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Body is not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "A variant's result overflows or exceeds the work budget", body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "At the concurrency limit or draining (see Retry-After)", body = Problem, content_type = "application/problem+json"),
+        (status = 504, description = "The grading exceeded the batch time budget", body = Problem, content_type = "application/problem+json"),
+    ),
+    tag = "assignments"
+)]
+#[allow(dead_code)]
+fn assignments_grade() {}
+
+#[utoipa::path(
+    post,
+    path = "/v1/assignments/sheet",
+    summary = "A student's problem sheet: the statements with the student's numbers, the asked fields and their points",
+    request_body(content = AssignmentStudentRequest, content_type = "application/json"),
+    responses(
+        (status = 200, description = "The sheet", body = Sheet),
+        (status = 400, description = "Invalid input; `field` is the JSON pointer of the offending member", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body larger than the limit", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Body is not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "A variant's result overflows or exceeds the work budget", body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "At the concurrency limit or draining (see Retry-After)", body = Problem, content_type = "application/problem+json"),
+        (status = 504, description = "The validation exceeded the batch time budget", body = Problem, content_type = "application/problem+json"),
+    ),
+    tag = "assignments"
+)]
+#[allow(dead_code)]
+fn assignments_sheet() {}
+
+#[utoipa::path(
+    post,
+    path = "/v1/assignments/key",
+    summary = "A student's answer key, in the shape of a submission (graded, it earns full marks)",
+    request_body(content = AssignmentStudentRequest, content_type = "application/json"),
+    responses(
+        (status = 200, description = "The key", body = AssignmentKeyResponse),
+        (status = 400, description = "Invalid input; `field` is the JSON pointer of the offending member", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body larger than the limit", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Body is not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "A variant's result overflows or exceeds the work budget", body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "At the concurrency limit or draining (see Retry-After)", body = Problem, content_type = "application/problem+json"),
+        (status = 504, description = "The computation exceeded the batch time budget", body = Problem, content_type = "application/problem+json"),
+    ),
+    tag = "assignments"
+)]
+#[allow(dead_code)]
+fn assignments_key() {}
 
 /// The body of `POST /v1/plot/{kind}`: the analysis request the kind draws (`step`: a
 /// step request; `bode`, `nyquist`: a frequency request; `pzmap`: an analyze request),

@@ -635,3 +635,135 @@ fn the_cli_checks_sheets_keys_and_grades() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+async fn post_json(c: &reqwest::Client, url: String, body: &Value) -> (u16, Value) {
+    let r = c.post(url).json(body).send().await.unwrap();
+    let status = r.status().as_u16();
+    (status, r.json::<Value>().await.unwrap_or(Value::Null))
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_http_routes_grade_sheet_and_key_as_the_library_does() {
+    let mut args = pulso::config::ServeArgs::ephemeral();
+    args.limits.max_students = 3;
+    let srv = crate::http::spawn(args).await;
+    let base = format!("http://{}", srv.http_addr);
+    let c = crate::http::client();
+    let (assignment, _) = pulso::assignment::file::toml_to_json(TAREA, None).unwrap();
+    let limits = Limits::default();
+    let a = tarea();
+
+    // the key over HTTP is the library's key, and grades full marks over HTTP
+    let (status, key) = post_json(
+        &c,
+        format!("{base}/v1/assignments/key"),
+        &json!({"assignment": assignment, "student": "bo@uni.edu"}),
+    )
+    .await;
+    assert_eq!(status, 200, "{key}");
+    let lib_key = render::key(&a, "bo@uni.edu", None, &limits).unwrap();
+    assert_eq!(key, key_json("bo@uni.edu", &lib_key));
+    let wrong = json!({"student": "cy@uni.edu", "answers": {"q2": {"gain_margin_db": 17.5, "stable": false}}});
+    let (status, graded) = post_json(
+        &c,
+        format!("{base}/v1/assignments/grade"),
+        &json!({"assignment": assignment, "submissions": [key, wrong], "roster": ["bo@uni.edu", "cy@uni.edu", "dee@uni.edu"]}),
+    )
+    .await;
+    assert_eq!(status, 200, "{graded}");
+    let subs = vec![
+        Submission::from_json(&key).unwrap(),
+        Submission::from_json(&wrong).unwrap(),
+    ];
+    let roster = Roster {
+        students: vec![
+            "bo@uni.edu".into(),
+            "cy@uni.edu".into(),
+            "dee@uni.edu".into(),
+        ],
+    };
+    let lib = grade_class(&a, &subs, Some(&roster), None, &limits).unwrap();
+    // the same points through every path
+    assert_eq!(
+        graded["results"],
+        serde_json::to_value(&lib.results).unwrap()
+    );
+    let scores: Vec<f64> = graded["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["score"].as_f64().unwrap())
+        .collect();
+    assert_eq!(scores, vec![7.0, 1.0, 0.0]);
+    assert_eq!(graded["warnings"], json!([]));
+
+    // the sheet
+    let (status, sheet) = post_json(
+        &c,
+        format!("{base}/v1/assignments/sheet"),
+        &json!({"assignment": assignment, "student": "bo@uni.edu", "variables": {"q2": {"K": 4}}}),
+    )
+    .await;
+    assert_eq!(status, 200, "{sheet}");
+    assert_eq!(
+        sheet["problems"][0]["variables"],
+        json!({"K": 1, "T": 0.5, "a": 1})
+    );
+    assert_eq!(sheet["problems"][1]["variables"], json!({"K": 4}));
+
+    // problems: pointers into the body
+    let mut bad = assignment.clone();
+    bad["problem"][1]["op"] = json!("margin");
+    for (path, body, status, field) in [
+        (
+            "grade",
+            json!({"assignment": bad, "submissions": []}),
+            400,
+            "/assignment/problem/1/op",
+        ),
+        (
+            "grade",
+            json!({"assignment": assignment, "submissions": [{"student": "x", "answers": {"q1": 5}}]}),
+            400,
+            "/submissions/0/answers/q1",
+        ),
+        (
+            "grade",
+            json!({"assignment": assignment, "submissions": [], "variables": {"q3": {}}}),
+            400,
+            "/variables/q3",
+        ),
+        (
+            "grade",
+            json!({"assignment": assignment, "submissions": [], "roster": ["a", "b", "c", "d"]}),
+            413,
+            "/submissions",
+        ),
+        (
+            "sheet",
+            json!({"assignment": assignment, "student": "s", "variables": {"q2": {"k": 1}}}),
+            400,
+            "/variables/q2/k",
+        ),
+        (
+            "key",
+            json!({"assignment": assignment, "student": ""}),
+            400,
+            "/student",
+        ),
+        (
+            "key",
+            json!({"assignment": assignment, "student": "s", "extra": 1}),
+            400,
+            "/extra",
+        ),
+    ] {
+        let (s, p) = post_json(&c, format!("{base}/v1/assignments/{path}"), &body).await;
+        assert_eq!(
+            (s, p["field"].as_str()),
+            (status, Some(field)),
+            "{path}: {p}"
+        );
+    }
+    srv.shutdown().await;
+}
