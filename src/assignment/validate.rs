@@ -25,6 +25,7 @@ use serde_json::{Map, Value};
 use super::file::{AssignmentFile, DefaultsFile, ProblemFile, VariableFile};
 use super::variant::{self, Variable};
 use super::{Ask, Assignment, Problem, substitute};
+use crate::api::compare::{Tolerance, ToleranceOut, tolerance_of};
 use crate::api::grade::{GradeTolerance, problem_op};
 use crate::api::{Limits, Op, Request, decode_value, execute};
 use crate::error::{ApiError, ErrorKind, pointer_token};
@@ -116,6 +117,24 @@ fn merge_tolerance(
             })
         }
     }
+}
+
+/// grade's own check of a tolerance (`rel`, `abs` and every `fields` entry >= 0), at the
+/// pointer where it is written (defaults or problem).
+fn check_tolerance(t: Option<&GradeTolerance>, ptr: &str) -> Result<(), ApiError> {
+    let Some(t) = t else { return Ok(()) };
+    let base = tolerance_of(
+        Some(&Tolerance {
+            rel: t.rel,
+            abs: t.abs,
+        }),
+        ToleranceOut::default(),
+        ptr,
+    )?;
+    for (k, v) in t.fields.iter().flatten() {
+        tolerance_of(Some(v), base, &format!("{ptr}/fields/{}", pointer_token(k)))?;
+    }
+    Ok(())
 }
 
 fn variables(
@@ -310,6 +329,7 @@ fn problem(
         ));
     }
     let op = problem_op(&pf.op).map_err(|e| e.under(&base))?;
+    check_tolerance(pf.tolerance.as_ref(), &format!("{base}/tolerance"))?;
     let variables = variables(&pf.variables, &format!("{base}/variables"), limits)?;
     let names: BTreeSet<&str> = variables.iter().map(|v| v.name.as_str()).collect();
     let mut used = Vec::new();
@@ -502,6 +522,10 @@ pub fn assignment(v: &Value, limits: &Limits) -> Result<Assignment, ApiError> {
             ),
         ));
     }
+    check_tolerance(
+        f.defaults.as_ref().and_then(|d| d.tolerance.as_ref()),
+        "/defaults/tolerance",
+    )?;
     let mut seen: BTreeMap<&str, usize> = BTreeMap::new();
     for (i, p) in f.problem.iter().enumerate() {
         if let Some(j) = seen.insert(p.id.as_str(), i) {

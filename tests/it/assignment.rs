@@ -328,8 +328,21 @@ fn every_validation_error_names_its_line_and_pointer() {
     let (_, ptr, _) = refused(&edited("id = \"q2\"", "id = \"q.2\""));
     assert_eq!(ptr, "/problem/1/id");
     // the key must grade as correct: a tolerance grade refuses
-    let (_, ptr, msg) = refused(&edited("rel = 1e-3, abs", "rel = -1, abs"));
-    assert!(ptr.starts_with("/problem/0"), "{ptr} {msg}");
+    let (line, ptr, msg) = refused(&edited("rel = 1e-3, abs", "rel = -1, abs"));
+    assert_eq!(
+        (line, ptr.as_str()),
+        (Some(6), "/defaults/tolerance/rel"),
+        "{msg}"
+    );
+    let (line, ptr, msg) = refused(&edited(
+        "K = [2, 4, 8]",
+        "K = [2, 4, 8]\n[problem.tolerance]\nfields = { phase_margin = { abs = -2 } }",
+    ));
+    assert_eq!(
+        (line, ptr.as_str()),
+        (Some(28), "/problem/1/tolerance/fields/phase_margin/abs"),
+        "{msg}"
+    );
     // TOML syntax
     let (line, _, msg) = refused(&edited("K = [2, 4, 8]", "K = [2, 4, 8"));
     assert_eq!(line, Some(26), "{msg}");
