@@ -471,7 +471,7 @@ pub fn sweep(vars: &[Variable]) -> Vec<Map<String, Value>> {
     (0..longest)
         .map(|j| {
             vars.iter()
-                .map(|v| (v.name.clone(), v.values[j % v.values.len()].clone()))
+                .map(|v| (v.name.clone(), variant::pick(v, j % v.values.len().max(1))))
                 .collect()
         })
         .collect()

@@ -64,8 +64,13 @@ pub fn draw(variables: &[Variable], seed: u64, student: &str, problem: &str) -> 
     variables
         .iter()
         .zip(idx)
-        .map(|(v, i)| (v.name.clone(), v.values[i].clone()))
+        .map(|(v, i)| (v.name.clone(), pick(v, i)))
         .collect()
+}
+
+/// The `i`-th value of `v` (null for a variable without values, which validation refuses).
+pub fn pick(v: &Variable, i: usize) -> Value {
+    v.values.get(i).cloned().unwrap_or(Value::Null)
 }
 
 /// The number of variants: the product of the value counts (saturating).
@@ -81,7 +86,7 @@ pub fn nth(variables: &[Variable], k: u64) -> Map<String, Value> {
     variables
         .iter()
         .zip(digits(k, &counts))
-        .map(|(v, i)| (v.name.clone(), v.values[i].clone()))
+        .map(|(v, i)| (v.name.clone(), pick(v, i)))
         .collect()
 }
 

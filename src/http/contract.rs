@@ -469,6 +469,8 @@ fn assignment_schemas(s: &mut Map<String, Value>, limits: &Limits) {
         p.insert("maxItems".into(), json!(limits.max_problems));
     }
     if let Some(pf) = s.get_mut("ProblemFile") {
+        let gradable: Vec<&str> = GRADABLE.iter().map(|op| op.name()).collect();
+        patch_property(pf, "op", &json!({"enum": gradable}));
         if let Some(a) = pf
             .pointer_mut("/properties/ask")
             .and_then(Value::as_object_mut)

@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# Times `pulso assignment grade` on a class of 300 students x 10 problems (5 c2d of a
+# delayed second-order plant with a ZOH, 5 margins problems), each student submitting
+# their own key (so every field is graded, systems through compare) as one JSON file.
+#   scripts/assignment-bench.sh [target/release/pulso] [students]
+# Prints the wall time of the grading and checks the gradebook (every student full marks).
+set -euo pipefail
+BIN=${1:-target/release/pulso}
+N=${2:-300}
+[ -x "$BIN" ] || { echo "no binary at $BIN (cargo build --release)" >&2; exit 2; }
+WORK=$(mktemp -d)
+trap 'rm -rf "$WORK"' EXIT
+{
+  echo 'id = "bench"'
+  echo 'seed = 1'
+  for i in 0 1 2 3 4; do
+    cat <<TOML
+[[problem]]
+id = "c$i"
+op = "c2d"
+params = { system = { expr = "{K}*exp(-{tau}*s)/((s+{a})*(s+{b}))" }, ts = "{T}", method = "zoh" }
+ask = { system = 2 }
+[problem.variables]
+K = [1, 2, 5]
+a = { min = 1, max = 3, step = 0.5 }
+b = { min = 4, max = 6, step = 1 }
+tau = [0.5, 1.3]
+T = [0.5, 1]
+[[problem]]
+id = "m$i"
+op = "margins"
+params = { system = { expr = "{K}/(s*(s+1)*(s+5))" } }
+ask = { gain_margin_db = 1, phase_margin = 1, stable = 1 }
+[problem.variables]
+K = [2, 4, 8, 10, 12]
+TOML
+  done
+} > "$WORK/bench.toml"
+"$BIN" assignment check "$WORK/bench.toml"
+mkdir "$WORK/subs"
+for i in $(seq 1 "$N"); do
+  "$BIN" assignment key "$WORK/bench.toml" --student "student$i@uni.edu" --format json > "$WORK/subs/s$i.json"
+done
+start=$(date +%s.%N)
+"$BIN" assignment grade "$WORK/bench.toml" "$WORK"/subs/*.json --out "$WORK/out"
+end=$(date +%s.%N)
+full=$(awk -F, 'NR > 1 && $NF != 25 { bad++ } END { print bad + 0 }' "$WORK/out/gradebook.csv")
+rows=$(($(wc -l < "$WORK/out/gradebook.csv") - 1))
+echo "graded $rows students x 10 problems in $(awk -v s="$start" -v e="$end" 'BEGIN { printf "%.2f", e - s }') s; students without full marks: $full"
+[ "$rows" -eq "$N" ] && [ "$full" -eq 0 ]
