@@ -10,6 +10,19 @@ A block is runnable when the line before its opening fence is one of
     <!-- runnable: error -->   a ```sh block whose curl shows an error answer on purpose
     <!-- runnable: grpc -->    a ```sh or ```python block that needs grpcio and
                                grpcio-tools: run with --python, else reported as skipped
+    <!-- runnable: output -->  a ```sh block (2xx answers, as `runnable`) whose standard
+                               output is shown in the fence that follows it (after blank
+                               lines only): the shown output is checked against the real one
+    <!-- runnable: error-output -->   the same for a block showing an error on purpose
+
+How a shown output is compared with the real one: both are read as one JSON value (or, when
+the text is not one value, as one JSON value per non-empty line); objects must have the
+same members, except that an object with the member `"...": "..."` shows only some of
+them (each shown member must be there); arrays must have the same length; numbers agree to
+a relative 1e-12 (absolute 1e-300), so the last digit may differ between machines but no
+figure may be stale; strings, booleans and nulls are equal. An output that is not JSON is
+compared as text (trailing spaces ignored). On a mismatch the real output is printed, to be
+pasted into the document.
 
 (the marker and the fence may be indented, as inside a list item). Every block runs in its
 own process, with `set -euo pipefail` for shell blocks, in one scratch directory shared by
@@ -26,6 +39,7 @@ exit status is 0 only when no block failed and at least one ran.
 """
 
 import argparse
+import json
 import os
 import re
 import shutil
@@ -39,7 +53,9 @@ import time
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MARKER = re.compile(r"^(\s*)<!--\s*runnable(?::\s*([a-z-]+))?\s*-->\s*$")
 FENCE = re.compile(r"^(\s*)```(\w*)\s*$")
-KINDS = {None, "error", "grpc"}
+KINDS = {None, "error", "grpc", "output", "error-output"}
+NUM_REL = 1e-12
+NUM_ABS = 1e-300
 BLOCK_TIMEOUT_S = 180
 
 
@@ -68,9 +84,88 @@ def blocks_of(path):
             j += 1
         if j == len(lines):
             raise SystemExit(f"{path}:{i + 2}: the block is not closed")
-        found.append((i + 2, f.group(2), kind, "\n".join(body) + "\n"))
+        shown = None
+        if kind in ("output", "error-output"):
+            k = j + 1
+            while k < len(lines) and not lines[k].strip():
+                k += 1
+            g = FENCE.match(lines[k]) if k < len(lines) else None
+            if not g:
+                raise SystemExit(f"{path}:{j + 2}: a `runnable: {kind}` block must be followed "
+                                 f"by the fence that shows its output")
+            shown_lines = []
+            k += 1
+            while k < len(lines) and lines[k].strip() != "```":
+                shown_lines.append(lines[k])
+                k += 1
+            if k == len(lines):
+                raise SystemExit(f"{path}:{j + 2}: the output block is not closed")
+            shown = "\n".join(shown_lines) + "\n"
+            j = k
+        found.append((i + 2, f.group(2), kind, "\n".join(body) + "\n", shown))
         i = j + 1
     return found
+
+
+def json_values(text):
+    """The text as one JSON value, else one value per non-empty line, else None."""
+    try:
+        return [json.loads(text)]
+    except ValueError:
+        pass
+    try:
+        return [json.loads(l) for l in text.split("\n") if l.strip()]
+    except ValueError:
+        return None
+
+
+def same_value(shown, real, where="", notes=None):
+    """Whether a shown JSON value agrees with the real one (the rules in the docstring);
+    the first disagreement's JSON pointer and values are appended to `notes`."""
+    def fail(msg):
+        if notes is not None and not notes:
+            notes.append(f"{where or '/'}: {msg}")
+        return False
+    if isinstance(shown, bool) or isinstance(real, bool) or shown is None or real is None:
+        if type(shown) is type(real) and shown == real:
+            return True
+        return fail(f"shown {json.dumps(shown)}, real {json.dumps(real)}")
+    if isinstance(shown, (int, float)) and isinstance(real, (int, float)):
+        ok = abs(shown - real) <= max(NUM_REL * max(abs(shown), abs(real)), NUM_ABS)
+        return ok or fail(f"shown {shown!r}, real {real!r}")
+    if isinstance(shown, dict) and isinstance(real, dict):
+        partial = shown.get("...") == "..."
+        keys = [k for k in shown if not (partial and k == "...")]
+        missing = [k for k in keys if k not in real]
+        if missing:
+            return fail(f"shown member(s) {missing} not in the real output")
+        extra = [] if partial else [k for k in real if k not in shown]
+        if extra:
+            return fail(f"real member(s) {extra} not shown (add them, or \"...\": \"...\")")
+        return all(same_value(shown[k], real[k], f"{where}/{k}", notes) for k in keys)
+    if isinstance(shown, list) and isinstance(real, list):
+        if len(shown) != len(real):
+            return fail(f"shown {len(shown)} elements, real {len(real)}")
+        return all(same_value(a, b, f"{where}/{i}", notes)
+                   for i, (a, b) in enumerate(zip(shown, real)))
+    if isinstance(shown, str) and isinstance(real, str):
+        return shown == real or fail(f"shown {json.dumps(shown)}, real {json.dumps(real)}")
+    return fail(f"shown {json.dumps(shown)}, real {json.dumps(real)} (another type)")
+
+
+def output_mismatch(shown, real):
+    """None when the shown output agrees with the real one, else what differs."""
+    a, b = json_values(shown), json_values(real)
+    if a is None or b is None:
+        strip = lambda t: [l.rstrip() for l in t.strip("\n").split("\n")]
+        return None if strip(shown) == strip(real) else "the text differs"
+    if len(a) != len(b):
+        return f"shown {len(a)} JSON values, real {len(b)}"
+    notes = []
+    for i, (x, y) in enumerate(zip(a, b)):
+        if not same_value(x, y, "" if len(a) == 1 else f"(line {i + 1})", notes):
+            return notes[0] if notes else "differs"
+    return None
 
 
 def doc_files():
@@ -125,7 +220,8 @@ def run_block(lang, kind, text, work, env, python):
         stdin = text
     else:
         cmd = ["bash", "-s"]
-        stdin = (SH_PRELUDE_ERROR if kind == "error" else SH_PRELUDE) + text
+        erroring = kind in ("error", "error-output")
+        stdin = (SH_PRELUDE_ERROR if erroring else SH_PRELUDE) + text
     try:
         r = subprocess.run(cmd, input=stdin, cwd=work, env=env, text=True,
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -152,7 +248,7 @@ def main():
 
     plan = [(os.path.relpath(f, REPO), b) for f in doc_files() for b in blocks_of(f)]
     if args.list:
-        for f, (line, lang, kind, text) in plan:
+        for f, (line, lang, kind, text, _) in plan:
             print(f"{f}:{line} {lang} {kind or 'runnable'}\n{tail(text, 100)}")
         return 0
     if not plan:
@@ -198,7 +294,7 @@ def main():
         wait_healthy(binary, http_port, server)
         print(f"check_docs: server PID {server.pid} on 127.0.0.1:{http_port} (HTTP), "
               f":{grpc_port} (gRPC); scratch {work}")
-        for f, (line, lang, kind, text) in plan:
+        for f, (line, lang, kind, text, shown) in plan:
             where = f"{f}:{line} ({lang}{', ' + kind if kind else ''})"
             if kind == "grpc" and not grpc_ok:
                 skipped += 1
@@ -206,7 +302,12 @@ def main():
                 continue
             code, out, err = run_block(lang, kind, rewrite_addresses(text, http_port, grpc_port),
                                        work, env, python or sys.executable)
-            if code == 0:
+            differs = output_mismatch(shown, out) if code == 0 and shown is not None else None
+            if differs:
+                failed += 1
+                print(f"FAIL {where}: the output shown after the block is not the real one: "
+                      f"{differs}\n  real output:\n{tail(out, 200)}")
+            elif code == 0:
                 passed += 1
                 print(f"ok   {where}")
                 if args.verbose:
