@@ -430,6 +430,18 @@ pub const EXAMPLES: &[(&str, &str)] = &[
         "grade",
         r#"{"op": "c2d", "params": {"system": "1/(s+1)", "ts": 0.1}, "answer": {"system": {"num": [0.09516258196404048], "den": [1, -0.9048374180359595]}}}"#,
     ),
+    (
+        "assignments/grade",
+        r#"{"assignment": {"id": "hw1", "seed": 7, "problem": [{"id": "q1", "statement": "Discretise {K}/(s+1) with a ZOH, T = {T} s.", "op": "c2d", "params": {"system": "{K}/(s+1)", "ts": "{T}"}, "ask": {"system": 2}, "variables": {"K": [1, 2], "T": [0.1, 0.5]}}]}, "submissions": [{"student": "ana@uni.edu", "answers": {"q1": {"system": "0.1903/(z-0.9048)"}}}], "roster": ["ana@uni.edu", "bo@uni.edu"]}"#,
+    ),
+    (
+        "assignments/sheet",
+        r#"{"assignment": {"id": "hw1", "seed": 7, "problem": [{"id": "q1", "statement": "Discretise {K}/(s+1) with a ZOH, T = {T} s.", "op": "c2d", "params": {"system": "{K}/(s+1)", "ts": "{T}"}, "ask": {"system": 2}, "variables": {"K": [1, 2], "T": [0.1, 0.5]}}]}, "student": "ana@uni.edu"}"#,
+    ),
+    (
+        "assignments/key",
+        r#"{"assignment": {"id": "hw1", "seed": 7, "problem": [{"id": "q1", "statement": "Discretise {K}/(s+1) with a ZOH, T = {T} s.", "op": "c2d", "params": {"system": "{K}/(s+1)", "ts": "{T}"}, "ask": {"system": 2}, "variables": {"K": [1, 2], "T": [0.1, 0.5]}}]}, "student": "ana@uni.edu", "variables": {"q1": {"K": 2, "T": 0.1}}}"#,
+    ),
 ];
 
 /// The security scheme of the API keys (optional: a server runs with or without them).
@@ -661,6 +673,43 @@ pub fn refine(doc: &mut Value, limits: &Limits, max_job_items: usize) {
 mod tests {
     use super::*;
     use crate::api::{Op, Request, execute};
+
+    #[test]
+    fn the_assignment_examples_are_answered() {
+        use crate::api::assignments::{self, AssignmentGradeRequest, AssignmentStudentRequest};
+        use crate::api::decode_slice;
+        let body = |n: &str| {
+            EXAMPLES
+                .iter()
+                .find(|(k, _)| *k == n)
+                .map(|(_, b)| *b)
+                .unwrap()
+        };
+        let g: AssignmentGradeRequest = decode_slice(body("assignments/grade").as_bytes()).unwrap();
+        let r = assignments::grade(&g, &Limits::default()).unwrap();
+        assert_eq!(r.results.len(), 2);
+        assert!(!r.results[1].submitted);
+        let s: AssignmentStudentRequest =
+            decode_slice(body("assignments/sheet").as_bytes()).unwrap();
+        assert_eq!(
+            assignments::sheet(&s, &Limits::default())
+                .unwrap()
+                .problems
+                .len(),
+            1
+        );
+        let k: AssignmentStudentRequest = decode_slice(body("assignments/key").as_bytes()).unwrap();
+        let key = assignments::key(&k, &Limits::default()).unwrap();
+        // K = 2, T = 0.1: 2 (1 - e^-0.1) / (z - e^-0.1)
+        let den = key.answers["q1"]["system"]["den"]
+            .as_array()
+            .unwrap()
+            .clone();
+        assert!(
+            (den[1].as_f64().unwrap() + (-0.1f64).exp()).abs() < 1e-12,
+            "{den:?}"
+        );
+    }
 
     #[test]
     fn every_operation_has_an_example_that_the_service_answers() {
