@@ -316,6 +316,39 @@ mod tests {
         assert_eq!(e.line, Some(2));
         let e = Submission::class_csv("student,q1.a\n,1\n", None).unwrap_err();
         assert_eq!(e.line, Some(2));
+        let e = Submission::class_csv("student,q1.a, q1.a\nana,1,2\n", None).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("columns 'q1.a' and 'q1.a' are the same field"),
+            "{e}"
+        );
+        let e = Submission::class_csv("student,q1.\nana,1\n", None).unwrap_err();
+        assert!(e.to_string().contains("column 'q1.' is neither"), "{e}");
+        // a quoted cell may hold commas, quotes and newlines; the row's line is its first
+        let subs = Submission::class_csv(
+            "student,q1.system\n\"ana\",\"{\"\"num\"\": [1], \"\"den\"\": [1, -0.5],\n \"\"ts\"\": 1}\"\nbo,2/z\n",
+            Some("c.csv"),
+        )
+        .unwrap();
+        assert_eq!(
+            subs[0].answers["q1"],
+            json!({"system": {"num": [1], "den": [1, -0.5], "ts": 1}})
+        );
+        assert_eq!(subs[1].source.as_deref(), Some("c.csv:4"));
+    }
+
+    #[test]
+    fn rosters_take_the_student_column_and_refuse_repeats() {
+        let r = Roster::from_csv("name,Student\nAna,ana\nBo,bo\n,\n", None).unwrap();
+        assert_eq!(r.students, vec!["ana".to_string(), "bo".to_string()]);
+        let e = Roster::from_csv("student\nana\nana\n", Some("r.csv")).unwrap_err();
+        assert_eq!(e.line, Some(3));
+        let e = Roster::from_csv("name\nana\n", Some("r.csv")).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("r.csv:1: the roster's header has no 'student' column"),
+            "{e}"
+        );
     }
 
     #[test]
