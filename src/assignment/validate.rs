@@ -20,6 +20,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
+use rayon::prelude::*;
 use serde_json::{Map, Value};
 
 use super::file::{AssignmentFile, DefaultsFile, ProblemFile, VariableFile};
@@ -454,10 +455,18 @@ fn problem(
         ));
     }
     // the other variants
-    for vars in sweep(&p.variables).into_iter().skip(1) {
-        let req = request(&p, &vars).map_err(|e| at_variant(e, &vars, "is not a valid request"))?;
-        compute(&req, limits).map_err(|e| at_variant(e, &vars, "does not compute"))?;
-    }
+    // the other variants, in parallel; the first failing one (in sweep order) is reported
+    let rest: Vec<Map<String, Value>> = sweep(&p.variables).into_iter().skip(1).collect();
+    let checked: Vec<Result<(), ApiError>> = rest
+        .par_iter()
+        .map(|vars| {
+            let req =
+                request(&p, vars).map_err(|e| at_variant(e, vars, "is not a valid request"))?;
+            compute(&req, limits).map_err(|e| at_variant(e, vars, "does not compute"))?;
+            Ok(())
+        })
+        .collect();
+    checked.into_iter().collect::<Result<(), ApiError>>()?;
     Ok(p)
 }
 
@@ -538,12 +547,14 @@ pub fn assignment(v: &Value, limits: &Limits) -> Result<Assignment, ApiError> {
             ));
         }
     }
-    let problems = f
+    // problems in parallel; the first invalid one (in file order) is reported
+    let checked: Vec<Result<Problem, ApiError>> = f
         .problem
-        .iter()
+        .par_iter()
         .enumerate()
         .map(|(i, p)| problem(i, p, f.defaults.as_ref(), limits))
-        .collect::<Result<Vec<_>, _>>()?;
+        .collect();
+    let problems = checked.into_iter().collect::<Result<Vec<_>, _>>()?;
     Ok(Assignment {
         id: f.id,
         title: f.title,
