@@ -332,7 +332,7 @@ pub struct AssignmentFile {
     /// A title for sheets.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub title: Option<String>,
-    /// The seed of the variants (an integer >= 0).
+    /// The seed of the variants (an integer from 0 to 2^63 - 1).
     #[serde(default)]
     pub seed: u64,
     /// Options every problem starts from.

@@ -31,6 +31,9 @@ use crate::api::grade::{GradeTolerance, problem_op};
 use crate::api::{Limits, Op, Request, decode_value, execute};
 use crate::error::{ApiError, ErrorKind, pointer_token};
 
+/// The largest seed (a signed 64-bit integer's range, what JSON tools read exactly).
+pub const MAX_SEED: u64 = i64::MAX as u64;
+
 /// Problems with at most this many variants have every one of them computed by the check.
 pub const CHECK_ALL: u64 = 64;
 
@@ -512,6 +515,15 @@ pub fn assignment(v: &Value, limits: &Limits) -> Result<Assignment, ApiError> {
         ));
     }
     let f: AssignmentFile = decode_value(v.clone()).map_err(at_unknown_member)?;
+    if f.seed > MAX_SEED {
+        return Err(ApiError::invalid(
+            "/seed",
+            format!(
+                "the seed is an integer from 0 to {MAX_SEED}, got {}",
+                f.seed
+            ),
+        ));
+    }
     if f.id.trim().is_empty() {
         return Err(ApiError::invalid("/id", "the assignment's id is non-empty"));
     }

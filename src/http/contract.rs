@@ -474,6 +474,16 @@ fn assignment_schemas(s: &mut Map<String, Value>, limits: &Limits) {
     );
     if let Some(p) = s
         .get_mut("AssignmentFile")
+        .and_then(|a| a.pointer_mut("/properties/seed"))
+        .and_then(Value::as_object_mut)
+    {
+        p.insert(
+            "maximum".into(),
+            json!(crate::assignment::validate::MAX_SEED),
+        );
+    }
+    if let Some(p) = s
+        .get_mut("AssignmentFile")
         .and_then(|a| a.pointer_mut("/properties/problem"))
         .and_then(Value::as_object_mut)
     {

@@ -325,6 +325,8 @@ fn every_validation_error_names_its_line_and_pointer() {
     let (line, ptr, msg) = refused(&edited("seed = 2026", "seed = 2026\nsede = 1"));
     assert_eq!((line, ptr.as_str()), (Some(4), "/sede"), "{msg}");
     assert!(msg.contains("unknown field `sede`"), "{msg}");
+    let (line, ptr, _) = refused(&edited("seed = 2026", "seed = 9223372036854775808"));
+    assert_eq!((line, ptr.as_str()), (Some(3), "/seed"));
     let (_, ptr, _) = refused(&edited("id = \"q2\"", "id = \"q.2\""));
     assert_eq!(ptr, "/problem/1/id");
     // the key must grade as correct: a tolerance grade refuses
