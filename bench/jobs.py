@@ -4,7 +4,8 @@
 items through the synchronous batch (POST /v1/batch) and the offline CLI (pulso batch).
 
 Usage: jobs.py --base-url URL --label NAME [--bin target/release/pulso] [--sync] [--cli]
-Prints one JSON object per measurement (label, items, seconds, items_per_s)."""
+Prints one JSON object per measurement (label, items, seconds, items_per_s; the results
+stream's bytes and MB/s, read again once the job is done; the job / sync batch ratio)."""
 import argparse, json, subprocess, sys, tempfile, time, urllib.request
 
 def items(n):
@@ -28,21 +29,36 @@ def http(method, url, body=None, headers=None, timeout=600):
     with urllib.request.urlopen(req, timeout=timeout) as r:
         return r.status, r.read()
 
+def read_stream(url):
+    """GET an NDJSON results stream, read in 1 MiB chunks: (lines, bytes)."""
+    req = urllib.request.Request(url, headers={"accept": "application/x-ndjson"})
+    n = size = 0
+    with urllib.request.urlopen(req, timeout=600) as r:
+        while True:
+            chunk = r.read(1 << 20)
+            if not chunk:
+                break
+            n += chunk.count(b"\n")
+            size += len(chunk)
+    return n, size
+
 def run_job(base, its):
+    """Submit, follow the results stream to its end (it ends after the last result); then
+    read the finished job's whole stream again, timed alone: (seconds end to end, result
+    bytes, seconds of the second read)."""
     body = json.dumps({"requests": its}).encode()
     t0 = time.perf_counter()
     _, raw = http("POST", f"{base}/v1/jobs", body, {"content-type": "application/json"})
     job = json.loads(raw)
-    # follow the results stream: it ends after the last result
-    req = urllib.request.Request(f"{base}/v1/jobs/{job['id']}/results", headers={"accept": "application/x-ndjson"})
-    n = 0
-    with urllib.request.urlopen(req, timeout=600) as r:
-        for line in r:
-            if line.strip():
-                n += 1
+    url = f"{base}/v1/jobs/{job['id']}/results"
+    n, size = read_stream(url)
     dt = time.perf_counter() - t0
     assert n == len(its), (n, len(its))
-    return dt
+    t1 = time.perf_counter()
+    n2, size2 = read_stream(url)
+    dt2 = time.perf_counter() - t1
+    assert (n2, size2) == (n, size), (n2, size2, n, size)
+    return dt, size, dt2
 
 def run_sync(base, its):
     body = json.dumps({"requests": its}).encode()
@@ -77,9 +93,16 @@ def main():
         print(json.dumps({"label": label, "items": a.n, "seconds": round(dt, 3), "items_per_s": round(a.n / dt)}), flush=True)
     if a.base_url:
         run_sync(a.base_url, its[:200])  # warm up
-        emit(a.label, run_job(a.base_url, its))
+        dt, size, dt_read = run_job(a.base_url, its)
+        emit(a.label, dt)
+        print(json.dumps({"label": f"{a.label}: results stream of the finished job", "bytes": size,
+                          "seconds": round(dt_read, 3), "mb_per_s": round(size / dt_read / 1e6, 1),
+                          "target_mb_per_s": 200}), flush=True)
         if a.sync:
-            emit("sync batch (POST /v1/batch)", run_sync(a.base_url, its))
+            ds = run_sync(a.base_url, its)
+            emit("sync batch (POST /v1/batch)", ds)
+            print(json.dumps({"label": f"{a.label} / sync batch", "ratio": round(dt / ds, 2),
+                              "target": 1.5}), flush=True)
     if a.cli:
         emit("CLI (pulso batch)", run_cli(a.bin, its))
 

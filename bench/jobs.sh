@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# The jobs benchmark (see bench/jobs.py): a 10 000-item mixed job end to end on SQLite and
-# on PostgreSQL, the same items through the synchronous batch and the CLI. Writes
-# bench/jobs-results.jsonl. Needs a release build; starts (and stops, by PID) its own
+# The jobs benchmark (see bench/jobs.py): a 10 000-item result-heavy mixed job (c2d,
+# feedback, margins, a quarter 1 000-point steps: ~100 MB of results) end to end on SQLite and
+# on PostgreSQL, its results stream's MB/s, the job / sync batch ratio (target <= 1.5), the
+# same items through the synchronous batch and the CLI. Writes bench/jobs-results.jsonl. Needs a release build; starts (and stops, by PID) its own
 # servers and a throwaway PostgreSQL cluster on loopback ports.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -30,11 +31,13 @@ serve() { # store -> prints the base URL; the server's PID goes to PIDS
 }
 stop_last() { local p=${PIDS[-1]}; kill -TERM "$p"; wait "$p" || true; unset 'PIDS[-1]'; }
 
+echo "load: $(uptime)"
 serve sqlite
 python3 bench/jobs.py --base-url "$BASE" --label "job on SQLite" --sync --bin "$BIN" --cli | tee -a "$OUT"
 stop_last
 
 PGURL=$(scripts/postgres.sh start "$WORK/pg" "$(port)")
 serve "$PGURL"
-python3 bench/jobs.py --base-url "$BASE" --label "job on PostgreSQL" | tee -a "$OUT"
+python3 bench/jobs.py --base-url "$BASE" --label "job on PostgreSQL" --sync | tee -a "$OUT"
 stop_last
+echo "load: $(uptime)"

@@ -1,11 +1,21 @@
 #!/usr/bin/env bash
-# Load benchmark of the release server, every figure from ONE run so the ratios hold on a
-# shared machine: requests/s and p50/p99 at concurrency 1, 16 and 64 for a no-op route
-# (POST /v1/echo with the c2d body: the HTTP + JSON stack's own limit; GET /healthz is
-# reported too), /v1/c2d (zoh, 2nd order), /v1/step (1 000
-# points with info) and /v1/margins over HTTP (wrk), and the same over gRPC (the
-# grpc_load bench client; the no-op is grpc.health.v1 Check). Writes bench/results.json and
-# prints a Markdown table for BENCHMARKS.md.
+# Load benchmark of the release server against bare baselines, every figure from ONE run so
+# the ratios hold on a shared machine (issue 17). Requests/s and p50/p99 at concurrency 1, 16
+# and 64 for:
+#   HTTP (wrk, keep-alive, Lua POST bodies):
+#     bare     examples/bare_http.rs: one axum 0.8 POST route, body parsed into a
+#              serde_json::Value, a fixed ~150-byte JSON answer, no middleware (the baseline)
+#     health   GET /healthz;  noop  POST /v1/echo with the c2d body;
+#     c2d      /v1/c2d (zoh, 2nd order); step1000 /v1/step (1 000 points with info);
+#     margins  /v1/margins
+#   gRPC (the grpc_load bench client, one HTTP/2 connection per worker):
+#     bare     examples/bare_grpc.rs: a bare tonic unary C2d answering a fixed C2dResponse
+#              (same path and messages as pulso's, no layers: the baseline)
+#     noop (grpc.health.v1 Check), c2d, step1000, margins against pulso.
+# COMPARE_BIN=other/pulso also measures the pulso rows of a second binary (e.g. the build
+# before a change), labelled before_*, interleaved in the same run.
+# The machine's load (`uptime`) is recorded before and after. Writes bench/results.json and
+# prints a Markdown table and the ratios against the baselines.
 #   bench/load.sh [SECONDS_PER_POINT]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -14,22 +24,33 @@ if ! command -v wrk >/dev/null 2>&1; then
   echo "installing wrk (apt)"; apt-get update -qq && apt-get install -y -qq wrk >/dev/null
 fi
 cargo build --release -q
+cargo build --release -q --example bare_http --example bare_grpc
 cargo bench --bench grpc_load --no-run -q 2>/dev/null
 GRPC_LOAD=$(ls -t target/release/deps/grpc_load-* | grep -v '\.d$' | head -1)
 BIN=target/release/pulso
-PORT_H=18480; PORT_G=18481
-RUST_LOG=warn "$BIN" serve --http-addr 127.0.0.1:$PORT_H --grpc-addr 127.0.0.1:$PORT_G --max-concurrency 1024 &
-PID=$!
-trap 'kill $PID 2>/dev/null; wait $PID 2>/dev/null || true' EXIT
-for _ in $(seq 1 100); do "$BIN" healthcheck --url http://127.0.0.1:$PORT_H/healthz 2>/dev/null && break; sleep 0.1; done
+PIDS=()
+trap 'for p in "${PIDS[@]}"; do kill $p 2>/dev/null; done; for p in "${PIDS[@]}"; do wait $p 2>/dev/null || true; done' EXIT
+start_pulso() { # binary http_port grpc_port
+  RUST_LOG=warn "$1" serve --http-addr 127.0.0.1:$2 --grpc-addr 127.0.0.1:$3 --max-concurrency 1024 &
+  PIDS+=($!)
+  for _ in $(seq 1 100); do "$BIN" healthcheck --url http://127.0.0.1:$2/healthz 2>/dev/null && break; sleep 0.1; done
+}
+PORT_H=18480; PORT_G=18481; PORT_BH=18490; PORT_BG=18491; PORT_OH=18482; PORT_OG=18483
+start_pulso "$BIN" $PORT_H $PORT_G
+target/release/examples/bare_http 127.0.0.1:$PORT_BH > /dev/null & PIDS+=($!)
+target/release/examples/bare_grpc 127.0.0.1:$PORT_BG > /dev/null & PIDS+=($!)
+if [ -n "${COMPARE_BIN:-}" ]; then start_pulso "$COMPARE_BIN" $PORT_OH $PORT_OG; fi
+sleep 0.5
 TMP=$(mktemp -d)
 post_lua() { # $1 body
-  cat > "$TMP/post.lua" <<LUA
+  local f
+  f="$TMP/post$(echo "$1" | md5sum | cut -c1-8).lua"
+  cat > "$f" <<LUA
 wrk.method = "POST"
 wrk.body = '$1'
 wrk.headers["Content-Type"] = "application/json"
 LUA
-  echo "$TMP/post.lua"
+  echo "$f"
 }
 C2D='{"system":{"num":[1,-2],"den":[1,3,20]},"ts":0.1,"method":"zoh"}'
 STEP='{"system":{"num":[8,18,32],"den":[1,6,14,24]},"t_final":8,"n_points":1000}'
@@ -37,49 +58,74 @@ MARG='{"system":{"num":[25],"den":[1,10,10,10]}}'
 to_ms() { # wrk latency like 1.23ms / 456.00us / 1.2s
   awk -v v="$1" 'BEGIN{ if (v ~ /us$/) {sub(/us$/,"",v); print v/1000} else if (v ~ /ms$/) {sub(/ms$/,"",v); print v+0} else if (v ~ /s$/) {sub(/s$/,"",v); print v*1000} else print v }'
 }
+LOAD_BEFORE=$(uptime)
 RESULTS="["
-run_http() { # name path concurrency [lua]
-  local name=$1 path=$2 c=$3 lua=${4:-}
+run_http() { # name port path concurrency [lua]
+  local name=$1 port=$2 path=$3 c=$4 lua=${5:-}
   local t=$(( c < 2 ? 1 : 2 ))
   local out
-  if [ -n "$lua" ]; then out=$(wrk -t$t -c$c -d${SECS}s --latency -s "$lua" "http://127.0.0.1:$PORT_H$path"); else out=$(wrk -t$t -c$c -d${SECS}s --latency "http://127.0.0.1:$PORT_H$path"); fi
+  if [ -n "$lua" ]; then out=$(wrk -t$t -c$c -d${SECS}s --latency -s "$lua" "http://127.0.0.1:$port$path"); else out=$(wrk -t$t -c$c -d${SECS}s --latency "http://127.0.0.1:$port$path"); fi
   local rps=$(echo "$out" | awk '/Requests\/sec/ {print $2}')
   local p50=$(to_ms "$(echo "$out" | awk '$1=="50%" {print $2}')")
   local p99=$(to_ms "$(echo "$out" | awk '$1=="99%" {print $2}')")
   local non2xx=$(echo "$out" | awk '/Non-2xx/ {print $4}')
   RESULTS+="{\"door\":\"http\",\"name\":\"$name\",\"concurrency\":$c,\"rps\":$rps,\"p50_ms\":$p50,\"p99_ms\":$p99,\"non_2xx\":${non2xx:-0}},"
-  printf '%-6s %-10s c=%-3s %10s req/s  p50 %8s ms  p99 %8s ms  non-2xx %s\n' http "$name" "$c" "$rps" "$p50" "$p99" "${non2xx:-0}"
+  printf '%-6s %-16s c=%-3s %10s req/s  p50 %8s ms  p99 %8s ms  non-2xx %s\n' http "$name" "$c" "$rps" "$p50" "$p99" "${non2xx:-0}"
 }
-run_grpc() { # name rpc concurrency
+run_grpc() { # name port rpc concurrency
   local out
-  out=$("$GRPC_LOAD" 127.0.0.1:$PORT_G "$2" "$3" "$SECS")
+  out=$("$GRPC_LOAD" 127.0.0.1:$2 "$3" "$4" "$SECS")
   RESULTS+="{\"door\":\"grpc\",\"name\":\"$1\",$(echo "$out" | sed 's/^{//; s/}$//')},"
-  printf '%-6s %-10s c=%-3s %s\n' grpc "$1" "$3" "$out"
+  printf '%-6s %-16s c=%-3s %s\n' grpc "$1" "$4" "$out"
+}
+pulso_http() { # prefix port c
+  run_http "${1}health" $2 /healthz $3
+  run_http "${1}noop" $2 /v1/echo $3 "$(post_lua "$C2D")"
+  run_http "${1}c2d" $2 /v1/c2d $3 "$(post_lua "$C2D")"
+  run_http "${1}step1000" $2 /v1/step $3 "$(post_lua "$STEP")"
+  run_http "${1}margins" $2 /v1/margins $3 "$(post_lua "$MARG")"
 }
 for c in 1 16 64; do
-  run_http health /healthz $c
-  run_http noop /v1/echo $c "$(post_lua "$C2D")"
-  run_http c2d /v1/c2d $c "$(post_lua "$C2D")"
-  run_http step1000 /v1/step $c "$(post_lua "$STEP")"
-  run_http margins /v1/margins $c "$(post_lua "$MARG")"
+  run_http bare $PORT_BH / $c "$(post_lua "$C2D")"
+  pulso_http "" $PORT_H $c
+  if [ -n "${COMPARE_BIN:-}" ]; then pulso_http before_ $PORT_OH $c; fi
 done
 for c in 1 16 64; do
-  run_grpc noop health $c
-  run_grpc c2d c2d $c
-  run_grpc step1000 step $c
-  run_grpc margins margins $c
+  run_grpc bare $PORT_BG c2d $c
+  run_grpc noop $PORT_G health $c
+  run_grpc c2d $PORT_G c2d $c
+  run_grpc step1000 $PORT_G step $c
+  run_grpc margins $PORT_G margins $c
+  if [ -n "${COMPARE_BIN:-}" ]; then
+    run_grpc before_c2d $PORT_OG c2d $c
+    run_grpc before_step1000 $PORT_OG step $c
+  fi
 done
+LOAD_AFTER=$(uptime)
 RESULTS="${RESULTS%,}]"
-echo "$RESULTS" > bench/results.json
-python3 - "$RESULTS" <<'PY'
+python3 - "$RESULTS" "$LOAD_BEFORE" "$LOAD_AFTER" "$SECS" <<'PY'
 import json, sys
 rows = json.loads(sys.argv[1])
+json.dump({"load_before": sys.argv[2].strip(), "load_after": sys.argv[3].strip(),
+           "seconds_per_point": float(sys.argv[4]), "rows": rows},
+          open("bench/results.json", "w"), indent=1)
 def get(door, name, c):
-    return next(r for r in rows if r["door"] == door and r["name"] == name and r["concurrency"] == c)
+    return next((r for r in rows if r["door"] == door and r["name"] == name and r["concurrency"] == c), None)
+print(f"\nload before: {sys.argv[2].strip()}\nload after:  {sys.argv[3].strip()}")
 print("\n| door | route | c | req/s | p50 ms | p99 ms |\n|---|---|---|---|---|---|")
 for r in rows:
     print(f"| {r['door']} | {r['name']} | {r['concurrency']} | {r['rps']:.0f} | {r['p50_ms']:.3f} | {r['p99_ms']:.3f} |")
-for door, noop in (("http", "noop"), ("http", "health"), ("grpc", "noop")):
-    n, c, s = get(door, noop, 64), get(door, "c2d", 64), get(door, "step1000", 64)
-    print(f"\n{door} at c=64 against {noop}: c2d/noop req/s = {c['rps']/n['rps']:.2f} (target >= 0.70), c2d p99 / noop p99 = {c['p99_ms']/n['p99_ms']:.2f} (target <= 1.5), step/noop req/s = {s['rps']/n['rps']:.2f} (target >= 0.25)")
+print("\nAt c=64, against the bare baseline of the same door (same run):\n")
+print("| door | route | req/s ratio | p99 ratio | target |\n|---|---|---|---|---|")
+targets = {("http", "noop"): "req/s >= 0.90", ("http", "c2d"): "req/s >= 0.80, p99 <= 1.3",
+           ("http", "step1000"): "req/s >= 0.35", ("grpc", "c2d"): "req/s >= 0.70"}
+for door in ("http", "grpc"):
+    bare = get(door, "bare", 64)
+    for prefix in ("", "before_"):
+        for name in ("health", "noop", "c2d", "step1000", "margins"):
+            r = get(door, prefix + name, 64)
+            if r is None or bare is None:
+                continue
+            t = targets.get((door, name), "-") if not prefix else "-"
+            print(f"| {door} | {prefix}{name} | {r['rps']/bare['rps']:.2f} | {r['p99_ms']/bare['p99_ms']:.2f} | {t} |")
 PY

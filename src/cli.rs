@@ -1,7 +1,8 @@
 //! `pulso batch`: NDJSON requests in, NDJSON results out, in input order, offline, on every
-//! core: lines are read in blocks of [`BLOCK_LINES`], each block is computed in parallel
-//! (rayon keeps the order of a collected parallel iterator), written, and dropped, so memory
-//! stays bounded whatever the input length. A progress bar goes to stderr when it is a
+//! core: lines are read in blocks of at most [`BLOCK_LINES`] (sized so that a block's
+//! results stay in the caches), each block is computed in parallel, written in input
+//! order, and its buffers reused for the next, so memory stays bounded whatever the input
+//! length. A progress bar goes to stderr when it is a
 //! terminal; a one-line summary (items, failures, items/s) always does.
 
 use std::io::{self, BufRead, IsTerminal, Write};
@@ -17,8 +18,29 @@ use crate::api::ndjson::line_too_long;
 /// (its bytes are skipped, memory stays bounded).
 pub const MAX_LINE_BYTES: usize = 16 * 1024 * 1024;
 
-/// Lines computed together (bounds memory: one block of requests and results at a time).
+/// Most lines computed together (bounds memory: one block of requests and results at a
+/// time).
 pub const BLOCK_LINES: usize = 1024;
+
+/// Bytes of results per compute thread a block aims at (see [`block_lines`]): small enough
+/// for the results to stay in the caches between their encoding and their writing.
+const BLOCK_TARGET_BYTES: u64 = 256 * 1024;
+
+/// An output buffer larger than this is released after its line is written (the others
+/// are reused by the next block).
+const KEEP_BUFFER_BYTES: usize = 1 << 20;
+
+/// Encodes `r` as one NDJSON line (with its `\n`) into `line`, replacing its contents.
+fn encode_line(r: &BatchResult, line: &mut Vec<u8>) {
+    line.clear();
+    if crate::api::json_out::write_json(line, r).is_err() {
+        line.clear();
+        line.extend_from_slice(
+            br#"{"id":null,"ok":false,"error":{"code":"internal","message":"the result could not be encoded"}}"#,
+        );
+    }
+    line.push(b'\n');
+}
 
 /// Counts of a batch run.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -42,25 +64,25 @@ impl Summary {
     }
 }
 
-/// A line as read: its bytes, or the marker of an over-long one.
-enum Line {
-    Text(Vec<u8>),
+/// How a line was read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Read {
+    /// The line's bytes are in the buffer.
+    Text,
+    /// The line was longer than [`MAX_LINE_BYTES`] (its bytes were skipped).
     TooLong,
 }
 
-/// Reads one line (without the newline), at most `MAX_LINE_BYTES`; `Ok(None)` at the end.
-fn read_line(input: &mut impl BufRead) -> io::Result<Option<Line>> {
-    let mut buf = Vec::new();
+/// Reads one line (without the newline), at most `MAX_LINE_BYTES`, into `buf` (cleared
+/// first); `Ok(None)` at the end.
+fn read_line(input: &mut impl BufRead, buf: &mut Vec<u8>) -> io::Result<Option<Read>> {
+    buf.clear();
     let mut too_long = false;
     let mut any = false;
     loop {
         let chunk = input.fill_buf()?;
         if chunk.is_empty() {
-            let line = if too_long {
-                Line::TooLong
-            } else {
-                Line::Text(buf)
-            };
+            let line = if too_long { Read::TooLong } else { Read::Text };
             return Ok(any.then_some(line));
         }
         any = true;
@@ -76,20 +98,53 @@ fn read_line(input: &mut impl BufRead) -> io::Result<Option<Line>> {
             };
             if buf.len() + body.len() > MAX_LINE_BYTES {
                 too_long = true;
-                buf = Vec::new();
+                *buf = Vec::new();
             } else {
                 buf.extend_from_slice(body);
             }
         }
         input.consume(take);
         if done {
-            return Ok(Some(if too_long {
-                Line::TooLong
-            } else {
-                Line::Text(buf)
-            }));
+            return Ok(Some(if too_long { Read::TooLong } else { Read::Text }));
         }
     }
+}
+
+/// One item of a block: its input line and its result line, both buffers reused from
+/// block to block.
+#[derive(Default)]
+struct Slot {
+    /// 1-based input line number (an error result without an id names it).
+    number: u64,
+    read: Option<Read>,
+    input: Vec<u8>,
+    output: Vec<u8>,
+    ok: bool,
+}
+
+impl Slot {
+    /// Computes the item and encodes its result line into `output`.
+    fn run(&mut self, limits: &Limits) {
+        let r: BatchResult = match self.read {
+            Some(Read::Text) => run_line(&self.input, Some(self.number), limits),
+            _ => line_too_long(self.number, MAX_LINE_BYTES, None),
+        };
+        encode_line(&r, &mut self.output);
+        self.ok = r.ok;
+    }
+}
+
+/// The lines of the next block: about [`BLOCK_TARGET_BYTES`] of results per compute thread
+/// at the average result size so far, at least two lines per thread, at most
+/// [`BLOCK_LINES`].
+fn block_lines(threads: usize, items: u64, out_bytes: u64) -> usize {
+    let min = (2 * threads).min(BLOCK_LINES);
+    if items == 0 {
+        return (16 * threads).clamp(min, BLOCK_LINES);
+    }
+    let avg = (out_bytes / items).max(1);
+    let lines = (BLOCK_TARGET_BYTES * threads as u64 / avg) as usize;
+    lines.clamp(min, BLOCK_LINES)
 }
 
 /// Runs every line of `input` through `api::execute`, writing one result line per item in
@@ -115,50 +170,59 @@ pub fn run_batch_with(
         b
     });
     let mut summary = Summary::default();
-    // (1-based input line number, line): an error result without an id names its line
-    let mut block: Vec<(u64, Line)> = Vec::with_capacity(BLOCK_LINES);
+    let threads = rayon::current_num_threads().max(1);
+    let mut slots: Vec<Slot> = Vec::new();
     let mut number: u64 = 0;
+    let mut out_bytes: u64 = 0;
     loop {
-        block.clear();
+        // the block is sized so that its results stay in the caches (a block of 1 024
+        // step results, 40 MB, went through memory twice: written, then read by the pipe)
+        let want = block_lines(threads, summary.items, out_bytes);
+        if slots.len() < want {
+            slots.resize_with(want, Slot::default);
+        }
+        let mut n = 0;
         let mut eof = false;
-        while block.len() < BLOCK_LINES {
-            let line = read_line(&mut input)?;
+        while n < want {
+            let slot = &mut slots[n];
+            let read = read_line(&mut input, &mut slot.input)?;
             number += 1;
-            match line {
+            match read {
                 None => {
                     eof = true;
                     break;
                 }
-                Some(Line::Text(t)) if is_blank(&t) => continue,
-                Some(l) => block.push((number, l)),
+                Some(Read::Text) if is_blank(&slot.input) => continue,
+                Some(r) => {
+                    slot.read = Some(r);
+                    slot.number = number;
+                    n += 1;
+                }
             }
         }
         // compute and encode in parallel (encoding a long response costs as much as
-        // computing it); write in input order
-        let results: Vec<(bool, Vec<u8>)> = block
-            .par_iter()
-            .map(|(n, l)| {
-                let r: BatchResult = match l {
-                    Line::Text(t) => run_line(t, Some(*n), limits),
-                    Line::TooLong => line_too_long(*n, MAX_LINE_BYTES, None),
-                };
-                let mut line = Vec::with_capacity(256);
-                if serde_json::to_writer(&mut line, &r).is_err() {
-                    line.clear();
-                    line.extend_from_slice(
-                        br#"{"id":null,"ok":false,"error":{"code":"internal","message":"the result could not be encoded"}}"#,
-                    );
-                }
-                line.push(b'\n');
-                (r.ok, line)
-            })
-            .collect();
-        for (ok, line) in &results {
+        // computing it), on this thread when there is one compute thread; write in input
+        // order
+        let block = &mut slots[..n];
+        if threads == 1 {
+            block.iter_mut().for_each(|s| s.run(limits));
+        } else {
+            block.par_iter_mut().for_each(|s| s.run(limits));
+        }
+        for slot in block.iter_mut() {
             summary.items += 1;
-            if !ok {
+            if !slot.ok {
                 summary.failed += 1;
             }
-            output.write_all(line)?;
+            out_bytes += slot.output.len() as u64;
+            output.write_all(&slot.output)?;
+            if slot.output.capacity() > KEEP_BUFFER_BYTES {
+                // one huge result does not pin its memory for the rest of the run
+                slot.output = Vec::new();
+            }
+            if slot.input.capacity() > KEEP_BUFFER_BYTES {
+                slot.input = Vec::new();
+            }
         }
         if let Some(b) = &bar {
             b.set_position(summary.items);

@@ -368,11 +368,16 @@ fn catch_logged<T>(f: impl FnOnce() -> T) -> Option<T> {
     }
 }
 
+/// `pulso_operations_total{op, outcome}` and `pulso_operation_duration_seconds{op}`.
+static OPERATION_METRICS: crate::telemetry::RouteMetrics = crate::telemetry::RouteMetrics::new(
+    "pulso_operations_total",
+    "op",
+    "outcome",
+    "pulso_operation_duration_seconds",
+);
+
 fn record<T>(op: &'static str, r: &Result<T, ApiError>, start: Instant) {
-    let o = outcome(r);
-    metrics::counter!("pulso_operations_total", "op" => op, "outcome" => o).increment(1);
-    metrics::histogram!("pulso_operation_duration_seconds", "op" => op)
-        .record(start.elapsed().as_secs_f64());
+    OPERATION_METRICS.record(op, outcome(r), start.elapsed().as_secs_f64());
 }
 
 #[cfg(test)]

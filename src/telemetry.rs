@@ -2,7 +2,11 @@
 //! feature, OTLP/gRPC export of the spans when `OTEL_EXPORTER_OTLP_ENDPOINT` is set) and
 //! the process-wide Prometheus recorder.
 
-use std::sync::OnceLock;
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{LazyLock, OnceLock, RwLock};
+
+use metrics::{Counter, Histogram};
 
 use metrics_exporter_prometheus::{Matcher, PrometheusBuilder, PrometheusHandle};
 use tracing_subscriber::EnvFilter;
@@ -120,7 +124,96 @@ pub fn metrics_handle() -> PrometheusHandle {
             let handle = recorder.handle();
             // another recorder may be installed already (tests); then this handle just stays empty
             let _ = metrics::set_global_recorder(recorder);
+            // either way a global recorder is in place from now on: handles made from it stay
+            // valid, so [`RouteMetrics`] may keep them
+            RECORDER_SET.store(true, Ordering::Release);
             handle
         })
         .clone()
+}
+
+/// Set once the process-wide recorder is installed (metric handles made before it would be
+/// no-ops, so none are kept before).
+static RECORDER_SET: AtomicBool = AtomicBool::new(false);
+
+/// The handles of a counter `counter{<key_label>, <code_label>}` and a histogram
+/// `histogram{<key_label>}` (e.g. `http_requests_total{route, status}` and
+/// `http_request_duration_seconds{route}`), made once per key and code and kept. Building a metric key per
+/// request allocates its label strings and hashes them into the registry; a kept handle is
+/// one atomic add (the same series, the same values).
+pub struct RouteMetrics {
+    counter: &'static str,
+    key_label: &'static str,
+    code_label: &'static str,
+    histogram: &'static str,
+    routes: LazyLock<RwLock<HashMap<String, RouteEntry>>>,
+}
+
+struct RouteEntry {
+    duration: Histogram,
+    by_code: Vec<(String, Counter)>,
+}
+
+impl RouteMetrics {
+    /// A set for the counter `counter{key_label, code_label}` and the histogram
+    /// `histogram{key_label}`.
+    pub const fn new(
+        counter: &'static str,
+        key_label: &'static str,
+        code_label: &'static str,
+        histogram: &'static str,
+    ) -> Self {
+        RouteMetrics {
+            counter,
+            key_label,
+            code_label,
+            histogram,
+            routes: LazyLock::new(|| RwLock::new(HashMap::new())),
+        }
+    }
+
+    fn make_counter(&self, route: &str, code: &str) -> Counter {
+        metrics::counter!(self.counter, self.key_label => route.to_string(), self.code_label => code.to_string())
+    }
+
+    fn make_histogram(&self, route: &str) -> Histogram {
+        metrics::histogram!(self.histogram, self.key_label => route.to_string())
+    }
+
+    /// Counts one request of key `route` (route, method, op) that ended with `code`, and
+    /// its duration in `seconds`.
+    pub fn record(&self, route: &str, code: &str, seconds: f64) {
+        if !RECORDER_SET.load(Ordering::Acquire) {
+            self.make_counter(route, code).increment(1);
+            self.make_histogram(route).record(seconds);
+            return;
+        }
+        {
+            let routes = self.routes.read().unwrap_or_else(|p| p.into_inner());
+            if let Some(e) = routes.get(route)
+                && let Some((_, c)) = e.by_code.iter().find(|(k, _)| k == code)
+            {
+                c.increment(1);
+                e.duration.record(seconds);
+                return;
+            }
+        }
+        let mut routes = self.routes.write().unwrap_or_else(|p| p.into_inner());
+        let e = routes
+            .entry(route.to_string())
+            .or_insert_with(|| RouteEntry {
+                duration: self.make_histogram(route),
+                by_code: Vec::new(),
+            });
+        let counter = match e.by_code.iter().find(|(k, _)| k == code) {
+            Some((_, c)) => c.clone(),
+            None => {
+                let c = self.make_counter(route, code);
+                e.by_code.push((code.to_string(), c.clone()));
+                c
+            }
+        };
+        counter.increment(1);
+        e.duration.record(seconds);
+    }
 }

@@ -6,6 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
+use serde_json::value::RawValue;
 
 use super::{Limits, Op, Request, Response, execute};
 use crate::error::{ApiError, ErrorBody, ErrorKind};
@@ -126,9 +127,40 @@ pub fn parse_item(item: Value) -> (Value, Result<Request, ApiError>) {
     )
 }
 
+/// A well-formed batch line as it is read by [`parse_line_fast`]: its params stay text.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FastItem<'a> {
+    #[serde(default)]
+    id: Value,
+    #[serde(borrow)]
+    op: &'a str,
+    #[serde(borrow)]
+    params: Option<&'a RawValue>,
+}
+
+/// The id and request of a well-formed line, read straight from its bytes (no
+/// [`Value`] tree of the params), or `None` for anything else — invalid JSON, an unknown
+/// member or op, a duplicate key, params the operation rejects — which
+/// [`parse_line`] + [`parse_item`] then read as before, with their exact errors. For a
+/// line both accept they give the same id and request: serde reads the same numbers and
+/// strings from the text as from the value tree.
+pub fn parse_line_fast(line: &[u8]) -> Option<(Value, Request)> {
+    let item: FastItem<'_> = serde_json::from_slice(line).ok()?;
+    let op = Op::from_name(item.op)?;
+    let params = item.params.map_or("{}", |p| p.get());
+    let req = Request::from_slice_fast(op, params.as_bytes())?;
+    Some((item.id, req))
+}
+
 /// Runs one item.
 pub fn run_item(item: Value, limits: &Limits) -> BatchResult {
     let (id, req) = parse_item(item);
+    run_request(id, req, limits)
+}
+
+/// Runs one decoded item.
+fn run_request(id: Value, req: Result<Request, ApiError>, limits: &Limits) -> BatchResult {
     match req.and_then(|r| execute(&r, limits).map_err(|e| e.under("/params"))) {
         Ok(result) => BatchResult {
             id,
@@ -164,6 +196,9 @@ pub fn parse_line(line: &[u8]) -> Result<Value, ErrorBody> {
 /// Runs one NDJSON line, the `number`-th of its input (1-based) when known: an error
 /// result without an id names it (see [`BatchResult::at_line`]).
 pub fn run_line(line: &[u8], number: Option<u64>, limits: &Limits) -> BatchResult {
+    if let Some((id, req)) = parse_line_fast(line) {
+        return run_request(id, Ok(req), limits);
+    }
     match parse_line(line) {
         Ok(v) => run_item(v, limits),
         Err(error) => BatchResult {

@@ -13,6 +13,7 @@ pub mod frequency;
 pub mod grade;
 pub mod grid_json_cache;
 pub mod jobs;
+pub mod json_out;
 pub mod limits;
 pub mod maps_only;
 pub mod margins;

@@ -125,6 +125,15 @@ macro_rules! define_operations {
                 Ok(r)
             }
 
+            /// Decodes a valid operation body from JSON bytes without path tracking;
+            /// `None` when it is not valid (then [`Request::from_slice`] or
+            /// [`Request::from_value`] gives the error).
+            pub fn from_slice_fast(op: Op, body: &[u8]) -> Option<Request> {
+                match op {
+                    $(Op::$variant => decode_fast(body).map(Request::$variant),)*
+                }
+            }
+
             /// Decodes an operation's body from a JSON value.
             pub fn from_value(op: Op, v: serde_json::Value) -> Result<Request, ApiError> {
                 Ok(match op {

@@ -41,6 +41,14 @@ pub(crate) fn set_request_id(metadata: &mut MetadataMap, id: &str) {
     }
 }
 
+/// `grpc_requests_total{method, code}` and `grpc_request_duration_seconds{method}`.
+static GRPC_METRICS: crate::telemetry::RouteMetrics = crate::telemetry::RouteMetrics::new(
+    "grpc_requests_total",
+    "method",
+    "code",
+    "grpc_request_duration_seconds",
+);
+
 /// One call's telemetry: its id, span and start.
 pub(crate) struct Call {
     method: &'static str,
@@ -91,10 +99,7 @@ impl Call {
                 tracing::info!(code = code_name(code), "grpc call");
             }
         });
-        metrics::counter!("grpc_requests_total", "method" => self.method, "code" => code_name(code))
-            .increment(1);
-        metrics::histogram!("grpc_request_duration_seconds", "method" => self.method)
-            .record(elapsed.as_secs_f64());
+        GRPC_METRICS.record(self.method, code_name(code), elapsed.as_secs_f64());
     }
 }
 

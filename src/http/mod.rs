@@ -127,7 +127,7 @@ pub fn json_response<T: serde::Serialize>(value: &T) -> Response {
 /// As [`json_response`], with the expected body size (large arrays: no regrowth).
 pub fn json_response_sized<T: serde::Serialize>(value: &T, size_hint: usize) -> Response {
     let mut body = Vec::with_capacity(size_hint);
-    match serde_json::to_writer(&mut body, value) {
+    match crate::api::json_out::write_json(&mut body, value) {
         Ok(()) => {
             let mut resp = (
                 StatusCode::OK,

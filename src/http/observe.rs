@@ -55,22 +55,32 @@ fn new_span_id() -> String {
     u.simple().to_string()[..16].to_string()
 }
 
-/// The middleware (see the module documentation).
+/// `http_requests_total{route, status}` and `http_request_duration_seconds{route}`.
+static HTTP_METRICS: crate::telemetry::RouteMetrics = crate::telemetry::RouteMetrics::new(
+    "http_requests_total",
+    "route",
+    "status",
+    "http_request_duration_seconds",
+);
+
+/// The middleware (see the module documentation). Nothing is formatted or copied for the
+/// span unless the span is enabled (the span macro evaluates its fields only then); the
+/// metrics go through kept handles.
 pub async fn observe(State(_app): State<AppState>, req: Request, next: Next) -> Response {
     let start = Instant::now();
-    let route = route_label(&req);
+    let matched = req.extensions().get::<MatchedPath>().cloned();
+    let route = matched.as_ref().map_or(UNMATCHED, |m| m.as_str());
     let request_id = req
         .headers()
         .get(REQUEST_ID)
         .and_then(|v| v.to_str().ok())
-        .unwrap_or("")
-        .to_string();
+        .unwrap_or("");
     let trace = req
         .headers()
         .get("traceparent")
         .and_then(|v| v.to_str().ok())
         .and_then(parse_traceparent);
-    let trace_id = trace.as_ref().map(|t| t.0.clone()).unwrap_or_default();
+    let trace_id = trace.as_ref().map_or("", |t| t.0.as_str());
     let span = tracing::info_span!(
         "http",
         method = %req.method(),
@@ -86,33 +96,29 @@ pub async fn observe(State(_app): State<AppState>, req: Request, next: Next) -> 
         latency_ms = tracing::field::Empty,
     );
     let mut resp = next.run(req).instrument(span.clone()).await;
-    let status = resp.status().as_u16();
+    let status = resp.status();
     let outcome = resp
         .extensions()
         .get::<Outcome>()
         .map(|o| o.0)
-        .unwrap_or(if status < 400 { "ok" } else { "error" });
+        .unwrap_or(if status.as_u16() < 400 { "ok" } else { "error" });
     let elapsed = start.elapsed();
     span.record("outcome", outcome);
-    span.record("status", status);
+    span.record("status", status.as_u16());
     span.record("latency_ms", elapsed.as_secs_f64() * 1e3);
     span.in_scope(|| {
-        if status >= 500 {
+        if status.as_u16() >= 500 {
             tracing::warn!("request done");
         } else {
             tracing::info!("request done");
         }
     });
-    if let Some((tid, flags)) = trace
+    if let Some((tid, flags)) = &trace
         && let Ok(v) = HeaderValue::from_str(&format!("00-{tid}-{}-{flags}", new_span_id()))
     {
         resp.headers_mut().insert("traceparent", v);
     }
-    let status_s = status.to_string();
-    metrics::counter!("http_requests_total", "route" => route.clone(), "status" => status_s)
-        .increment(1);
-    metrics::histogram!("http_request_duration_seconds", "route" => route)
-        .record(elapsed.as_secs_f64());
+    HTTP_METRICS.record(route, status.as_str(), elapsed.as_secs_f64());
     resp
 }
 
