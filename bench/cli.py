@@ -11,6 +11,11 @@ of --runs; a --baseline-bin is measured interleaved with --bin, in the same run.
 Prints a Markdown table and one JSON line per measurement."""
 import argparse, json, os, subprocess, sys, tempfile, time
 
+# one BLAS thread, as pulso has one compute thread (and threads spinning on a shared
+# machine make python-control look far slower than it is)
+for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(var, "1")
+
 WORK = {
     "c2d": ("c2d 2nd order, zoh",
             {"system": {"num": [1, -2], "den": [1, 3, 20]}, "ts": 0.1, "method": "zoh"}),

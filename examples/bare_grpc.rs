@@ -3,7 +3,7 @@
 //! messages as pulso (`pulso::grpc::pb`), so the same load client drives both — with a
 //! fixed `C2dResponse` (pulso's own answer to the benchmark's c2d request, computed once
 //! at start), decoding each request and encoding the answer with tonic's prost codec, on
-//! the default tokio runtime, with no layers. pulso's gRPC C2d is reported as a ratio of it.
+//! the default tokio runtime, with no layers (TCP_NODELAY on, as pulso's listener has it). pulso's gRPC C2d is reported as a ratio of it.
 //!
 //! ```text
 //! cargo run --release --example bare_grpc -- 127.0.0.1:18491
@@ -89,7 +89,9 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
     let bare = Bare(Arc::new(answer()?));
     tonic::transport::Server::builder()
         .add_service(bare)
-        .serve_with_incoming(tokio_stream::wrappers::TcpListenerStream::new(listener))
+        .serve_with_incoming(
+            tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true)),
+        )
         .await?;
     Ok(())
 }
