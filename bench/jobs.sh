@@ -2,7 +2,8 @@
 # The jobs benchmark (see bench/jobs.py): a 10 000-item result-heavy mixed job (c2d,
 # feedback, margins, a quarter 1 000-point steps: ~100 MB of results) end to end on SQLite and
 # on PostgreSQL, its results stream's MB/s, the job / sync batch ratio (target <= 1.5), the
-# same items through the synchronous batch and the CLI. Writes bench/jobs-results.jsonl. Needs a release build; starts (and stops, by PID) its own
+# same items through the synchronous batch and the CLI. Writes bench/jobs-results.jsonl.
+# Needs a release build; starts (and stops, by PID) its own
 # servers and a throwaway PostgreSQL cluster on loopback ports.
 set -euo pipefail
 cd "$(dirname "$0")/.."
