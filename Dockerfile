@@ -86,6 +86,38 @@ ARG PULSO_BINARY=pulso
 COPY ${PULSO_BINARY} /usr/local/bin/pulso
 
 # ---------------------------------------------------------------------------------------
+# grader-base: the runtime plus the grading entrypoint for Gradescope and PrairieLearn
+# (docs/PLATFORMS.md). Both platforms start the grading command as root in a directory
+# they own (/autograder, /grade: bind mounts owned by root on the host), so this image
+# runs as root; pulso only reads the submission as data (no student code runs), and the
+# `serve` image above stays non-root.
+FROM runtime-base AS grader-base
+# hadolint ignore=DL3002
+USER 0:0
+COPY deploy/grader/pulso-grade /usr/local/bin/pulso-grade
+RUN chmod 0755 /usr/local/bin/pulso-grade \
+    && mkdir -p /autograder/source /autograder/submission /autograder/results /grade \
+    && ln -s /usr/local/bin/pulso-grade /autograder/run_autograder
+# Gradescope runs /autograder/run_autograder in /autograder; PrairieLearn runs the
+# question's `entrypoint` (e.g. "/usr/local/bin/pulso-grade prairielearn") or this one.
+WORKDIR /autograder
+HEALTHCHECK NONE
+ENTRYPOINT ["/usr/local/bin/pulso-grade"]
+CMD []
+
+# ---------------------------------------------------------------------------------------
+# grader-host: the grading image with a release binary built outside (what CI runs:
+# scripts/grader-check.sh; the context holds `pulso` and deploy/grader/pulso-grade).
+FROM grader-base AS grader-host
+ARG PULSO_BINARY=pulso
+COPY ${PULSO_BINARY} /usr/local/bin/pulso
+
+# ---------------------------------------------------------------------------------------
+# grader: the grading image with the binary compiled in `builder`.
+FROM grader-base AS grader
+COPY --from=builder /out/pulso /usr/local/bin/pulso
+
+# ---------------------------------------------------------------------------------------
 # runtime (default): the runtime with the binary compiled in `builder`.
 FROM runtime-base AS runtime
 COPY --from=builder /out/pulso /usr/local/bin/pulso
