@@ -12,6 +12,7 @@
 
 pub mod access;
 pub mod api;
+pub mod assignment;
 pub mod cli;
 pub mod config;
 pub mod core;

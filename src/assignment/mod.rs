@@ -1,0 +1,3 @@
+//! Assignments (docs/PLATFORMS.md for the platform modes).
+
+pub mod platform;
