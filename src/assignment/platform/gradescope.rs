@@ -73,7 +73,14 @@ fn grade(course: &dyn Course, root: &Path) -> Result<Outcome, String> {
             ));
         }
     };
-    let mut o = course.grade(Variant::Student(&student), &sub.answers, None)?;
+    let mut o = course.grade(
+        Variant {
+            student: &student,
+            explicit: None,
+        },
+        &sub.answers,
+        None,
+    )?;
     o.notes.splice(0..0, notes);
     Ok(o)
 }

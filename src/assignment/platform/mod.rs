@@ -123,13 +123,15 @@ pub struct ParsedSubmission {
     pub answers: Map<String, Value>,
 }
 
-/// Where a problem's variables come from.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Variant<'a> {
-    /// Drawn for this student id (the sheets' and key's function of seed, student, problem).
-    Student(&'a str),
-    /// Given explicitly, per problem id (a platform that draws its own parameters).
-    Explicit(&'a Map<String, Value>),
+/// Whose variant is graded: the student id the variables are drawn for, and variables
+/// given explicitly per problem id (`{"q1": {"K": 2}}`, a platform that draws its own
+/// parameters, e.g. PrairieLearn's `params`), which take the place of the drawn ones.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Variant<'a> {
+    /// The student id (the sheets' and key's function of seed, student, problem).
+    pub student: &'a str,
+    /// Explicit variables per problem id, over the drawn ones.
+    pub explicit: Option<&'a Map<String, Value>>,
 }
 
 /// The assignment as a platform mode needs it; implemented by the assignment core.

@@ -8,8 +8,9 @@
 //!   value is read as a CSV cell is (JSON when it parses, else an expression). Members
 //!   starting with `_` (`_files`) are PrairieLearn's own. `params` are the variables: a
 //!   member named after a problem id holding an object gives that problem's variables,
-//!   otherwise each problem takes its variables by name from `params` itself; a `params`
-//!   with only `"student"` (and no variable) draws the student's variant instead;
+//!   otherwise each problem takes its variables by name from `params` itself (other
+//!   members are the question's own and ignored); a variable `params` leaves out is
+//!   drawn for `params.student`, else for `variant_seed`;
 //! * `ROOT/student/`: the submitted files; `answers.json|toml|csv` there is read when
 //!   `submitted_answers` has no answer;
 //! * writes `ROOT/results/results.json` (the directory is made: PrairieLearn does not make
@@ -79,16 +80,19 @@ fn grade(course: &dyn Course, root: &Path, problems: Option<&[String]>) -> Resul
     };
     let answers = answers_of(course, root, &data)?;
     let explicit = explicit_variables(course, &params, problems);
-    let student = params.get("student").and_then(Value::as_str);
-    let variant = match student {
-        Some(s)
-            if explicit
-                .values()
-                .all(|v| v.as_object().is_some_and(Map::is_empty)) =>
-        {
-            Variant::Student(s)
-        }
-        _ => Variant::Explicit(&explicit),
+    let seed = data.get("variant_seed").map(|v| match v {
+        Value::String(s) => s.clone(),
+        other => other.to_string(),
+    });
+    let student = params
+        .get("student")
+        .and_then(Value::as_str)
+        .map(str::to_string)
+        .or(seed)
+        .unwrap_or_else(|| "prairielearn".to_string());
+    let variant = Variant {
+        student: &student,
+        explicit: Some(&explicit),
     };
     course.grade(variant, &answers, problems)
 }
