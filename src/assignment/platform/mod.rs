@@ -16,6 +16,7 @@
 //! The platform code sees the assignment through [`Course`], implemented by the
 //! assignment core; it never grades by itself.
 
+pub mod core;
 pub mod gradescope;
 pub mod prairielearn;
 
