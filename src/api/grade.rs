@@ -42,13 +42,14 @@ use crate::core::system::display::format_sig;
 use crate::error::{ApiError, ErrorBody, ErrorKind, pointer_token};
 
 /// The operations `grade` can take as its problem.
-pub const GRADABLE: [Op; 6] = [
+pub const GRADABLE: [Op; 7] = [
     Op::C2d,
     Op::Feedback,
     Op::Margins,
     Op::Step,
     Op::Analyze,
     Op::Frequency,
+    Op::SteadyState,
 ];
 
 /// Grading tolerances: defaults and per-field overrides.
@@ -71,7 +72,8 @@ pub struct GradeTolerance {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct GradeRequest {
-    /// The problem's operation: c2d, feedback, margins, step, analyze or frequency.
+    /// The problem's operation: c2d, feedback, margins, step, analyze, frequency or
+    /// steady_state.
     pub op: String,
     /// The problem: that operation's request body.
     #[schema(value_type = Object)]

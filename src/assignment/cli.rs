@@ -123,6 +123,35 @@ pub enum AssignmentCommand {
         #[command(flatten)]
         limits: LimitArgs,
     },
+    /// Gradescope's autograder: grade ROOT/submission for users[0].email of
+    /// ROOT/submission_metadata.json, write ROOT/results/results.json (docs/PLATFORMS.md).
+    Gradescope {
+        /// The assignment file (.toml, or JSON).
+        #[arg(long)]
+        assignment: PathBuf,
+        /// The autograder root.
+        #[arg(long, default_value = "/autograder")]
+        root: PathBuf,
+        /// Request limits.
+        #[command(flatten)]
+        limits: LimitArgs,
+    },
+    /// PrairieLearn's external grader: grade ROOT/data/data.json (submitted_answers; params
+    /// as the variables) or ROOT/student/, write ROOT/results/results.json (docs/PLATFORMS.md).
+    Prairielearn {
+        /// The assignment file (.toml, or JSON).
+        #[arg(long)]
+        assignment: PathBuf,
+        /// The grading job's root.
+        #[arg(long, default_value = "/grade")]
+        root: PathBuf,
+        /// Grade only this problem (repeatable; default: every problem).
+        #[arg(long = "problem")]
+        problems: Vec<String>,
+        /// Request limits.
+        #[command(flatten)]
+        limits: LimitArgs,
+    },
 }
 
 fn refuse(cmd: &str, e: impl std::fmt::Display) -> ExitCode {
@@ -249,6 +278,17 @@ fn write_out(dir: &Path, a: &Assignment, results: &[StudentResult]) -> std::io::
 /// Runs a `pulso assignment` subcommand.
 pub fn run(cmd: AssignmentCommand) -> ExitCode {
     match cmd {
+        AssignmentCommand::Gradescope {
+            assignment,
+            root,
+            limits,
+        } => super::platform::gradescope_command(&assignment, &root, &limits.limits()),
+        AssignmentCommand::Prairielearn {
+            assignment,
+            root,
+            problems,
+            limits,
+        } => super::platform::prairielearn_command(&assignment, &root, &problems, &limits.limits()),
         AssignmentCommand::Check {
             assignment,
             format,

@@ -164,6 +164,79 @@ pub trait Course {
     ) -> Result<Outcome, String>;
 }
 
+/// Loads the assignment for a platform mode: the validated assignment, or the sentence
+/// the results file gives when it does not load (file, line, pointer, what is wrong).
+pub fn load_assignment(
+    path: &Path,
+    limits: &crate::api::Limits,
+) -> Result<crate::assignment::Assignment, String> {
+    crate::assignment::Assignment::from_path(path, limits).map_err(|e| e.to_string())
+}
+
+/// `pulso assignment gradescope`: grades `root`'s submission, writes its results.json;
+/// exit status 0 once it is written, 1 when it cannot be.
+pub fn gradescope_command(
+    assignment: &Path,
+    root: &Path,
+    limits: &crate::api::Limits,
+) -> std::process::ExitCode {
+    let loaded = load_assignment(assignment, limits);
+    let course = loaded.as_ref().map(|a| core::Graded {
+        assignment: a,
+        limits,
+    });
+    let course = match &course {
+        Ok(c) => Ok(c as &dyn Course),
+        Err(e) => Err((*e).clone()),
+    };
+    finish("gradescope", root, gradescope::run(course, root))
+}
+
+/// `pulso assignment prairielearn`: as [`gradescope_command`] for PrairieLearn; `problems`
+/// (may be empty: every problem) limits the graded problems.
+pub fn prairielearn_command(
+    assignment: &Path,
+    root: &Path,
+    problems: &[String],
+    limits: &crate::api::Limits,
+) -> std::process::ExitCode {
+    let loaded = load_assignment(assignment, limits);
+    let course = loaded.as_ref().map(|a| core::Graded {
+        assignment: a,
+        limits,
+    });
+    let course = match &course {
+        Ok(c) => Ok(c as &dyn Course),
+        Err(e) => Err((*e).clone()),
+    };
+    let problems = (!problems.is_empty()).then_some(problems);
+    finish("prairielearn", root, prairielearn::run(course, root, problems))
+}
+
+/// The exit status, and one line on standard error for the platform's log (Gradescope
+/// shows it to instructors only; PrairieLearn in the job log).
+fn finish(mode: &str, root: &Path, r: io::Result<Value>) -> std::process::ExitCode {
+    let path = root.join("results").join("results.json");
+    match r {
+        Ok(v) => {
+            let what = match (v.get("gradable"), v.get("score")) {
+                (Some(Value::Bool(false)), _) => format!(
+                    "not gradable: {}",
+                    v.get("message").and_then(Value::as_str).unwrap_or("")
+                ),
+                (_, Some(s)) => format!("score {s}"),
+                _ => String::new(),
+            };
+            eprintln!("pulso assignment {mode}: wrote {} ({what})", path.display());
+            std::process::ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("pulso assignment {mode}: cannot write {}: {e}", path.display());
+            std::process::ExitCode::from(1)
+        }
+    }
+}
+
 /// Reads a file of at most [`MAX_INPUT_BYTES`] as UTF-8 text; the error is a sentence for
 /// the student or the teacher ("answers.json is not UTF-8 text").
 pub fn read_text(path: &Path, name: &str) -> Result<String, String> {
