@@ -40,7 +40,8 @@ fn sentence(e: &FileError) -> String {
 /// knows the student.
 fn submission_of(mut v: Value, student: Option<&str>) -> Result<Submission, String> {
     if let (Value::Object(o), Some(s)) = (&mut v, student) {
-        o.entry("student").or_insert_with(|| Value::String(s.to_string()));
+        o.entry("student")
+            .or_insert_with(|| Value::String(s.to_string()));
     }
     Submission::from_json(&v).map_err(|e| match e.field.as_deref() {
         Some(p) if !p.is_empty() => format!("{p}: {}", e.message),
@@ -158,7 +159,10 @@ impl Course for Graded<'_> {
                 Some(p) if !p.is_empty() => format!("{p}: {}", e.error.message),
                 _ => e.error.message.clone(),
             };
-            format!("submitted_answers: {}", m.replace("column '", "answer name '"))
+            format!(
+                "submitted_answers: {}",
+                m.replace("column '", "answer name '")
+            )
         })?;
         Ok(rows
             .pop()
@@ -182,6 +186,18 @@ impl Course for Graded<'_> {
                 &filtered
             }
         };
+        // explicit variables that do not fit (a name the problem does not have, a value
+        // that is not a number or a string) make the whole submission ungradable: the
+        // platform's configuration is wrong, not the student's answers
+        if let Some(explicit) = variant.explicit {
+            for p in &a.problems {
+                a.variables_with(variant.student, p, Some(explicit))
+                    .map_err(|e| match e.field.as_deref() {
+                        Some(f) if !f.is_empty() => format!("params{f}: {}", e.message),
+                        _ => format!("params: {}", e.message),
+                    })?;
+            }
+        }
         let sub = Submission {
             student: variant.student.to_string(),
             // answers to problems of the assignment that are not graded here are left out
@@ -238,6 +254,7 @@ pub fn outcome(a: &Assignment, r: &StudentResult) -> Outcome {
     }
     Outcome {
         student: r.student.clone(),
+        label: format!("student {}", r.student),
         assignment: r.assignment.clone(),
         score: round_points(r.score),
         max_score: round_points(r.max_score),

@@ -66,7 +66,13 @@ fn grade(course: &dyn Course, root: &Path) -> Result<Outcome, String> {
             e.clone()
         }
         (Ok(e), _) => e.clone(),
-        (Err(_), Some(s)) if !s.trim().is_empty() => s.trim().to_string(),
+        (Err(why), Some(s)) if !s.trim().is_empty() => {
+            notes.push(format!(
+                "{why}: graded for the student {name} names, {}",
+                s.trim()
+            ));
+            s.trim().to_string()
+        }
         (Err(why), _) => {
             return Err(format!(
                 "cannot tell whose variant to grade: {why}, and {name} has no \"student\""

@@ -63,8 +63,11 @@ pub struct ProblemOutcome {
 /// A graded submission.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Outcome {
-    /// The student id the variant was drawn for (or `explicit variables`).
+    /// The student id the variant was drawn for.
     pub student: String,
+    /// Whose work the summary names: `student ana@uni.edu`, or where the variables came
+    /// from when no student is known (`PrairieLearn variant 1004`).
+    pub label: String,
     /// The assignment id.
     pub assignment: String,
     /// Points earned.
@@ -210,7 +213,11 @@ pub fn prairielearn_command(
         Err(e) => Err((*e).clone()),
     };
     let problems = (!problems.is_empty()).then_some(problems);
-    finish("prairielearn", root, prairielearn::run(course, root, problems))
+    finish(
+        "prairielearn",
+        root,
+        prairielearn::run(course, root, problems),
+    )
 }
 
 /// The exit status, and one line on standard error for the platform's log (Gradescope
@@ -231,7 +238,10 @@ fn finish(mode: &str, root: &Path, r: io::Result<Value>) -> std::process::ExitCo
             std::process::ExitCode::SUCCESS
         }
         Err(e) => {
-            eprintln!("pulso assignment {mode}: cannot write {}: {e}", path.display());
+            eprintln!(
+                "pulso assignment {mode}: cannot write {}: {e}",
+                path.display()
+            );
             std::process::ExitCode::from(1)
         }
     }
@@ -301,17 +311,17 @@ pub fn round_points(x: f64) -> f64 {
 /// The summary lines every platform shows: the total, then one line per problem.
 pub fn summary(o: &Outcome) -> String {
     let mut s = format!(
-        "{}: {} of {} points (student {}).\n",
+        "{}: {} of {} points ({}).\n",
         o.assignment,
         points_text(o.score),
         points_text(o.max_score),
-        o.student
+        o.label
     );
     for p in &o.problems {
         let title = p
             .title
             .as_deref()
-            .map(|t| format!(" {t}"))
+            .map(|t| format!(" ({t})"))
             .unwrap_or_default();
         s.push_str(&format!(
             "{}{title}: {} of {}\n",

@@ -84,17 +84,21 @@ fn grade(course: &dyn Course, root: &Path, problems: Option<&[String]>) -> Resul
         Value::String(s) => s.clone(),
         other => other.to_string(),
     });
-    let student = params
-        .get("student")
-        .and_then(Value::as_str)
-        .map(str::to_string)
-        .or(seed)
-        .unwrap_or_else(|| "prairielearn".to_string());
+    let (student, label) = match (params.get("student").and_then(Value::as_str), seed) {
+        (Some(s), _) => (s.to_string(), format!("student {s}")),
+        (None, Some(seed)) => (seed.clone(), format!("PrairieLearn variant {seed}")),
+        (None, None) => (
+            "prairielearn".to_string(),
+            "PrairieLearn params".to_string(),
+        ),
+    };
     let variant = Variant {
         student: &student,
         explicit: Some(&explicit),
     };
-    course.grade(variant, &answers, problems)
+    let mut o = course.grade(variant, &answers, problems)?;
+    o.label = label;
+    Ok(o)
 }
 
 /// The answers: `submitted_answers` (nested per problem or flat), else the answers file
