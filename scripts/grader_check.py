@@ -57,10 +57,13 @@ class Course:
             self.problems.append((p["id"], p.get("title"), asked))
         self.max = sum(v for _, _, asked in self.problems for _, v in asked)
 
-    def tests(self):
-        """(name, number, points, problem title) per asked field, in order."""
+    def tests(self, only=None):
+        """(name, number, points, problem title) per asked field, in order (of the problems
+        in `only`, when given)."""
         out = []
         for i, (pid, title, asked) in enumerate(self.problems):
+            if only is not None and pid not in only:
+                continue
             for j, (ptr, pts) in enumerate(asked):
                 out.append((f"{pid} {ptr}", f"{i + 1}.{j + 1}", pts, title))
         return out
@@ -313,15 +316,19 @@ def pl_layout(base, assignment_text, data, student_file=None):
         shutil.copyfile(student_file, os.path.join(base, "student", "answers.json"))
 
 
-def pl_run(args, base):
+def pl_run(args, base, extra=()):
+    if extra:
+        # as PrairieLearn runs an info.json entrypoint with arguments
+        return podman_run(args, args.image, args.label, [(base, "/grade", None)],
+                          ["prairielearn", *extra], entrypoint="/usr/local/bin/pulso-grade")
     return podman_run(args, args.image, args.label, [(base, "/grade", None)], ["prairielearn"])
 
 
-def pl_host(args, base, copy):
+def pl_host(args, base, copy, extra=()):
     shutil.copytree(base, copy)
     shutil.rmtree(os.path.join(copy, "results"))
     rc, _, err = run([args.bin, "assignment", "prairielearn", "--assignment",
-                      os.path.join(copy, "tests", "assignment.toml"), "--root", copy])
+                      os.path.join(copy, "tests", "assignment.toml"), "--root", copy, *extra])
     expect(rc == 0, f"host pulso assignment prairielearn: exit {rc}: {err}")
     return load(os.path.join(copy, "results", "results.json"))
 
@@ -332,10 +339,10 @@ def pl_data(submitted, params):
             "variant_seed": 1234567, "options": {}, "raw_submitted_answers": submitted}
 
 
-def pl_check_graded(course, r, fails, case):
+def pl_check_graded(course, r, fails, case, only=None):
     expect(set(r) == PL_KEYS, f"prairielearn {case}: members {sorted(r)} != {sorted(PL_KEYS)}")
     expect(r["gradable"] is True, f"prairielearn {case}: gradable {r['gradable']}")
-    want = course.tests()
+    want = course.tests(only)
     expect(len(r["tests"]) == len(want), f"prairielearn {case}: {len(r['tests'])} tests")
     earned = 0.0
     for t, (name, _, pts, title) in zip(r["tests"], want):
@@ -352,14 +359,15 @@ def pl_check_graded(course, r, fails, case):
             expect(t["points"] == pts and t["output"] == "verdict: correct",
                    f"prairielearn {case}: {name} should be correct with {pts}: {t}")
         earned += t["points"]
-    want_pts = course.max - sum(p for n, _, p, _ in want if n in fails)
+    total = sum(p for _, _, p, _ in want)
+    want_pts = total - sum(p for n, _, p, _ in want if n in fails)
     expect(abs(earned - want_pts) < 1e-9, f"prairielearn {case}: points {earned}, want {want_pts}")
-    expect(abs(r["score"] - want_pts / course.max) < 1e-12 and 0 <= r["score"] <= 1,
-           f"prairielearn {case}: score {r['score']}, want {want_pts / course.max}")
-    expect(r["message"] == f"{pts_text(want_pts)} of {pts_text(course.max)} points.",
+    expect(abs(r["score"] - want_pts / total) < 1e-12 and 0 <= r["score"] <= 1,
+           f"prairielearn {case}: score {r['score']}, want {want_pts / total}")
+    expect(r["message"] == f"{pts_text(want_pts)} of {pts_text(total)} points.",
            f"prairielearn {case}: message {r['message']!r}")
-    ok(f"prairielearn {case}: gradable, score {r['score']:.4f} = {pts_text(want_pts)}/{pts_text(course.max)}, "
-       f"failed {sorted(fails) or 'none'}")
+    ok(f"prairielearn {case}: gradable, score {r['score']:.4f} = {pts_text(want_pts)}/{pts_text(total)}, "
+       f"tests {len(want)}, failed {sorted(fails) or 'none'}")
 
 
 def prairielearn(args, course, assignment, work):
@@ -369,18 +377,21 @@ def prairielearn(args, course, assignment, work):
     with open(submission_of(args.course, PARTIAL), encoding="utf-8") as f:
         partial = json.load(f)["answers"]
     partial_vars = variables_of(args, assignment, PARTIAL)
+    q4 = {k: v for k, v in flat_answers({"q4": right["q4"]}).items()}
     cases = [
         # flat answer names, params per problem id, no student: only params give the numbers
-        ("right", pl_data(flat_answers(right), right_vars), None, {}),
+        ("right", pl_data(flat_answers(right), right_vars), None, {}, ()),
         # nested answers, per-problem params
-        ("partial", pl_data(partial, partial_vars), None, PARTIAL_FAILS),
+        ("partial", pl_data(partial, partial_vars), None, PARTIAL_FAILS, ()),
         # nothing submitted but a file that is not JSON
-        ("garbage", pl_data({}, right_vars), submission_of(args.course, GARBAGE), None),
+        ("garbage", pl_data({}, right_vars), submission_of(args.course, GARBAGE), None, ()),
+        # a question on q4 only: flat params (with a member of the question's own), flat answers
+        ("one-problem", pl_data(q4, {**right_vars["q4"], "html": "<p>q4</p>"}), None, {}, ("--problem", "q4")),
     ]
-    for case, data, student_file, fails in cases:
+    for case, data, student_file, fails, extra in cases:
         base = os.path.join(work, f"pl-{case}")
         pl_layout(base, text, data, student_file)
-        rc, _, err = pl_run(args, base)
+        rc, _, err = pl_run(args, base, extra)
         expect(rc == 0, f"prairielearn {case}: exit {rc}: {err}")
         r = load(os.path.join(base, "results", "results.json"))
         if fails is None:
@@ -391,8 +402,8 @@ def prairielearn(args, course, assignment, work):
             expect(r["format_errors"] == [r["message"]], f"prairielearn {case}: format_errors {r['format_errors']}")
             ok(f"prairielearn {case}: gradable false, message says {r['message'][:70]!r}...")
         else:
-            pl_check_graded(course, r, fails, case)
-        host = pl_host(args, base, base + "-host")
+            pl_check_graded(course, r, fails, case, only={"q4"} if extra else None)
+        host = pl_host(args, base, base + "-host", extra)
         expect(host == r, f"prairielearn {case}: the host binary wrote a different results.json")
         ok(f"prairielearn {case}: the host binary writes the identical results.json")
 
