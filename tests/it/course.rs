@@ -131,10 +131,10 @@ fn is_system(v: &Value) -> bool {
 fn tf(v: &Value) -> Value {
     let mut o = Map::new();
     for k in ["num", "den", "ts", "delay"] {
-        if let Some(x) = v.get(k) {
-            if !(k == "delay" && x == &json!(0)) {
-                o.insert(k.into(), x.clone());
-            }
+        if let Some(x) = v.get(k)
+            && !(k == "delay" && x == &json!(0))
+        {
+            o.insert(k.into(), x.clone());
         }
     }
     Value::Object(o)
@@ -144,10 +144,10 @@ fn tf(v: &Value) -> Value {
 fn zpk(v: &Value) -> Value {
     let mut o = Map::new();
     for k in ["zeros", "poles", "gain", "ts", "delay"] {
-        if let Some(x) = v.get(k) {
-            if !(k == "delay" && x == &json!(0)) {
-                o.insert(k.into(), x.clone());
-            }
+        if let Some(x) = v.get(k)
+            && !(k == "delay" && x == &json!(0))
+        {
+            o.insert(k.into(), x.clone());
         }
     }
     Value::Object(o)

@@ -109,10 +109,10 @@ pub fn metadata_email(root: &Path) -> Result<String, String> {
 pub fn find_submission(dir: &Path) -> Result<(PathBuf, SubmissionFormat), String> {
     for name in ANSWER_FILES {
         let p = dir.join(name);
-        if p.is_file() {
-            if let Some(f) = SubmissionFormat::of_path(&p) {
-                return Ok((p, f));
-            }
+        if p.is_file()
+            && let Some(f) = SubmissionFormat::of_path(&p)
+        {
+            return Ok((p, f));
         }
     }
     let mut all = Vec::new();

@@ -249,10 +249,10 @@ pub fn fit(mut v: Value) -> Value {
     }
     if let Some(mut tests) = tests_mut(&mut v) {
         for t in &mut tests {
-            if let Some(Value::String(m)) = t.get_mut("message") {
-                if m.chars().count() > 200 {
-                    *m = m.chars().take(200).collect::<String>() + "...";
-                }
+            if let Some(Value::String(m)) = t.get_mut("message")
+                && m.chars().count() > 200
+            {
+                *m = m.chars().take(200).collect::<String>() + "...";
             }
         }
         v["tests"] = Value::Array(tests);
