@@ -409,3 +409,40 @@ fn a_misconfigured_assignment_is_reported_as_such_by_both_modes() {
         );
     }
 }
+
+#[test]
+fn prairielearn_reads_strings_the_same_nested_or_flat() {
+    // PrairieLearn's text inputs submit strings: "true", "31.0247", "" (nothing typed)
+    let a = assignment();
+    let p = a.problem("q4").unwrap();
+    let mut vars = Map::new();
+    vars.insert("K".into(), json!(8));
+    let reference = pulso::assignment::validate::reference(p, &vars, &Limits::default()).unwrap();
+    let gm = reference["gain_margin_db"].to_string();
+    for (name, submitted) in [
+        (
+            "pl-strings-nested",
+            json!({"q4": {"gain_margin_db": gm, "phase_margin": "", "stable": "true"}}),
+        ),
+        (
+            "pl-strings-flat",
+            json!({"q4.gain_margin_db": gm, "q4.phase_margin": "", "q4.stable": "true"}),
+        ),
+    ] {
+        let r = pl_job(name, &json!({"params": {"q4": {"K": 8}}, "submitted_answers": submitted}));
+        let (code, res) = run("prairielearn", &r, &["--problem", "q4"]);
+        assert_eq!(code, 0, "{name}");
+        let res = res.unwrap();
+        let by_name: Map<String, Value> = res["tests"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| (t["name"].as_str().unwrap().to_string(), t.clone()))
+            .collect();
+        assert_eq!(by_name["q4 /gain_margin_db"]["points"], 1.0, "{name}: {res}");
+        assert_eq!(by_name["q4 /stable"]["points"], 1.0, "{name}: {res}");
+        assert_eq!(by_name["q4 /phase_margin"]["points"], 0.0, "{name}");
+        assert_eq!(by_name["q4 /phase_margin"]["message"], "no answer", "{name}");
+        assert_eq!(res["message"], "2 of 3 points.", "{name}");
+    }
+}

@@ -4,9 +4,10 @@
 //!
 //! * `ROOT/data/data.json`: the question's `data` object. `submitted_answers` holds the
 //!   answers, either nested per problem (`{"q1": {"system": "..."}}`) or with flat answer
-//!   names as CSV columns are written (`"q1.system"`, `"q4.info.overshoot"`); a string
-//!   value is read as a CSV cell is (JSON when it parses, else an expression). Members
-//!   starting with `_` (`_files`) are PrairieLearn's own. `params` are the variables: a
+//!   names as CSV columns are written (`"q1.system"`, `"q4.info.overshoot"`); in both
+//!   forms a string value is read as a CSV cell is (JSON when it parses, else an
+//!   expression; empty: no answer). Members starting with `_` (`_files`) are
+//!   PrairieLearn's own. `params` are the variables: a
 //!   member named after a problem id holding an object gives that problem's variables,
 //!   otherwise each problem takes its variables by name from `params` itself (other
 //!   members are the question's own and ignored); a variable `params` leaves out is
@@ -113,33 +114,19 @@ fn answers_of(
         Some(Value::Object(m)) => m.clone(),
         Some(_) => return Err("data.json: submitted_answers is not an object".into()),
     };
-    let known: Vec<String> = course.variables().into_iter().map(|(id, _)| id).collect();
-    let mut nested = Map::new();
+    // both forms go through one reader: nested answers are flattened to the flat names
+    // first (a system object stays whole), so a string is read the same way in either
     let mut flat = Map::new();
     for (k, v) in submitted {
-        if k.starts_with('_') {
-            continue;
-        }
-        if known.contains(&k) && v.is_object() {
-            nested.insert(k, v);
-        } else {
-            flat.insert(k, v);
+        if !k.starts_with('_') {
+            flatten_into(&k, v, &mut flat);
         }
     }
-    if !flat.is_empty() {
-        for (k, v) in course.answers_from_flat(&flat)? {
-            match (nested.get_mut(&k), v) {
-                (Some(Value::Object(into)), Value::Object(from)) => {
-                    for (fk, fv) in from {
-                        into.entry(fk).or_insert(fv);
-                    }
-                }
-                (_, v) => {
-                    nested.entry(k).or_insert(v);
-                }
-            }
-        }
-    }
+    let nested = if flat.is_empty() {
+        Map::new()
+    } else {
+        course.answers_from_flat(&flat)?
+    };
     if !nested.is_empty() {
         return Ok(nested);
     }
@@ -156,6 +143,25 @@ fn answers_of(
         .parse_submission(&text, format, None)
         .map_err(|e| format!("{name}: {e}"))?;
     Ok(sub.answers)
+}
+
+/// `v` under the flat name `prefix`: objects member by member (`q5.info.overshoot`),
+/// except a system object (it has `num`, `den`, `expr`, `zeros`, `poles` or `gain`), which
+/// is one answer.
+fn flatten_into(prefix: &str, v: Value, out: &mut Map<String, Value>) {
+    const SYSTEM: [&str; 6] = ["num", "den", "expr", "zeros", "poles", "gain"];
+    match v {
+        // an empty object answers nothing
+        Value::Object(o) if o.is_empty() => {}
+        Value::Object(o) if !SYSTEM.iter().any(|k| o.contains_key(*k)) => {
+            for (k, x) in o {
+                flatten_into(&format!("{prefix}.{k}"), x, out);
+            }
+        }
+        other => {
+            out.insert(prefix.to_string(), other);
+        }
+    }
 }
 
 /// Each graded problem's variables from `params` (per problem id, else by name).
