@@ -91,6 +91,180 @@ fn recursion_text(a: &[f64], b: &[f64], d: usize) -> String {
     out
 }
 
+/// A difference equation read back from text: `sum_i alpha_i y[k-i] = sum_l beta_l u[k-l]`
+/// normalised so that `alpha_0 = 1`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Recursion {
+    /// `a[i]`: the coefficient of `y[k-i]` with every y term on the left (`a[0] = 1`), i.e.
+    /// `A`'s coefficients of [`DifferenceEquation`].
+    pub a: Vec<f64>,
+    /// `u_lags[l]`: the coefficient of `u[k-l]` on the right.
+    pub u_lags: Vec<f64>,
+}
+
+/// Reads a linear difference equation such as `y[k] = 1.571*y[k-1] - 0.7408 y[k-2] +
+/// 0.07462*u[k-11]` or `y[k] + 0.5y[k-1] = 2u[k-1]` (the inverse of `text`): each side a sum
+/// of terms `[+|-] [c [*]] y[k-i]` / `u[k-l]` (also `y(k-1)`, `x` for `u`, a constant
+/// after its signal `y[k-1]*0.5`); every y term is moved to the left, every u term to the
+/// right, and the equation divided by the coefficient of `y[k]`. The error names the
+/// column (1-based) of what cannot be read.
+pub fn parse_recursion(text: &str) -> Result<Recursion, String> {
+    let chars: Vec<char> = text.chars().collect();
+    let sides: Vec<usize> = (0..chars.len()).filter(|&i| chars[i] == '=').collect();
+    let [eq] = sides[..] else {
+        return Err(format!(
+            "a difference equation has one '=' (found {})",
+            sides.len()
+        ));
+    };
+    let mut ys: Vec<f64> = Vec::new();
+    let mut us: Vec<f64> = Vec::new();
+    for (lo, hi, side) in [(0, eq, 1.0), (eq + 1, chars.len(), -1.0)] {
+        let mut i = lo;
+        let skip = |i: &mut usize| {
+            while *i < hi && chars[*i].is_whitespace() {
+                *i += 1;
+            }
+        };
+        let number = |i: &mut usize| -> Option<f64> {
+            let start = *i;
+            while *i < hi && (chars[*i].is_ascii_digit() || chars[*i] == '.') {
+                *i += 1;
+            }
+            if *i > start && *i < hi && (chars[*i] == 'e' || chars[*i] == 'E') {
+                let mut j = *i + 1;
+                if j < hi && (chars[j] == '+' || chars[j] == '-') {
+                    j += 1;
+                }
+                if j < hi && chars[j].is_ascii_digit() {
+                    *i = j;
+                    while *i < hi && chars[*i].is_ascii_digit() {
+                        *i += 1;
+                    }
+                }
+            }
+            let s: String = chars[start..*i].iter().collect();
+            if s.is_empty() { None } else { s.parse().ok() }
+        };
+        let mut terms = 0;
+        loop {
+            skip(&mut i);
+            if i >= hi {
+                break;
+            }
+            let mut sign = 1.0;
+            let mut signed = false;
+            while i < hi && (chars[i] == '+' || chars[i] == '-' || chars[i].is_whitespace()) {
+                if chars[i] == '-' {
+                    sign = -sign;
+                }
+                signed |= !chars[i].is_whitespace();
+                i += 1;
+            }
+            if terms > 0 && !signed {
+                return Err(format!("column {}: expected + or - between terms", i + 1));
+            }
+            let mut coef = 1.0;
+            if let Some(c) = number(&mut i) {
+                coef = c;
+                skip(&mut i);
+                if i < hi && chars[i] == '*' {
+                    i += 1;
+                    skip(&mut i);
+                }
+            }
+            let col = i + 1;
+            let at_var = i < hi && matches!(chars[i], 'y' | 'Y' | 'u' | 'U' | 'x' | 'X');
+            if coef == 0.0 && !at_var {
+                // `y[k] = 0`: a zero constant
+                terms += 1;
+                continue;
+            }
+            let var = match chars.get(i) {
+                Some('y' | 'Y') if i < hi => 'y',
+                Some('u' | 'U' | 'x' | 'X') if i < hi => 'u',
+                _ => {
+                    return Err(format!(
+                        "column {col}: expected a term y[k-i] or u[k-i] (with a coefficient)"
+                    ));
+                }
+            };
+            i += 1;
+            skip(&mut i);
+            let close = match chars.get(i) {
+                Some('[') if i < hi => ']',
+                Some('(') if i < hi => ')',
+                _ => return Err(format!("column {}: expected [ after {var}", i + 1)),
+            };
+            i += 1;
+            skip(&mut i);
+            if !(i < hi && (chars[i] == 'k' || chars[i] == 'n')) {
+                return Err(format!("column {}: expected the index k", i + 1));
+            }
+            i += 1;
+            skip(&mut i);
+            let mut lag = 0usize;
+            if i < hi && (chars[i] == '-' || chars[i] == '+') {
+                let minus = chars[i] == '-';
+                i += 1;
+                skip(&mut i);
+                let start = i;
+                while i < hi && chars[i].is_ascii_digit() {
+                    i += 1;
+                }
+                let n: String = chars[start..i].iter().collect();
+                let n: usize = n.parse().map_err(|_| {
+                    format!("column {}: expected a whole number of samples", start + 1)
+                })?;
+                if !minus && n != 0 {
+                    return Err(format!(
+                        "column {}: {var}[k+{n}] is a future sample; write the equation with k and past samples (k-1, k-2, ...)",
+                        start + 1
+                    ));
+                }
+                lag = n;
+                skip(&mut i);
+            }
+            if !(i < hi && chars[i] == close) {
+                return Err(format!("column {}: expected {close}", i + 1));
+            }
+            i += 1;
+            skip(&mut i);
+            if i < hi && chars[i] == '*' {
+                i += 1;
+                skip(&mut i);
+                coef *= number(&mut i)
+                    .ok_or_else(|| format!("column {}: expected a number after *", i + 1))?;
+            }
+            if lag > 100_000 {
+                return Err(format!("column {col}: a lag above 100000 samples"));
+            }
+            let list = if var == 'y' { &mut ys } else { &mut us };
+            if list.len() <= lag {
+                list.resize(lag + 1, 0.0);
+            }
+            // y terms to the left, u terms to the right
+            let to = if var == 'y' { side } else { -side };
+            list[lag] += to * sign * coef;
+            terms += 1;
+        }
+        if terms == 0 {
+            return Err(format!(
+                "column {}: this side of the equation has no term",
+                lo + 1
+            ));
+        }
+    }
+    let a0 = ys.first().copied().unwrap_or(0.0);
+    if a0 == 0.0 || !a0.is_finite() {
+        return Err("the equation has no y[k] term to solve for".into());
+    }
+    Ok(Recursion {
+        a: ys.iter().map(|c| c / a0).collect(),
+        u_lags: us.iter().map(|c| c / a0).collect(),
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -174,5 +348,49 @@ mod tests {
         let d = difference_equation(&z).unwrap();
         assert_eq!(d.text, "y[k] = 0.5*y[k-1]");
         assert_eq!(d.input_delay, 3);
+    }
+
+    #[test]
+    fn the_text_reads_back() {
+        // the writer's own output, the conventions example (4 significant digits)
+        let g = dtf(
+            &[0.07462343352233504, -0.09161657903736814],
+            &[1.0, -1.570886765531387, 0.7408182206817179],
+            0.1,
+            10,
+        );
+        let d = difference_equation(&g).unwrap();
+        let r = parse_recursion(&d.text).unwrap();
+        let close = |x: f64, e: f64| (x - e).abs() <= 5e-4 * e.abs() + 1e-15;
+        assert_eq!(r.a.len(), 3);
+        assert!(close(r.a[1], -1.570886765531387) && close(r.a[2], 0.7408182206817179));
+        assert_eq!(r.u_lags.len(), 13);
+        assert!(r.u_lags[..11].iter().all(|&c| c == 0.0));
+        assert!(close(r.u_lags[11], 0.07462343352233504));
+        assert!(close(r.u_lags[12], -0.09161657903736814));
+        // the other side, parentheses, x for u, a coefficient after its signal, 2y[k]
+        let r = parse_recursion("2 y(k) + y(k-1)*0.5 = 3x(k-1) - u[k - 2]").unwrap();
+        assert_eq!(r.a, vec![1.0, 0.25]);
+        assert_eq!(r.u_lags, vec![0.0, 1.5, -0.5]);
+        let r = parse_recursion("y[k] = 1e-1*y[k-1] + u[k]").unwrap();
+        assert_eq!(r.a, vec![1.0, -0.1]);
+        assert_eq!(r.u_lags, vec![1.0]);
+        assert_eq!(parse_recursion("y[k] = 0").unwrap().a, vec![1.0]);
+    }
+
+    #[test]
+    fn unreadable_text_names_the_column() {
+        for (text, want) in [
+            ("y[k] 0.5*y[k-1]", "one '='"),
+            ("y[k] = 0.5*y[k+1]", "future sample"),
+            ("y[k] = 0.5*z[k-1]", "column 12"),
+            ("y[k] = 0.5*y[k-1] u[k]", "expected + or -"),
+            ("0.5*y[k-1] = u[k]", "no y[k] term"),
+            ("y[k] = ", "no term"),
+            ("y[k = u[k]", "expected ]"),
+        ] {
+            let e = parse_recursion(text).unwrap_err();
+            assert!(e.contains(want), "{text}: {e}");
+        }
     }
 }

@@ -860,3 +860,318 @@ fn grading_lines_through_pulso_batch() {
     );
     assert_eq!(lines[2]["result"]["fields"][0]["verdict"], "invalid");
 }
+
+// ---- grade: simulate, steady_state, loop transfers, difference equations ----
+
+/// The verdict and message of one graded field.
+fn verdict<'a>(g: &'a Value, ptr: &str) -> (bool, &'a str) {
+    let f = field(g, ptr);
+    (
+        f["correct"].as_bool().unwrap(),
+        f["message"].as_str().unwrap(),
+    )
+}
+
+fn assert_wrong_saying(g: &Value, ptr: &str, says: &str) {
+    let (ok, m) = verdict(g, ptr);
+    assert!(!ok, "{ptr} should be wrong: {g:#}");
+    assert!(m.contains(says), "{ptr}: '{m}' does not say '{says}'");
+}
+
+#[test]
+fn grade_steady_state_answers_with_infinite_values_and_classic_slips() {
+    // unity loop, P = 10/((s+1)(s+2)): type 0, Kp = 5, e_step = 1/(1 + 5) = 1/6, kv = ka = 0,
+    // e_ramp = e_parabola = inf, disturbance Y/W(0) = P/(1 + P)(0) = 5/6
+    let p = json!({"plant": {"num": [10.0], "den": [1.0, 3.0, 2.0]}});
+    let g = grade(json!({"op": "steady_state", "params": p, "answer": {
+        "type": 0, "kp": 5.0, "kv": 0, "ka": 0,
+        "errors": {"step": 0.16667, "ramp": "inf", "parabola": null},
+        "disturbance": {"step": 0.83333}, "stable": true}}));
+    assert_eq!(g["score"], 1.0, "{g:#}");
+    assert_eq!(g["total"], 9);
+    assert_eq!(
+        field(&g, "/type")["tolerance"],
+        json!({"rel": 0.0, "abs": 0.0})
+    );
+    // 1/Kp for the step error, a number where the error is infinite, "inf" where it is 0,
+    // the disturbance with the wrong sign
+    let g = grade(json!({"op": "steady_state", "params": p, "answer": {
+        "errors": {"step": 0.2, "parabola": 1e9}, "kv": "infinity",
+        "disturbance": {"step": -0.83333}}}));
+    assert_eq!(g["score"], 0.0, "{g:#}");
+    assert_wrong_saying(
+        &g,
+        "/errors/step",
+        "this is 1/Kp; the step error of a unity negative-feedback loop is 1/(1 + Kp)",
+    );
+    assert_wrong_saying(
+        &g,
+        "/errors/parabola",
+        "the reference is infinite (null, or \"inf\")",
+    );
+    assert_wrong_saying(&g, "/errors/parabola", "a loop of type 0 cannot follow");
+    assert_wrong_saying(&g, "/kv", "infinite (\"infinity\") instead of 0");
+    assert_wrong_saying(&g, "/disturbance/step", "the sign is wrong");
+    // type 1, P = 4/(s(s + 2)): Kv = 2; type is exact; a finite Kp; Kv inverted
+    let p1 = json!({"plant": {"num": [4.0], "den": [1.0, 2.0, 0.0]}});
+    let g = grade(json!({"op": "steady_state", "params": p1, "answer": {
+        "type": 1.0005, "kp": 1e6, "kv": 0.5, "errors": {"ramp": 0.5, "step": "∞"}}}));
+    assert_eq!(
+        (g["correct"].as_u64(), g["total"].as_u64()),
+        (Some(1), Some(5)),
+        "{g:#}"
+    );
+    assert_wrong_saying(&g, "/type", "1.0005 instead of 1");
+    assert_wrong_saying(&g, "/kp", "1 integrator at the DC point");
+    assert_wrong_saying(&g, "/kv", "this is 1/kv");
+    assert_wrong_saying(&g, "/errors/step", "infinite");
+    // a non-unity loop: H = 2, L = 20/((s+1)(s+2)), Kp = 10, T(0) = 5/11, e_step = 6/11 (not 1/11)
+    let ph = json!({"plant": {"num": [10.0], "den": [1.0, 3.0, 2.0]}, "sensor": {"num": [2.0], "den": [1.0]}});
+    let g = grade(json!({"op": "steady_state", "params": ph, "answer": {
+        "kp": 10, "errors": {"step": 0.090909}}}));
+    assert!(verdict(&g, "/kp").0);
+    assert_wrong_saying(
+        &g,
+        "/errors/step",
+        "hold for a unity negative-feedback loop only",
+    );
+    let g = grade(
+        json!({"op": "steady_state", "params": ph, "answer": {"errors": {"step": 0.545454}}}),
+    );
+    assert_eq!(g["score"], 1.0, "{g:#}");
+    // discrete loop (public case pub-steady-discrete-0001): kv = 3.10588..., T = 0.1;
+    // lim (z - 1) L(z) without the 1/T is kv T
+    let pd = json!({"plant": {"num": [0.4266761031203942], "den": [1.0, -0.5878696731223465], "ts": 0.1},
+        "controller": {"num": [1.5, -1.2], "den": [1.0, -1.0], "ts": 0.1}});
+    let g =
+        grade(json!({"op": "steady_state", "params": pd, "answer": {"kv": 0.310588, "kp": "inf"}}));
+    assert_wrong_saying(&g, "/kv", "this is kv times T = 0.1");
+    assert!(verdict(&g, "/kp").0);
+    // an unstable hybrid loop (pub-steady-hybrid-0001): every error null, not infinite
+    let pu = json!({"plant": {"num": [7.25], "den": [1.0, 2.5, 0.0], "delay": 0.2},
+        "controller": {"num": [3.1036, -2.903], "den": [1.0, -1.0], "ts": 0.2}, "hold": "zoh"});
+    let g = grade(json!({"op": "steady_state", "params": pu, "answer": {
+        "errors": {"step": 0, "ramp": "inf", "parabola": null}, "stable": false, "kp": "inf"}}));
+    assert_eq!(
+        (g["correct"].as_u64(), g["total"].as_u64()),
+        (Some(3), Some(5)),
+        "{g:#}"
+    );
+    assert_wrong_saying(
+        &g,
+        "/errors/step",
+        "the closed loop is unstable, so this steady-state value does not exist",
+    );
+    assert_wrong_saying(&g, "/errors/ramp", "unstable");
+}
+
+#[test]
+fn grade_simulate_answers_samples_final_value_and_the_classic_mistakes() {
+    // 1/(z - 0.5), T = 0.5, unit sample: y = 0, 1, 0.5, 0.25, ...
+    let d = json!({"num": [1.0], "den": [1.0, -0.5], "ts": 0.5});
+    let imp = json!({"system": d, "input": {"kind": "impulse"}, "t_final": 2.0});
+    let g = grade(json!({"op": "simulate", "params": imp, "answer": {
+        "samples": [[0.0, 0.0], [0.5, 1.0], [1.0, 0.5], [1.5, 0.25]],
+        "u_samples": [[0.0, 1.0], [1.0, 0.0]], "final_value": 0, "stable": true,
+        "output_impulse": 0}}));
+    assert_eq!(g["score"], 1.0, "{g:#}");
+    // the unit-area impulse (MATLAB) is 1/T times that
+    let g = grade(json!({"op": "simulate", "params": imp, "answer": {
+        "samples": [[0.5, 2.0], [1.0, 1.0], [1.5, 0.5]], "u_samples": [[0.0, 2.0]]}}));
+    assert_wrong_saying(
+        &g,
+        "/samples",
+        "the response to the unit-area impulse delta[k]/T",
+    );
+    assert_wrong_saying(&g, "/u_samples", "u(t = 0): 2 instead of 1");
+    let mut ua = imp.clone();
+    ua["input"]["impulse_scaling"] = json!("unit_area");
+    let g = grade(
+        json!({"op": "simulate", "params": ua, "answer": {"samples": [[0.5, 1.0], [1.0, 0.5]]}}),
+    );
+    assert_wrong_saying(&g, "/samples", "the response to the unit sample");
+    // a step one sample late: y = 0, 1, 1.5, 1.75 answered as 0, 0, 1, 1.5
+    let st = json!({"system": d, "input": {"kind": "step"}, "t_final": 2.0});
+    let g = grade(json!({"op": "simulate", "params": st, "answer": {
+        "samples": [[0.0, 0.0], [0.5, 0.0], [1.0, 1.0], [1.5, 1.5]], "final_value": 2}}));
+    assert_wrong_saying(&g, "/samples", "one sample late");
+    assert!(verdict(&g, "/final_value").0);
+    // continuous 1/(s+1), step, y(0-) = 2: y = 1 + e^-t; from rest 1 - e^-t; free 2 e^-t
+    let c = json!({"system": {"num": [1.0], "den": [1.0, 1.0]}, "input": {"kind": "step"},
+        "initial": {"output": [2.0]}, "t_final": 2.0, "dt": 0.5});
+    let at = |f: &dyn Fn(f64) -> f64| json!([[1.0, f(1.0)], [2.0, f(2.0)]]);
+    let g = grade(json!({"op": "simulate", "params": c, "answer": {
+        "samples": at(&|t| 1.0 + (-t).exp()), "final_value": 1.0}}));
+    assert_eq!(g["score"], 1.0, "{g:#}");
+    let g = grade(
+        json!({"op": "simulate", "params": c, "answer": {"samples": at(&|t| 1.0 - (-t).exp())}}),
+    );
+    assert_wrong_saying(
+        &g,
+        "/samples",
+        "the response from rest: the initial conditions are left out",
+    );
+    let g = grade(
+        json!({"op": "simulate", "params": c, "answer": {"samples": at(&|t| 2.0 * (-t).exp())}}),
+    );
+    assert_wrong_saying(
+        &g,
+        "/samples",
+        "the free response to the initial conditions alone",
+    );
+    // a sample off the grid is named with the nearest grid point
+    let g = grade(json!({"op": "simulate", "params": c, "answer": {"samples": [[0.7, 1.5]]}}));
+    assert_wrong_saying(
+        &g,
+        "/samples",
+        "t = 0.7 is not on the reference's time grid (nearest 0.5)",
+    );
+    // final values that do not exist: a sine input, an unstable system
+    let sine = json!({"system": {"num": [1.0], "den": [1.0, 1.0]}, "input": {"kind": "sine", "frequency": 2.0}});
+    let g = grade(
+        json!({"op": "simulate", "params": sine, "answer": {"final_value": 0, "stable": true}}),
+    );
+    assert_wrong_saying(
+        &g,
+        "/final_value",
+        "y(t) has no limit (null): the response keeps moving",
+    );
+    let g = grade(json!({"op": "simulate", "params": sine, "answer": {"final_value": null}}));
+    assert_eq!(g["score"], 1.0);
+    let un = json!({"system": {"num": [1.0], "den": [1.0, -1.0]}, "input": {"kind": "step"}});
+    let g = grade(
+        json!({"op": "simulate", "params": un, "answer": {"final_value": -1, "stable": false}}),
+    );
+    assert_wrong_saying(&g, "/final_value", "the system is not stable");
+    let g = grade(json!({"op": "simulate", "params": un, "answer": {"final_value": "inf"}}));
+    assert_wrong_saying(&g, "/final_value", "no limit");
+    // a continuous ramp's input samples and a biproper impulse's Dirac weight:
+    // (2s + 1)/(s + 1) = 2 - 1/(s + 1), A = 3 -> output_impulse 6, y(t) = -3 e^-t
+    let bi = json!({"system": {"num": [2.0, 1.0], "den": [1.0, 1.0]}, "input": {"kind": "impulse", "amplitude": 3.0}, "t_final": 1.0, "dt": 0.5});
+    let g = grade(json!({"op": "simulate", "params": bi, "answer": {
+        "output_impulse": 6.0, "samples": [[0.5, -3.0 * (-0.5f64).exp()]]}}));
+    assert_eq!(g["score"], 1.0, "{g:#}");
+    let ramp = json!({"system": {"num": [1.0], "den": [1.0, 1.0]}, "input": {"kind": "ramp", "amplitude": 2.0}, "t_final": 2.0, "dt": 0.5});
+    let g = grade(
+        json!({"op": "simulate", "params": ramp, "answer": {"u_samples": [[1.0, 2.0], [2.0, 4.0]]}}),
+    );
+    assert_eq!(g["score"], 1.0, "{g:#}");
+    // answers that cannot be read are invalid, with their pointer
+    let g = grade(json!({"op": "simulate", "params": ramp, "answer": {"u_samples": [[1.0]]}}));
+    assert_eq!(
+        field(&g, "/u_samples")["error"]["field"],
+        "/answer/u_samples/0"
+    );
+}
+
+#[test]
+fn grade_feedback_loop_transfers_say_which_transfer_was_answered() {
+    // P = 2/(s(s+4)): T = 2/(s^2 + 4s + 2), S = s(s+4)/(s^2 + 4s + 2), L = 2/(s(s+4))
+    let p = json!({"plant": {"num": [2.0], "den": [1.0, 4.0, 0.0]}});
+    let g = grade(json!({"op": "feedback", "params": p, "answer": {"system": "2/(s*(s+4))"}}));
+    assert_wrong_saying(&g, "/system", "the answer is the open loop L = C P H");
+    let g =
+        grade(json!({"op": "feedback", "params": p, "answer": {"system": "2/(s^2 + 4 s - 2)"}}));
+    assert_wrong_saying(&g, "/system", "the loop closed with positive feedback");
+    let mut pe = p.clone();
+    pe["output"] = json!("e");
+    let g = grade(
+        json!({"op": "feedback", "params": pe, "answer": {"system": "s (s + 4)/(s^2 + 4 s + 2)"}}),
+    );
+    assert_eq!(g["score"], 1.0, "{g:#}");
+    let g =
+        grade(json!({"op": "feedback", "params": pe, "answer": {"system": "2/(s^2 + 4 s + 2)"}}));
+    assert_wrong_saying(
+        &g,
+        "/system",
+        "the answer is Y/R = C P S (the closed loop T) (input r, output y), not E/R = S",
+    );
+    // Y/W = P S = 2/(s^2 + 4s + 2) too for C = 1: asked U/W = -C H P S, the answer Y/W
+    let mut pw = p.clone();
+    pw["input"] = json!("w");
+    pw["output"] = json!("u");
+    pw["controller"] = json!({"num": [3.0], "den": [1.0]});
+    let g =
+        grade(json!({"op": "feedback", "params": pw, "answer": {"system": "2/(s^2 + 4 s + 6)"}}));
+    assert_wrong_saying(&g, "/system", "(input w, output y), not U/W");
+    let g = grade(
+        json!({"op": "feedback", "params": pw, "answer": {"system": "-6/(s^2 + 4 s + 6)", "stable": true}}),
+    );
+    assert_eq!(g["score"], 1.0, "{g:#}");
+    // w into a hybrid loop is a request error naming the problem's /input
+    let h = json!({"plant": {"num": [2.0], "den": [1.0, 4.0, 0.0]}, "controller": {"num": [1.5, -1.2], "den": [1.0, -1.0], "ts": 1.0}, "input": "w"});
+    let e = run(
+        Op::Grade,
+        json!({"op": "feedback", "params": h, "answer": {"stable": true}}),
+    )
+    .unwrap_err();
+    assert_eq!(e.field.as_deref(), Some("/params/input"), "{e:?}");
+}
+
+#[test]
+fn grade_difference_equations_read_the_text_and_compare_coefficients() {
+    // z^-10 (0.07462 z - 0.09162)/(z^2 - 1.571 z + 0.7408), T = 0.1 (docs/CONVENTIONS.md §4b)
+    let p = json!({"system": {"num": [0.07462343352233504, -0.09161657903736814],
+        "den": [1.0, -1.570886765531387, 0.7408182206817179], "ts": 0.1, "delay": 10}});
+    let g = grade(
+        json!({"op": "analyze", "params": p, "answer": {"difference_equation": {
+        "text": "y[k] = 1.571*y[k-1] - 0.7408*y[k-2] + 0.07462*u[k-11] - 0.09162*u[k-12]",
+        "a": [1, -1.5709, 0.74082], "b": [0.074623, -0.091617], "input_delay": 11}}}),
+    );
+    assert_eq!(g["score"], 1.0, "{g:#}");
+    assert_eq!(g["total"], 4);
+    // the same equation written with every y on the left
+    let g = grade(
+        json!({"op": "analyze", "params": p, "answer": {"difference_equation": {
+        "text": "y(k) - 1.5709 y(k-1) + 0.74082 y(k-2) = 0.074623 u(k-11) - 0.091617 u(k-12)"}}}),
+    );
+    assert_eq!(g["score"], 1.0, "{g:#}");
+    // wrong: the delay one sample short, a's signs flipped, an integer off, a typo
+    let g = grade(
+        json!({"op": "analyze", "params": p, "answer": {"difference_equation": {
+        "text": "y[k] = 1.571*y[k-1] - 0.7408*y[k-2] + 0.07462*u[k-10] - 0.09162*u[k-11]",
+        "a": [1, 1.5709, -0.74082], "input_delay": 10}}}),
+    );
+    assert_eq!(g["score"], 0.0, "{g:#}");
+    assert_wrong_saying(
+        &g,
+        "/difference_equation/text",
+        "the coefficient of u[k-10]: 0.07462 instead of 0",
+    );
+    assert_wrong_saying(
+        &g,
+        "/difference_equation/text",
+        "the input enters 10 samples late in the answer, 11 in the reference",
+    );
+    assert_wrong_saying(
+        &g,
+        "/difference_equation/a",
+        "the signs of the recursion's right-hand side",
+    );
+    assert_wrong_saying(&g, "/difference_equation/input_delay", "10 instead of 11");
+    let g = grade(
+        json!({"op": "analyze", "params": p, "answer": {"difference_equation": {
+        "text": "y[k] = 1.571*y[k-1] + 0.7408*y[k-2] + 0.07462*u[k-11] - 0.09162*u[k-12]"}}}),
+    );
+    assert_wrong_saying(
+        &g,
+        "/difference_equation/text",
+        "the coefficient of y[k-2] (solved for y[k]): 0.7408 instead of -0.740818",
+    );
+    let g = grade(
+        json!({"op": "analyze", "params": p, "answer": {"difference_equation": {"text": "y[k] = 1.571*y[k-1"}}}),
+    );
+    let f = field(&g, "/difference_equation/text");
+    assert_eq!(f["verdict"], "invalid");
+    assert_eq!(f["error"]["field"], "/answer/difference_equation/text");
+    assert!(
+        f["error"]["message"].as_str().unwrap().contains("column"),
+        "{f}"
+    );
+    // a continuous system has none
+    let g = grade(
+        json!({"op": "analyze", "params": {"system": {"num": [1.0], "den": [1.0, 1.0]}},
+        "answer": {"difference_equation": null, "order": 1}}),
+    );
+    assert_eq!(g["score"], 1.0, "{g:#}");
+}
