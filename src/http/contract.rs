@@ -411,6 +411,10 @@ pub const EXAMPLES: &[(&str, &str)] = &[
         r#"{"system": {"num": [1], "den": [1, 1]}, "input": {"kind": "ramp"}, "initial": {"output": [1]}, "t_final": 5, "n_points": 51}"#,
     ),
     (
+        "plot/response",
+        r#"{"system": {"num": [1], "den": [1, -0.5], "ts": 0.5}, "input": {"kind": "step"}, "initial": {"output": [1]}, "t_final": 5}"#,
+    ),
+    (
         "steady_state",
         r#"{"plant": {"num": [2], "den": [1, 4, 0]}, "controller": {"num": [1.5, -1.2], "den": [1, -1], "ts": 1}, "sign": -1, "hold": "zoh"}"#,
     ),
@@ -519,6 +523,22 @@ pub fn refine(doc: &mut Value, limits: &Limits, max_job_items: usize) {
             }
         }
     }
+    if let Some(s) = schemas(doc) {
+        // the response plot's body: the simulate request's schema (refined above) with `plot`
+        let plot = s
+            .get("PlotBody")
+            .and_then(|b| b.pointer("/properties/plot"))
+            .cloned();
+        if let (Some(mut body), Some(plot)) = (s.get("SimulateRequest").cloned(), plot) {
+            if let Some(p) = body.get_mut("properties").and_then(Value::as_object_mut) {
+                p.insert("plot".into(), plot);
+            }
+            body["description"] = json!(
+                "The body of `POST /v1/plot/response`: a simulate request (every member validated as by /v1/simulate) plus `plot`."
+            );
+            s.insert("ResponsePlotBody".into(), body);
+        }
+    }
     security(doc);
     let Some(paths) = doc.get_mut("paths").and_then(Value::as_object_mut) else {
         return;
@@ -548,7 +568,12 @@ pub fn refine(doc: &mut Value, limits: &Limits, max_job_items: usize) {
                     parameter_schema(op, "file", json!({"type": "string", "enum": files}));
                 }
                 ("/v1/plot/{kind}", _) => {
-                    let kinds: Vec<&str> = PlotKind::ALL.iter().map(|k| k.name()).collect();
+                    // the response plot has its own path (its body is a simulate request)
+                    let kinds: Vec<&str> = PlotKind::ALL
+                        .iter()
+                        .filter(|k| **k != PlotKind::Response)
+                        .map(|k| k.name())
+                        .collect();
                     parameter_schema(op, "kind", json!({"type": "string", "enum": kinds}));
                 }
                 ("/v1/jobs", "post") => {
@@ -625,7 +650,16 @@ mod tests {
         assert!(methods.as_array().unwrap().contains(&json!("bilinear")));
         assert_eq!(
             at(&format!("{schemas}/GradeRequest/properties/op/enum")),
-            json!(["c2d", "feedback", "margins", "step", "analyze", "frequency"])
+            json!([
+                "c2d",
+                "feedback",
+                "margins",
+                "step",
+                "simulate",
+                "analyze",
+                "frequency",
+                "steady_state"
+            ])
         );
         assert_eq!(
             at(&format!(
@@ -645,6 +679,24 @@ mod tests {
             "{paths}/~1v1~1plot~1{{kind}}/post/parameters/0/schema/enum"
         ));
         assert_eq!(kind, json!(["step", "bode", "nyquist", "pzmap"]));
+        // the response plot: its own path, the simulate request with `plot`
+        let body = at(&format!("{schemas}/ResponsePlotBody"));
+        let simulate = at(&format!("{schemas}/SimulateRequest"));
+        assert_eq!(
+            body["additionalProperties"],
+            simulate["additionalProperties"]
+        );
+        assert_eq!(body["required"], simulate["required"]);
+        for (k, p) in simulate["properties"].as_object().unwrap() {
+            assert_eq!(&body["properties"][k], p, "{k}");
+        }
+        assert!(body["properties"]["plot"].is_object(), "{body}");
+        assert_eq!(
+            at(&format!(
+                "{paths}/~1v1~1plot~1response/post/requestBody/content/application~1json/schema/$ref"
+            )),
+            "#/components/schemas/ResponsePlotBody"
+        );
         let results = at(&format!("{paths}/~1v1~1jobs~1{{id}}~1results/get"));
         let limit = results["parameters"]
             .as_array()

@@ -50,6 +50,24 @@ pub async fn plot(
             format!("no plot kind '{name}'; the kinds are {}", kind_names()),
         )
     })?;
+    render_plot(app, kind, body).await
+}
+
+/// `POST /v1/plot/response`: the body is a `simulate` request with an optional `plot`
+/// object (its own route: its body is not the `{kind}` route's).
+pub async fn plot_response(
+    State(app): State<AppState>,
+    JsonBody(body): JsonBody,
+) -> Result<Response, ProblemResponse> {
+    render_plot(app, PlotKind::Response, body).await
+}
+
+/// A plot body of `kind` rendered on the compute pool and answered as SVG.
+async fn render_plot(
+    app: AppState,
+    kind: PlotKind,
+    body: bytes::Bytes,
+) -> Result<Response, ProblemResponse> {
     let span = tracing::Span::current();
     span.record("op", kind.label());
     let req = PlotRequest::from_slice(kind, &body)?;

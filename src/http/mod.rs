@@ -81,6 +81,7 @@ pub fn router(state: AppState) -> Router {
         );
     }
     r.route("/v1/plot/{kind}", post(handlers::plot))
+        .route("/v1/plot/response", post(handlers::plot_response))
         .route("/", get(playground::index))
         .route("/static/{file}", get(playground::static_file))
         .route("/v1/batch", post(handlers::batch))

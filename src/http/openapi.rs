@@ -61,6 +61,7 @@ macro_rules! api_doc {
                 $(operations::$module,)*
                 batch,
                 plot,
+                plot_response,
                 echo,
                 jobs_submit,
                 jobs_get,
@@ -112,9 +113,9 @@ struct PlotBody {
 #[utoipa::path(
     post,
     path = "/v1/plot/{kind}",
-    summary = "An SVG picture (800x500 by default) of a step response, Bode or Nyquist diagram, or pole-zero map, drawn from the analysis operations' results",
+    summary = "An SVG picture (800x500 by default) of a step response, Bode or Nyquist diagram, or pole-zero map, drawn from the analysis operations' results (the response plot has its own path, /v1/plot/response)",
     description = "The body is the request of the analysis operation the kind draws (step: /v1/step; bode, nyquist: /v1/frequency; pzmap: /v1/analyze), validated exactly as there (the same problem details and field pointers), plus an optional `plot` object (size, title, a `c2d` overlay of the discretised system, further `overlay` systems, labels, axis ranges). Elements carry classes (`trace-0`, `settling-band`, `unit-circle`, `pole`, ...) and the root a `<title>` and `<desc>`.",
-    params(("kind" = String, Path, description = "`step`, `bode`, `nyquist` or `pzmap`")),
+    params(("kind" = String, Path, description = "`step`, `bode`, `nyquist` or `pzmap` (`response`: see /v1/plot/response)")),
     request_body(content = PlotBody, content_type = "application/json"),
     responses(
         (status = 200, description = "The picture", body = String, content_type = "image/svg+xml"),
@@ -130,6 +131,37 @@ struct PlotBody {
 )]
 #[allow(dead_code)]
 fn plot() {}
+
+/// The body of `POST /v1/plot/response`: a `simulate` request plus `plot` (its schema is
+/// the simulate request's, with `plot`; src/http/contract.rs writes it).
+#[derive(utoipa::ToSchema)]
+#[allow(dead_code)]
+struct ResponsePlotBody {
+    /// The system, as in the simulate request.
+    system: SystemSpec,
+    /// How to draw (every member optional; no `c2d` or `overlay`).
+    plot: Option<PlotOptions>,
+}
+
+#[utoipa::path(
+    post,
+    path = "/v1/plot/response",
+    summary = "An SVG picture (800x500 by default) of the response y(t) to a chosen input from initial conditions, with the input u(t) beside it, drawn from the simulate operation's result",
+    description = "The body is a simulate request (/v1/simulate), validated exactly as there (the same problem details and field pointers), plus an optional `plot` object (size, title, labels: the output's then the input's, axis ranges; no `c2d` or `overlay`: one system). Discrete responses are drawn as stairs with their samples, continuous ones as lines; the final value (when the limit exists) as a dashed line; a continuous impulse's Dirac parts as arrows. Elements carry classes (`trace-0` the output, `trace-1 input` the input, `samples`, `final-value`, `dirac`, ...) and the root a `<title>` and `<desc>`.",
+    request_body(content = ResponsePlotBody, content_type = "application/json"),
+    responses(
+        (status = 200, description = "The picture", body = String, content_type = "image/svg+xml"),
+        (status = 400, description = "Invalid input; `field` is the JSON pointer of the offending member (the simulate operation's, or /plot/...)", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body larger than the limit", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Body is not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Valid input whose result cannot be computed", body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "At the concurrency limit or draining (see Retry-After)", body = Problem, content_type = "application/problem+json"),
+        (status = 504, description = "The rendering exceeded the compute timeout", body = Problem, content_type = "application/problem+json"),
+    ),
+    tag = "plots"
+)]
+#[allow(dead_code)]
+fn plot_response() {}
 
 #[utoipa::path(get, path = "/", summary = "The playground: a page that calls this API from the browser (query: expr, ts, method, run, only)", responses((status = 200, description = "HTML", content_type = "text/html")), tag = "playground")]
 #[allow(dead_code)]

@@ -1,16 +1,17 @@
 //! Plots: SVG pictures of the core's results. Presentation only: every number drawn comes
-//! from the analysis operations (`api::execute` of a `step`, `frequency`, `margins`,
-//! `analyze` or `c2d` request), so a plot shows exactly what the JSON answers say.
+//! from the analysis operations (`api::execute` of a `step`, `simulate`, `frequency`,
+//! `margins`, `analyze` or `c2d` request), so a plot shows exactly what the JSON answers say.
 //!
 //! ```text
 //! POST /v1/plot/{kind} body ──> PlotRequest::from_value: the op's own fields ─> api::Request (the op's validation)
 //!  (gRPC Plot: kind + Struct)                              "plot": {...}     ─> PlotOptions (/plot/...)
-//! render(): api::execute per system (the request's, its c2d, overlays) ─> step | bode | nyquist | pzmap ─> SVG
+//! render(): api::execute per system (the request's, its c2d, overlays) ─> step | response | bode | nyquist | pzmap ─> SVG
 //! ```
 //!
 //! | kind | body (besides `plot`) | drawn |
 //! |---|---|---|
 //! | `step` | a `step` request | y(t) (discrete: stairs + samples), steady-state line, settling band, rise-time, settling-time and peak markers with their values (the peak only when it is a real extremum, else "peak —") |
+//! | `response` | a `simulate` request | y(t) and the input u(t) beside it (discrete: stairs + samples, continuous: lines), the final value line, a continuous impulse's Dirac parts as arrows; one system (no `c2d`, no `overlay`; `labels`: the output's, then the input's) |
 //! | `bode` | a `frequency` request | magnitude (dB) and phase (deg) over log ω (2 and 5 × 10^k labelled where a decade is wide), 0 dB and named −180° + k·360° lines, gain and phase crossovers, GM / PM / DM (from `margins`; labels placed off the curves), ω = π/T for discrete systems |
 //! | `nyquist` | a `frequency` request | G(jω) for ω ≥ 0 with arrows, its mirror (ω ≤ 0), the −1 point, the unit circle; equal axes |
 //! | `pzmap` | an `analyze` request | poles ×, zeros ○ (multiplicities), the unit circle (discrete) or the imaginary axis (continuous), the stable region shaded; equal axes |
@@ -28,6 +29,7 @@ mod bode;
 mod geom;
 mod nyquist;
 mod pzmap;
+mod response;
 mod step;
 pub mod style;
 
@@ -61,11 +63,13 @@ pub const MAX_OVERLAYS: usize = 6;
 /// Longest `title` / label (characters).
 pub const MAX_TEXT_LEN: usize = 200;
 
-/// The four pictures.
+/// The pictures.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum PlotKind {
     /// Step response.
     Step,
+    /// Response to a chosen input (a `simulate` request), with the input.
+    Response,
     /// Bode diagram.
     Bode,
     /// Nyquist diagram.
@@ -76,8 +80,9 @@ pub enum PlotKind {
 
 impl PlotKind {
     /// Every kind, in documentation order.
-    pub const ALL: [PlotKind; 4] = [
+    pub const ALL: [PlotKind; 5] = [
         PlotKind::Step,
+        PlotKind::Response,
         PlotKind::Bode,
         PlotKind::Nyquist,
         PlotKind::Pzmap,
@@ -87,6 +92,7 @@ impl PlotKind {
     pub fn name(self) -> &'static str {
         match self {
             PlotKind::Step => "step",
+            PlotKind::Response => "response",
             PlotKind::Bode => "bode",
             PlotKind::Nyquist => "nyquist",
             PlotKind::Pzmap => "pzmap",
@@ -102,6 +108,7 @@ impl PlotKind {
     pub fn op(self) -> Op {
         match self {
             PlotKind::Step => Op::Step,
+            PlotKind::Response => Op::Simulate,
             PlotKind::Bode | PlotKind::Nyquist => Op::Frequency,
             PlotKind::Pzmap => Op::Analyze,
         }
@@ -111,6 +118,7 @@ impl PlotKind {
     pub fn label(self) -> &'static str {
         match self {
             PlotKind::Step => "plot_step",
+            PlotKind::Response => "plot_response",
             PlotKind::Bode => "plot_bode",
             PlotKind::Nyquist => "plot_nyquist",
             PlotKind::Pzmap => "plot_pzmap",
@@ -298,8 +306,31 @@ fn validate_options(kind: PlotKind, o: &PlotOptions) -> Result<(), ApiError> {
             ),
         ));
     }
+    if kind == PlotKind::Response && extra > 0 {
+        let (ptr, what) = if o.c2d.is_some() {
+            ("/plot/c2d", "c2d")
+        } else {
+            ("/plot/overlay", "overlay")
+        };
+        return Err(ApiError::invalid(
+            ptr,
+            format!(
+                "a response plot draws one system and its input (no {what}); plot each system's response on its own"
+            ),
+        ));
+    }
     if let Some(labels) = &o.labels {
-        if labels.len() > extra + 1 {
+        if kind == PlotKind::Response {
+            if labels.len() > 2 {
+                return Err(ApiError::invalid(
+                    "/plot/labels",
+                    format!(
+                        "{} labels; a response plot takes at most 2 (the output's, then the input's)",
+                        labels.len()
+                    ),
+                ));
+            }
+        } else if labels.len() > extra + 1 {
             return Err(ApiError::invalid(
                 "/plot/labels",
                 format!(
@@ -331,6 +362,7 @@ pub fn render(req: &PlotRequest, limits: &Limits) -> Result<String, ApiError> {
     let o = &req.options;
     match (req.kind, &req.request) {
         (PlotKind::Step, Request::Step(r)) => step::render(r, o, limits),
+        (PlotKind::Response, Request::Simulate(r)) => response::render(r, o, limits),
         (PlotKind::Bode, Request::Frequency(r)) => bode::render(r, o, limits),
         (PlotKind::Nyquist, Request::Frequency(r)) => nyquist::render(r, o, limits),
         (PlotKind::Pzmap, Request::Analyze(r)) => pzmap::render(r, o, limits),
@@ -698,10 +730,16 @@ mod tests {
             for n in [0usize, 1, 5] {
                 for kind in PlotKind::ALL {
                     let mut plot = json!({"width": w, "height": h, "overlay": many[..n]});
-                    if kind != PlotKind::Pzmap {
+                    if !matches!(kind, PlotKind::Pzmap | PlotKind::Response) {
                         plot["c2d"] = json!({"ts": 0.5});
                     }
-                    let body = json!({"system": {"expr": "5*exp(-1.3*s)/(s+3)^2"}, "plot": plot});
+                    let mut body =
+                        json!({"system": {"expr": "5*exp(-1.3*s)/(s+3)^2"}, "plot": plot});
+                    if kind == PlotKind::Response {
+                        // one system: no overlays
+                        body["plot"]["overlay"] = json!([]);
+                        body["input"] = json!({"kind": "sine", "frequency": 2, "amplitude": 0.5});
+                    }
                     let req = PlotRequest::from_value(kind, body).unwrap();
                     match render(&req, &limits) {
                         Ok(svg) => {
@@ -723,6 +761,22 @@ mod tests {
             (
                 PlotKind::Step,
                 json!({"system": {"expr": "1/(s+1)"}, "plot": {"y_range": [0, 1e-300]}}),
+            ),
+            (
+                PlotKind::Response,
+                json!({"system": {"expr": "(2*s+1)/(s+1)"}, "input": {"kind": "impulse", "amplitude": -3}}),
+            ),
+            (
+                PlotKind::Response,
+                json!({"system": {"expr": "1/(s-3)"}, "input": {"kind": "exponential", "rate": 2}, "t_final": 30}),
+            ),
+            (
+                PlotKind::Response,
+                json!({"system": {"expr": "1/(z-1)", "ts": 0.1}, "input": {"kind": "samples", "values": [1e300, -1e300, 0]}}),
+            ),
+            (
+                PlotKind::Response,
+                json!({"system": {"expr": "2"}, "input": {"kind": "step"}, "plot": {"y_range": [0, 1e-300]}}),
             ),
             (PlotKind::Bode, json!({"system": {"expr": "1/s^3"}})),
             (PlotKind::Bode, json!({"system": {"expr": "s^2+1"}})),

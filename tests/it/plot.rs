@@ -392,7 +392,7 @@ async fn bad_input_is_the_analysis_ops_problem() {
         p["detail"]
             .as_str()
             .unwrap()
-            .contains("step, bode, nyquist, pzmap")
+            .contains("step, response, bode, nyquist, pzmap")
     );
     srv.shutdown().await;
 }
@@ -747,4 +747,231 @@ fn step_peak_only_when_it_is_an_extremum() {
             .unwrap();
         assert!(desc.contains("no peak (still rising"), "{desc}");
     }
+}
+
+/// The points of every polyline whose class has `class`, one list per polyline.
+fn polylines(doc: &roxmltree::Document, class: &str) -> Vec<Vec<(f64, f64)>> {
+    doc.descendants()
+        .filter(|n| {
+            n.has_tag_name("polyline")
+                && n.attribute("class")
+                    .is_some_and(|c| c.split_whitespace().any(|x| x == class))
+        })
+        .map(|n| {
+            n.attribute("points")
+                .unwrap()
+                .split_whitespace()
+                .map(|p| {
+                    let (a, b) = p.split_once(',').unwrap();
+                    (a.parse().unwrap(), b.parse().unwrap())
+                })
+                .collect()
+        })
+        .collect()
+}
+
+fn desc_of(doc: &roxmltree::Document) -> String {
+    doc.descendants()
+        .find(|n| n.has_tag_name("desc"))
+        .and_then(|n| n.text())
+        .unwrap()
+        .to_string()
+}
+
+/// Issue 15: the response plot of a discrete system: y as stairs with a marker per sample,
+/// the input beside it (its own trace, in the legend), the final value line; each sample
+/// placed at its value (pixel positions proportional to t and y: 1/(z − 0.5), T = 1, unit
+/// step: y = 0, 1, 1.5, 1.75, 1.875, y∞ = 2).
+#[test]
+fn response_plot_discrete_stairs_input_and_values_in_place() {
+    use pulso::plot::PlotKind::Response;
+    let body = json!({"system": {"num": [1.0], "den": [1.0, -0.5], "ts": 1.0},
+        "input": {"kind": "step"}, "t_final": 4.0});
+    let svg = render(Response, body);
+    let doc = roxmltree::Document::parse(&svg).unwrap();
+    assert_eq!(doc.root_element().attribute("data-kind"), Some("response"));
+    let cls = classes(&doc);
+    for want in [
+        "trace-0",
+        "trace-1",
+        "input",
+        "samples-0",
+        "samples-1",
+        "final-value",
+        "legend",
+        "info",
+    ] {
+        assert!(has(&cls, want), "lacks {want}: {cls:?}");
+    }
+    assert!(!has(&cls, "dirac"), "{cls:?}");
+    let t = texts(&doc);
+    for want in [
+        "u[k] = 1 (step)",
+        "y: G(z) = ",
+        "y∞ = 2",
+        "time t (s)",
+        "output y(t), input u(t)",
+    ] {
+        assert!(t.contains(want), "lacks text {want}: {t}");
+    }
+    // one y trace: stairs (every segment horizontal or vertical), corners at (t_k, y_k)
+    // (the longest trace-0 polyline: the others are the legend's and the footer's samples)
+    let longest = |c: &str| polylines(&doc, c).into_iter().max_by_key(Vec::len).unwrap();
+    let y = &longest("trace-0");
+    for w in y.windows(2) {
+        assert!(w[0].0 == w[1].0 || w[0].1 == w[1].1, "not a stair: {w:?}");
+    }
+    // the corners after each rise are the samples: x_k - x_0 = k (x_1 - x_0), and
+    // (py_k - py_0) / (py_1 - py_0) = y_k / y_1
+    let tops: Vec<(f64, f64)> = std::iter::once(y[0])
+        .chain(y.windows(2).filter(|w| w[0].0 == w[1].0).map(|w| w[1]))
+        .collect();
+    let want = [0.0, 1.0, 1.5, 1.75, 1.875];
+    assert_eq!(tops.len(), want.len(), "{tops:?}");
+    let (x0, p0) = tops[0];
+    let (dx, dp) = (tops[1].0 - x0, tops[1].1 - p0);
+    for (k, (&(x, p), w)) in tops.iter().zip(want).enumerate() {
+        assert!(
+            (x - x0 - k as f64 * dx).abs() <= 1.0,
+            "x of sample {k}: {x}"
+        );
+        assert!(
+            (p - p0 - w * dp).abs() <= 1.0,
+            "y of sample {k}: {p} vs {}",
+            p0 + w * dp
+        );
+    }
+    assert!(dp < 0.0, "larger values are higher up");
+    // the input u = 1 lies at y = 1's height, from t = 0 to t = 4
+    let u = longest("input");
+    assert!(!u.is_empty());
+    for &(_, p) in &u {
+        assert!(
+            (p - tops[1].1).abs() <= 1.0,
+            "u at {p}, y = 1 at {}",
+            tops[1].1
+        );
+    }
+    assert!(
+        (u.first().unwrap().0 - x0).abs() <= 1.0
+            && (u.last().unwrap().0 - (x0 + 4.0 * dx)).abs() <= 1.0
+    );
+    // one marker per sample of y and of u (5 instants)
+    let markers = |c: &str| {
+        doc.descendants()
+            .filter(|n| {
+                n.attribute("class")
+                    .is_some_and(|x| x.split_whitespace().any(|x| x == c))
+            })
+            .count()
+    };
+    assert_eq!(markers("output-samples"), 5);
+    assert_eq!(markers("input-samples"), 5);
+    // the final value line at y = 2
+    let fv = polylines(&doc, "final-value").concat();
+    assert!(
+        fv.iter().all(|&(_, p)| (p - (p0 + 2.0 * dp)).abs() <= 1.0),
+        "{fv:?}"
+    );
+    let d = desc_of(&doc);
+    assert!(
+        d.contains("from rest") && d.contains("stairs") && d.contains("y∞ 2"),
+        "{d}"
+    );
+}
+
+/// A continuous response is a line (not stairs) with no sample markers; initial conditions
+/// are stated; a ramp has no final value (no final-value line); a biproper impulse has its
+/// Dirac parts drawn as arrows with their weights; labels name the two traces.
+#[test]
+fn response_plot_continuous_lines_initial_conditions_and_diracs() {
+    use pulso::plot::PlotKind::Response;
+    let svg = render(
+        Response,
+        json!({"system": {"num": [1.0], "den": [1.0, 1.0]}, "input": {"kind": "ramp", "amplitude": 2.0},
+            "initial": {"output": [1.0]}, "t_final": 5.0, "dt": 0.05,
+            "plot": {"labels": ["plant", "reference"]}}),
+    );
+    let doc = roxmltree::Document::parse(&svg).unwrap();
+    let cls = classes(&doc);
+    assert!(
+        !has(&cls, "samples-0") && !has(&cls, "final-value"),
+        "{cls:?}"
+    );
+    let y = polylines(&doc, "trace-0").concat();
+    assert!(
+        y.windows(2).any(|w| w[0].0 != w[1].0 && w[0].1 != w[1].1),
+        "a continuous response is a line"
+    );
+    let t = texts(&doc);
+    assert!(t.contains("plant") && t.contains("reference"), "{t}");
+    assert!(
+        t.contains("y∞ — (no limit)") && t.contains("from y(0⁻), y′(0⁻), … = 1"),
+        "{t}"
+    );
+    // (2s + 1)/(s + 1), A = 3: 3·δ(t) in, 6·δ(t) + y(t) = -3 e^-t out
+    let svg = render(
+        Response,
+        json!({"system": {"num": [2.0, 1.0], "den": [1.0, 1.0]}, "input": {"kind": "impulse", "amplitude": 3.0}}),
+    );
+    let doc = roxmltree::Document::parse(&svg).unwrap();
+    let cls = classes(&doc);
+    assert!(
+        has(&cls, "dirac-input") && has(&cls, "dirac-output"),
+        "{cls:?}"
+    );
+    let t = texts(&doc);
+    assert!(
+        t.contains("3·δ(t)") && t.contains("6·δ(t)") && t.contains("u(t) = 3·δ(t) (impulse)"),
+        "{t}"
+    );
+    // the output arrow is twice as tall as the input's, both from y = 0
+    let arrow = |c: &str| polylines(&doc, c).concat();
+    let (a_in, a_out) = (arrow("dirac-input"), arrow("dirac-output"));
+    let h = |a: &[(f64, f64)]| a[0].1 - a[a.len() - 1].1;
+    assert!((a_in[0].1 - a_out[0].1).abs() <= 1.0, "both start at 0");
+    assert!(
+        (h(&a_out) - 2.0 * h(&a_in)).abs() <= 2.0,
+        "{a_in:?} {a_out:?}"
+    );
+}
+
+/// Bad response-plot bodies are the simulate operation's problems (or /plot/...), over HTTP;
+/// a good one is an SVG.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn response_plot_over_http_and_its_problems() {
+    let srv = spawn(ServeArgs::ephemeral()).await;
+    let base = format!("http://{}", srv.http_addr);
+    let c = client();
+    let good = json!({"system": {"expr": "1/(s+1)"}, "input": {"kind": "sine", "frequency": 2.0}, "t_final": 10});
+    let svg = post_raw(&c, &base, "/v1/plot/response", &good).await;
+    let cls = check_svg(&svg, "response");
+    assert!(has(&cls, "trace-0") && has(&cls, "input"), "{cls:?}");
+    for (body, field) in [
+        (
+            json!({"system": {"expr": "1/(s+1)"}, "input": {"kind": "chirp"}}),
+            "/input/kind",
+        ),
+        (
+            json!({"system": {"expr": "1/(s+1)"}, "input": {"kind": "step"}, "initial": {"output": [1, 2]}}),
+            "/initial/output",
+        ),
+        (
+            json!({"system": {"expr": "1/(s+1)"}, "input": {"kind": "step"}, "plot": {"overlay": [{"expr": "1/(s+2)"}]}}),
+            "/plot/overlay",
+        ),
+        (
+            json!({"system": {"expr": "1/(s+1)"}, "input": {"kind": "step"}, "plot": {"c2d": {"ts": 0.1}}}),
+            "/plot/c2d",
+        ),
+        (
+            json!({"system": {"expr": "1/(s+1)"}, "input": {"kind": "step"}, "plot": {"labels": ["a", "b", "c"]}}),
+            "/plot/labels",
+        ),
+    ] {
+        let (status, p) = problem(&c, &base, "/v1/plot/response", &body).await;
+        assert_eq!(status, 400, "{body}: {p}");
+        assert_eq!(p["field"], field, "{body}: {p}");
+    }
+    srv.shutdown().await;
 }
