@@ -11,6 +11,11 @@
 #     field pointer and column.
 #   * one horizon: the step table's peaks are the step plot's (4/(s^2+1.2s+4), zoh), and a
 #     response that rises without overshoot shows "—" as its peak, in the table and the plot;
+#   * the response of G(z) to a chosen input (4/(s(s+2)), T = 0.1, zoh, a ramp of amplitude 2
+#     from initial outputs, all from the URL): the response plot (output and input traces,
+#     the input's formula in the legend, on the step plot's horizon) and the steady-state
+#     table (type 1, Kp ∞, Kv 2, ramp error 1/Kv = 0.5, parabola error ∞, for G(s) and
+#     G(z)); too many initial outputs: the service's problem next to that field;
 #   * load to a complete page: chromedriver (WebDriver, driven from Python's standard
 #     library) loads the playground LOADS times on loopback in real time; the median time
 #     from navigation start to data-state="done" (every table and plot filled) must stay
@@ -111,7 +116,7 @@ chrome --dump-dom "$GOOD" >"$TMP/good.html" || fail "chromium could not load $GO
 grep -q '<body data-state="done"' "$TMP/good.html" || fail "the page did not finish: $(grep -o '<body[^>]*>' "$TMP/good.html")"
 grep -qF "<code id=\"display\">$EXPECTED</code>" "$TMP/good.html" \
   || fail "the DOM does not show the expected display string '$EXPECTED'; it shows: $(grep -o '<code id="display">[^<]*' "$TMP/good.html")"
-for kind in step bode pzmap nyquist; do
+for kind in step response bode pzmap nyquist; do
   grep -q "class=\"pulso-plot pulso-$kind\"" "$TMP/good.html" || fail "no $kind plot in the DOM"
 done
 for cls in settling-band rise-time gain-margin phase-crossover unit-circle critical-point; do
@@ -120,7 +125,7 @@ done
 grep -q '<th scope="row">rise time</th><td>[0-9.]* s</td><td>[0-9.]* s</td>' "$TMP/good.html" \
   || fail "the step information table is missing: $(grep -o '<table id="step-info">.\{0,300\}' "$TMP/good.html")"
 grep -q '<th scope="row">gain margin</th><td>[0-9.]* dB</td>' "$TMP/good.html" || fail "the margins table is missing"
-echo "browser-test: ok: the playground shows $EXPECTED, step information, margins and 4 plots"
+echo "browser-test: ok: the playground shows $EXPECTED, step information, margins and 5 plots"
 
 # 1b. peaks: a monotone rise has none (table and plot); an overshoot's peaks are the same
 # numbers in the table and in the plot (one horizon for both)
@@ -161,6 +166,60 @@ for i, row in enumerate(rows[:2]):
     if abs(p - tp) > 1e-3 * abs(p) or abs(t - tt) > 1e-3 * max(abs(t), 1):
         sys.exit("column %d: table peak %s at %s, plot peak %s at %s s" % (i, peaks[i], times[i], p, t))
 print("browser-test: ok: one horizon: table peaks %s at %s = the plot's (%s)" % (peaks, times, " | ".join(rows[:2])))
+EOF
+
+# 1d. the response to a chosen input and the steady-state table
+RAMP_EXPR='4/(s*(s+2))'
+RAMP="$BASE/?expr=$(urlencode "$RAMP_EXPR")&ts=0.1&method=zoh&input=ramp&amp=2&ic=$(urlencode "0.5,0.25")&run=1"
+chrome --dump-dom "$RAMP" >"$TMP/ramp.html" || fail "chromium could not load $RAMP"
+grep -q '<body data-state="done"' "$TMP/ramp.html" || fail "the ramp page did not finish"
+python3 - "$TMP/ramp.html" <<'EOF' || fail "the response plot and the steady-state table (above)"
+import html, re, sys
+dom = open(sys.argv[1]).read()
+def fig(kind):
+    m = re.search(r'<figure[^>]*id="fig-' + kind + r'".*?</figure>', dom, re.S)
+    return m.group(0) if m else sys.exit("no %s figure" % kind)
+resp = fig("response")
+if 'class="pulso-plot pulso-response"' not in resp:
+    sys.exit("no response plot in its figure")
+for cls in ("trace-0", "input", "samples-0", "input-samples"):
+    if not re.search(r'class="[^"]*\b' + cls + r'\b', resp):
+        sys.exit("the response plot has no element of class " + cls)
+texts = html.unescape(" ".join(re.findall(r"<text[^>]*>([^<]*)</text>", resp)))
+for want in ("u[k] = 2·kT (ramp)", "from y[−1], y[−2], … = 0.5, 0.25"):
+    if want not in texts:
+        sys.exit("the response plot does not say %r: %s" % (want, texts[:400]))
+# one horizon: the step plot's (G(s)'s), on G(z)'s grid: its last instant floor(t_f/T)·T
+horizon = lambda svg: re.search(r"for t from 0 to ([0-9.e+-]+) s", html.unescape(svg))
+hr, hs = horizon(resp), horizon(fig("step"))
+T = 0.1
+if not (hr and hs and abs(float(hr.group(1)) - int(float(hs.group(1)) / T + 1e-9) * T) <= 1e-3 * T):
+    sys.exit("the response plot's horizon %s is not the step plot's %s on the grid of T = %s" % (hr and hr.group(1), hs and hs.group(1), T))
+m = re.search(r'<table id="steady-state">.*?</table>', dom, re.S)
+if not m:
+    sys.exit("no steady-state table")
+rows = dict((html.unescape(a), [html.unescape(b), html.unescape(c)]) for a, b, c in
+            re.findall(r'<th scope="row">([^<]*)</th><td>([^<]*)</td><td>([^<]*)</td>', m.group(0)))
+want = {"type": ["1", "1"], "Kp": ["∞", "∞"], "Kv": ["2", "2"], "error to a step": ["0", "0"],
+        "error to a ramp": ["0.5", "0.5"], "error to a parabola": ["∞", "∞"], "closed loop": ["stable", "stable"]}
+for k, v in want.items():
+    if rows.get(k) != v:
+        sys.exit("steady-state row %r: %s, expected %s (table %s)" % (k, rows.get(k), v, rows))
+print("browser-test: ok: response of G(z) to u[k] = 2·kT from y[-1], y[-2] = 0.5, 0.25 to %s s (the step plot's %s s); steady state %s"
+      % (hr.group(1), hs.group(1), "; ".join("%s %s" % (k, "/".join(rows[k])) for k in want)))
+EOF
+BAD_IC="$BASE/?expr=$(urlencode "$RAMP_EXPR")&ts=0.1&method=zoh&input=step&ic=$(urlencode "1,2,3")&run=1"
+chrome --dump-dom "$BAD_IC" >"$TMP/bad-ic.html" || fail "chromium could not load $BAD_IC"
+python3 - "$TMP/bad-ic.html" <<'EOF' || fail "too many initial outputs (above)"
+import re, sys, html
+dom = open(sys.argv[1]).read()
+m = re.search(r'<div id="ic-error"([^>]*)>(.*?)</div>', dom, re.S)
+if not m or "hidden" in m.group(1):
+    sys.exit("the error box next to the initial outputs is empty or hidden")
+t = html.unescape(re.sub(r"<[^>]+>", " ", m.group(2)))
+if "field /initial/output" not in t or "at most 2" not in t:
+    sys.exit("the initial-outputs error box says: " + t)
+print("browser-test: ok: 3 initial outputs for G(z) of order 2: " + " ".join(t.split())[:160])
 EOF
 
 # 1c. load to a complete page, in real time, through WebDriver (chromedriver on loopback)
@@ -242,7 +301,8 @@ chrome --window-size=1400,560 --screenshot="$DOCS/playground-error.png" "$BAD" >
 for kind in step bode nyquist pzmap; do
   chrome --window-size=800,500 --screenshot="$DOCS/plot-$kind.png" "$GOOD&only=$kind" >/dev/null
 done
-for f in playground playground-error plot-step plot-bode plot-nyquist plot-pzmap; do
+chrome --window-size=800,500 --screenshot="$DOCS/plot-response.png" "$RAMP&only=response" >/dev/null
+for f in playground playground-error plot-step plot-response plot-bode plot-nyquist plot-pzmap; do
   [ -s "$DOCS/$f.png" ] || fail "no screenshot $DOCS/$f.png"
 done
 echo "browser-test: screenshots: $(cd "$DOCS" && ls -1 playground*.png plot-*.png | tr '\n' ' ')"
@@ -252,10 +312,11 @@ echo "browser-test: plot sizes and times (800x500, G(s) = $EXPR with its pulse c
 body_of() {
   case $1 in
     pzmap) echo '{"system": {"expr": "z^(-1)*0.4286*(z+0.02134)/(z-0.04979)^2", "ts": 1}}' ;;
+    response) echo '{"system": {"expr": "z^(-1)*0.4286*(z+0.02134)/(z-0.04979)^2", "ts": 1}, "input": {"kind": "ramp", "amplitude": 2}, "initial": {"output": [0.5, 0.25]}, "t_final": 12}' ;;
     *) echo "{\"system\": {\"expr\": \"$EXPR\"}, \"plot\": {\"c2d\": {\"ts\": 1, \"method\": \"pulse\"}}}" ;;
   esac
 }
-for kind in step bode nyquist pzmap; do
+for kind in step response bode nyquist pzmap; do
   best=
   for _ in 1 2 3 4 5; do
     out=$(curl -s -o "$TMP/$kind.svg" -w '%{http_code} %{time_total}' -H 'Content-Type: application/json' \

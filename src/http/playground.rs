@@ -1,8 +1,9 @@
 //! The playground at `GET /`: a static page (HTML, CSS, JS embedded in the binary, no CDN,
 //! no build step) that calls only the public API (`/v1/c2d`, `/v1/step`, `/v1/margins`,
-//! `/v1/plot/...`) from the browser. Query parameters fill the form and run it
-//! (`/?expr=5*exp(-1.3*s)/(s%2B3)^2&ts=1&method=pulse&run=1`); `only=step|bode|nyquist|pzmap`
-//! shows one plot alone (for screenshots).
+//! `/v1/steady_state`, `/v1/analyze`, `/v1/plot/...`) from the browser. Query parameters
+//! fill the form and run it (`/?expr=5*exp(-1.3*s)/(s%2B3)^2&ts=1&method=pulse&run=1`, and
+//! for the response of G(z): `input=sine&amp=2&param=0.5&phase=30&ic=1,0.5`);
+//! `only=step|response|bode|nyquist|pzmap` shows one plot alone (for screenshots).
 
 use axum::extract::Path;
 use axum::http::{HeaderName, HeaderValue, StatusCode, header};

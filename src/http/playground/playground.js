@@ -1,11 +1,14 @@
 // pulso playground: a form over the public API. No framework, no build step.
-// Query parameters: expr, ts, method (fill the form), run=0 (do not run on load),
-// only=step|bode|nyquist|pzmap (show that plot alone, 800x500, for screenshots).
+// Query parameters: expr, ts, method (fill the form), input, amp, param, phase, ic (the
+// response's input kind, amplitude, rate or frequency, phase in degrees, initial outputs
+// y[-1], y[-2], ... of G(z)), run=0 (do not run on load),
+// only=step|response|bode|nyquist|pzmap (show that plot alone, 800x500, for screenshots).
 "use strict";
 
 (function () {
   const $ = (id) => document.getElementById(id);
-  const PLOTS = ["step", "bode", "pzmap", "nyquist"];
+  const PLOTS = ["step", "response", "bode", "pzmap", "nyquist"];
+  const INPUT_FIELDS = ["input", "amp", "param", "phase", "ic"];
   const params = new URLSearchParams(window.location.search);
   const only = PLOTS.includes(params.get("only")) ? params.get("only") : null;
 
@@ -72,7 +75,8 @@
 
   // ---- errors next to their input ----
 
-  const ERROR_BOXES = ["expr-error", "ts-error", "method-error", "form-error"];
+  const ERROR_BOXES = ["expr-error", "ts-error", "method-error", "form-error",
+    ...INPUT_FIELDS.map((k) => k + "-error")];
 
   function clearErrors() {
     for (const id of ERROR_BOXES) {
@@ -80,7 +84,7 @@
       b.hidden = true;
       b.textContent = "";
     }
-    for (const id of ["expr", "ts", "method"]) $(id).removeAttribute("aria-invalid");
+    for (const id of ["expr", "ts", "method", ...INPUT_FIELDS]) $(id).removeAttribute("aria-invalid");
   }
 
   // where a problem's field pointer belongs in the form
@@ -91,6 +95,11 @@
     if (field.startsWith("/system")) return ["expr-error", "expr"];
     if (field === "/ts") return ["ts-error", "ts"];
     if (field === "/method" || field === "/prewarp_frequency") return ["method-error", "method"];
+    if (field === "/input/amplitude") return ["amp-error", "amp"];
+    if (field === "/input/rate" || field === "/input/frequency") return ["param-error", "param"];
+    if (field === "/input/phase") return ["phase-error", "phase"];
+    if (field.startsWith("/input")) return ["input-error", "input"];
+    if (field.startsWith("/initial")) return ["ic-error", "ic"];
     return ["form-error", null];
   }
 
@@ -207,6 +216,33 @@
     ];
   }
 
+  function steadyRows(c, d) {
+    const bad = (r) => r instanceof Problem ? "error: " + r.message : !r ? "…" : null;
+    // an error constant: null is infinite
+    const k = (r, key) => bad(r) || (num(r[key]) === null ? "∞" : num(r[key]));
+    // a limit of the loop: null is infinite when the loop is stable, else it does not exist
+    const lim = (r, get) => {
+      const b = bad(r);
+      if (b) return b;
+      if (!r.stable) return "— (unstable)";
+      const v = num(get(r));
+      return v === null ? "∞" : v;
+    };
+    const type = (r) => bad(r) || String(r.type);
+    const st = (r) => bad(r) || (r.stable ? "stable" : "unstable");
+    return [
+      ["type", type(c), type(d)],
+      ["Kp", k(c, "kp"), k(d, "kp")],
+      ["Kv", k(c, "kv"), k(d, "kv")],
+      ["Ka", k(c, "ka"), k(d, "ka")],
+      ["error to a step", lim(c, (r) => r.errors.step), lim(d, (r) => r.errors.step)],
+      ["error to a ramp", lim(c, (r) => r.errors.ramp), lim(d, (r) => r.errors.ramp)],
+      ["error to a parabola", lim(c, (r) => r.errors.parabola), lim(d, (r) => r.errors.parabola)],
+      ["y∞ for a step disturbance", lim(c, (r) => r.disturbance.step), lim(d, (r) => r.disturbance.step)],
+      ["closed loop", st(c), st(d)],
+    ];
+  }
+
   // ---- plots ----
 
   function showPlot(kind, svgOrProblem) {
@@ -238,7 +274,44 @@
       expr: $("expr").value.trim(),
       tsText: $("ts").value.trim(),
       method: $("method").value,
+      input: $("input").value,
+      amp: $("amp").value.trim(),
+      param: $("param").value.trim(),
+      phase: $("phase").value.trim(),
+      ic: $("ic").value.trim(),
     };
+  }
+
+  // a number as typed: the service answers for one that is not (naming its field)
+  function number(text) {
+    const v = Number(text);
+    return text !== "" && isFinite(v) ? v : text;
+  }
+
+  // the simulate input and initial conditions of the form
+  function inputOf(f) {
+    const input = { kind: f.input };
+    if (f.amp !== "") input.amplitude = number(f.amp);
+    if (f.input === "exponential") input.rate = number(f.param);
+    if (f.input === "sine") {
+      input.frequency = number(f.param);
+      if (f.phase !== "") input.phase = number(f.phase);
+    }
+    return input;
+  }
+
+  function initialOf(f) {
+    if (f.ic === "") return null;
+    return { output: f.ic.split(/[\s,;]+/).filter((x) => x !== "").map(number) };
+  }
+
+  // the parameter fields the chosen input takes
+  function syncInputFields() {
+    const kind = $("input").value;
+    const param = kind === "exponential" || kind === "sine";
+    $("param").disabled = !param;
+    $("phase").disabled = kind !== "sine";
+    text($("param-label"), kind === "sine" ? "ω (rad/s)" : "a (1/s)");
   }
 
   function syncUrl(f) {
@@ -246,6 +319,11 @@
     q.set("expr", f.expr);
     q.set("ts", f.tsText);
     q.set("method", f.method);
+    q.set("input", f.input);
+    q.set("amp", f.amp);
+    if (f.input === "exponential" || f.input === "sine") q.set("param", f.param);
+    if (f.input === "sine") q.set("phase", f.phase);
+    if (f.ic !== "") q.set("ic", f.ic);
     if (only) q.set("only", only);
     history.replaceState(null, "", "?" + q.toString());
   }
@@ -274,10 +352,11 @@
     for (const id of ["poles", "zeros", "delay"]) text($(id), "…");
     text($("display-c"), f.expr);
     $("warnings").textContent = "";
-    let sc = null, sd = null, mc = null, md = null;
+    let sc = null, sd = null, mc = null, md = null, ssc = null, ssd = null;
     const tables = () => {
       fillTable("step-info", stepRows(sc, sd));
       fillTable("margins", marginRows(mc, md));
+      fillTable("steady-state", steadyRows(ssc, ssd));
     };
     tables();
     for (const k of PLOTS) {
@@ -291,13 +370,20 @@
     const overlay = { c2d: { ts: ts, method: f.method }, ...size };
     const wanted = only ? [only] : PLOTS;
     const plot = (k, body) =>
-      settle(post("/v1/plot/" + k, body)).then((v) => { if (current()) showPlot(k, v); });
+      settle(post("/v1/plot/" + k, body)).then((v) => {
+        if (!current()) return;
+        showPlot(k, v);
+        // a problem with the chosen input or initial conditions: next to its field too
+        const field = v instanceof Problem && v.body ? v.body.field || "" : "";
+        if (field.startsWith("/input") || field.startsWith("/initial")) showProblem(v);
+      });
     const plotBodies = {
       step: { system: cont, plot: { ...overlay, title: "Step response" } },
       bode: { system: cont, plot: { ...overlay, title: "Bode diagram" } },
       nyquist: { system: cont, plot: { ...overlay, title: "Nyquist diagram" } },
     };
-    const parts = wanted.filter((k) => k !== "pzmap").map((k) => plot(k, plotBodies[k]));
+    const parts = wanted.filter((k) => k !== "pzmap" && k !== "response").map((k) => plot(k, plotBodies[k]));
+    parts.push(settle(post("/v1/steady_state", { plant: cont })).then((r) => { if (current()) { ssc = r; tables(); } }));
     const stepC = settle(post("/v1/step", { system: cont }));
     parts.push(stepC.then((r) => { if (current()) { sc = r; tables(); } }));
     parts.push(settle(post("/v1/margins", { system: cont })).then((r) => { if (current()) { mc = r; tables(); } }));
@@ -329,11 +415,23 @@
       parts.push(plot("pzmap", { system: sys, plot: { ...size, title: "Pole-zero map of G(z)" } }));
     }
     parts.push(settle(post("/v1/margins", { system: sys })).then((r) => { if (current()) { md = r; tables(); } }));
+    parts.push(settle(post("/v1/steady_state", { plant: sys })).then((r) => { if (current()) { ssd = r; tables(); } }));
+    // the response of G(z) on the same horizon as the step table and plot
+    const horizon = stepC.then((c) => (!(c instanceof Problem) && c.t.length ? c.t[c.t.length - 1] : null));
+    if (wanted.includes("response")) {
+      parts.push(horizon.then((tf) => {
+        const body = { system: sys, input: inputOf(f), plot: { ...size, title: "Response of G(z)" } };
+        const init = initialOf(f);
+        if (init) body.initial = init;
+        if (tf !== null) body.t_final = tf;
+        return plot("response", body);
+      }));
+    }
     // one horizon for the table and the plot: G(z) on G(s)'s horizon, as the step plot
     // draws its c2d overlay
-    parts.push(stepC.then((c) => {
+    parts.push(horizon.then((tf) => {
       const body = { system: sys };
-      if (!(c instanceof Problem) && c.t.length) body.t_final = c.t[c.t.length - 1];
+      if (tf !== null) body.t_final = tf;
       return settle(post("/v1/step", body));
     }).then((r) => { if (current()) { sd = r; tables(); } }));
 
@@ -361,6 +459,22 @@
       }
       sel.value = m;
     }
+    for (const k of ["amp", "param", "phase", "ic"]) {
+      if (params.has(k)) $(k).value = params.get(k);
+    }
+    if (params.has("input")) {
+      const sel = $("input");
+      const kind = params.get("input");
+      if (![...sel.options].some((o) => o.value === kind)) {
+        const o = document.createElement("option");
+        o.value = kind;
+        o.textContent = kind;
+        sel.appendChild(o);
+      }
+      sel.value = kind;
+    }
+    syncInputFields();
+    $("input").addEventListener("change", syncInputFields);
     if (only) {
       document.body.classList.add("only", "only-" + only);
     }
