@@ -2,7 +2,8 @@
 //! loop, margins (3rd/8th order, with and without delay), step responses with info,
 //! grading (a compare, a whole grade line), simulate (every analytic input of a 4th-order
 //! system against its step response; 100 000 held samples), steady_state of hybrid loops
-//! with a fractional delay.
+//! with a fractional delay (and of a discrete loop and a continuous one with a delay),
+//! grade lines of the course's operations (steady_state, simulate).
 
 use std::hint::black_box;
 
@@ -210,6 +211,17 @@ fn bench_grading(c: &mut Criterion) {
     group.bench_function("grade_c2d_line", |b| {
         b.iter(|| serde_json::to_vec(&run_line(black_box(line), Some(1), &limits)).unwrap())
     });
+    // the course's operations as problems (issue 15): a steady_state answer with a classic
+    // slip (1/Kp: a diagnosis computed), a simulate answer of samples (the reference run and
+    // the alternatives of the diagnosis: one sample late, from rest, the free response)
+    let steady = br#"{"id":"s2","op":"grade","params":{"op":"steady_state","params":{"plant":{"num":[10],"den":[1,3,2]}},"answer":{"type":0,"kp":5,"errors":{"step":0.2,"ramp":"inf"}}}}"#;
+    group.bench_function("grade_steady_state_line", |b| {
+        b.iter(|| serde_json::to_vec(&run_line(black_box(steady), Some(1), &limits)).unwrap())
+    });
+    let sim = br#"{"id":"s3","op":"grade","params":{"op":"simulate","params":{"system":{"num":[1],"den":[1,-0.5],"ts":0.5},"input":{"kind":"step"},"initial":{"output":[1]},"t_final":5},"answer":{"samples":[[0.5,1.2],[1.0,1.4]],"final_value":2}}}"#;
+    group.bench_function("grade_simulate_wrong_samples_line", |b| {
+        b.iter(|| serde_json::to_vec(&run_line(black_box(sim), Some(1), &limits)).unwrap())
+    });
     group.finish();
 }
 
@@ -361,6 +373,40 @@ fn bench_steady_state(c: &mut Criterion) {
             criterion::BatchSize::SmallInput,
         )
     });
+    // the other loop kinds: discrete (public case pub-steady-discrete-0001) and continuous
+    // with a delay (pub-steady-continuous-delay-0001: stability by the argument principle)
+    let dtb = Timebase::Discrete(SampleTime::new(0.1).unwrap());
+    let dtf = |n: &[f64], d: &[f64]| {
+        Tf::new(Poly::new(n.to_vec()), Poly::new(d.to_vec()), dtb, 0.0).unwrap()
+    };
+    let plain = [
+        (
+            "discrete",
+            dtf(&[0.4266761031203942], &[1.0, -0.5878696731223465]),
+            dtf(&[1.5, -1.2], &[1.0, -1.0]),
+        ),
+        (
+            "continuous_delay",
+            tf(&[3.25, 8.9375], &[1.0, 4.6875, 0.0], 0.181),
+            tf(&[2.288, 3.2672639999999995], &[1.0, 13.51], 0.0),
+        ),
+    ];
+    for (name, plant, controller) in plain {
+        group.bench_function(name, |b| {
+            b.iter_batched(
+                || LoopSpec {
+                    plant: plant.clone(),
+                    controller: Some(controller.clone()),
+                    sensor: None,
+                    sign: -1.0,
+                    hold: HoldKind::Zoh,
+                    pade_order: None,
+                },
+                |spec| steady_state(black_box(&spec)).unwrap(),
+                criterion::BatchSize::SmallInput,
+            )
+        });
+    }
     for (name, sensor) in [
         ("hybrid_zoh_fractional_delay", None),
         (

@@ -325,21 +325,34 @@ enum SeriesParts<'a> {
 fn limits_at(parts: &SeriesParts, sign: f64, len: usize) -> Option<Limits> {
     let one = Laurent::one(len);
     let s = |x: &Tf| part_series(x, len);
+    // the series of a zoh equivalent that is the loop's own part (a zoh loop) is that part's
+    let same_or = |x: &Tf, part: &Tf, series: &Laurent| {
+        if std::ptr::eq(x, part) {
+            Some(series.clone())
+        } else {
+            s(x)
+        }
+    };
     // T_yr = forward / (1 - sign L); disturbance numerator / (1 - sign L) (+ extra)
-    let (l, forward, dist) = match parts {
+    let (l, ci, forward, dist) = match parts {
         SeriesParts::Plain { c, p, h } => {
             let (c, p, h) = (s(c)?, s(p)?, s(h)?);
             let cp = c.mul(&p);
             let l = cp.mul(&h);
-            let char_ = one.add(&l.scale(-sign));
-            (l.clone(), cp, p.div(&char_)?)
+            // 1/(1 - sign L), once for every quotient
+            let ci = one.add(&l.scale(-sign)).inv()?;
+            let dist = p.mul(&ci);
+            (l, ci, cp, dist)
         }
         SeriesParts::Hybrid { d, hg, h, hg_zoh } => {
-            let (d, hg, h, z) = (s(d)?, s(hg)?, s(h)?, s(hg_zoh)?);
-            let dhg = d.mul(&hg);
-            let l = dhg.mul(&h);
-            let char_ = one.add(&l.scale(-sign));
-            (l.clone(), dhg, z.div(&char_)?)
+            let (ds, hgs, hs) = (s(d)?, s(hg)?, s(h)?);
+            let z = same_or(hg_zoh, hg, &hgs)?;
+            let dhg = ds.mul(&hgs);
+            let l = dhg.mul(&hs);
+            // 1/(1 - sign L), once for every quotient
+            let ci = one.add(&l.scale(-sign)).inv()?;
+            let dist = z.mul(&ci);
+            (l, ci, dhg, dist)
         }
         SeriesParts::HybridSensor {
             d,
@@ -348,16 +361,18 @@ fn limits_at(parts: &SeriesParts, sign: f64, len: usize) -> Option<Limits> {
             hg_zoh,
             hgh_zoh,
         } => {
-            let (d, hg, hgh, z1, z2) = (s(d)?, s(hg)?, s(hgh)?, s(hg_zoh)?, s(hgh_zoh)?);
-            let dhg = d.mul(&hg);
-            let l = d.mul(&hgh);
-            let char_ = one.add(&l.scale(-sign));
-            let dist = z1.add(&dhg.mul(&z2).scale(sign).div(&char_)?);
-            (l, dhg, dist)
+            let (ds, hgs, hghs) = (s(d)?, s(hg)?, s(hgh)?);
+            let z1 = same_or(hg_zoh, hg, &hgs)?;
+            let z2 = same_or(hgh_zoh, hgh, &hghs)?;
+            let dhg = ds.mul(&hgs);
+            let l = ds.mul(&hghs);
+            // 1/(1 - sign L), once for every quotient
+            let ci = one.add(&l.scale(-sign)).inv()?;
+            let dist = z1.add(&dhg.mul(&z2).scale(sign).mul(&ci));
+            (l, ci, dhg, dist)
         }
     };
-    let char_ = one.add(&l.scale(-sign));
-    let t_yr = forward.div(&char_)?;
+    let t_yr = forward.mul(&ci);
     let e = one.add(&t_yr.scale(-1.0));
     let q = (!l.c.is_empty()).then_some(-l.v);
     Some(Limits {
