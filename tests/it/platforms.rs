@@ -429,7 +429,10 @@ fn prairielearn_reads_strings_the_same_nested_or_flat() {
             json!({"q4.gain_margin_db": gm, "q4.phase_margin": "", "q4.stable": "true"}),
         ),
     ] {
-        let r = pl_job(name, &json!({"params": {"q4": {"K": 8}}, "submitted_answers": submitted}));
+        let r = pl_job(
+            name,
+            &json!({"params": {"q4": {"K": 8}}, "submitted_answers": submitted}),
+        );
         let (code, res) = run("prairielearn", &r, &["--problem", "q4"]);
         assert_eq!(code, 0, "{name}");
         let res = res.unwrap();
@@ -439,10 +442,16 @@ fn prairielearn_reads_strings_the_same_nested_or_flat() {
             .iter()
             .map(|t| (t["name"].as_str().unwrap().to_string(), t.clone()))
             .collect();
-        assert_eq!(by_name["q4 /gain_margin_db"]["points"], 1.0, "{name}: {res}");
+        assert_eq!(
+            by_name["q4 /gain_margin_db"]["points"], 1.0,
+            "{name}: {res}"
+        );
         assert_eq!(by_name["q4 /stable"]["points"], 1.0, "{name}: {res}");
         assert_eq!(by_name["q4 /phase_margin"]["points"], 0.0, "{name}");
-        assert_eq!(by_name["q4 /phase_margin"]["message"], "no answer", "{name}");
+        assert_eq!(
+            by_name["q4 /phase_margin"]["message"], "no answer",
+            "{name}"
+        );
         assert_eq!(res["message"], "2 of 3 points.", "{name}");
     }
 }
