@@ -8,11 +8,11 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use super::file::{self, FileError, Lines};
 use super::validate::nest;
+use crate::api::assignments::SubmissionFile;
 use crate::api::decode_value;
 use crate::error::{ApiError, ErrorKind, pointer_token};
 
@@ -25,14 +25,6 @@ pub struct Submission {
     pub answers: BTreeMap<String, Value>,
     /// Where it came from (a file, `class.csv:7`), for messages.
     pub source: Option<String>,
-}
-
-#[derive(Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-struct SubmissionFile {
-    student: String,
-    #[serde(default)]
-    answers: BTreeMap<String, Value>,
 }
 
 fn csv_error(file: Option<&str>, line: Option<usize>, message: String) -> FileError {
@@ -56,6 +48,16 @@ impl Submission {
             decode_value(v.clone()).map_err(super::validate::at_unknown_member)?;
         if f.student.trim().is_empty() {
             return Err(ApiError::invalid("/student", "the student id is non-empty"));
+        }
+        for (pid, a) in &f.answers {
+            if !a.is_object() {
+                return Err(ApiError::invalid(
+                    format!("/answers/{}", pointer_token(pid)),
+                    format!(
+                        "a problem's answer is an object with fields of its operation's response (e.g. {{\"system\": \"0.5/(z-0.5)\"}}), got {a}"
+                    ),
+                ));
+            }
         }
         Ok(Submission {
             student: f.student,
@@ -314,6 +316,39 @@ mod tests {
         assert_eq!(e.line, Some(2));
         let e = Submission::class_csv("student,q1.a\n,1\n", None).unwrap_err();
         assert_eq!(e.line, Some(2));
+        let e = Submission::class_csv("student,q1.a, q1.a\nana,1,2\n", None).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("columns 'q1.a' and 'q1.a' are the same field"),
+            "{e}"
+        );
+        let e = Submission::class_csv("student,q1.\nana,1\n", None).unwrap_err();
+        assert!(e.to_string().contains("column 'q1.' is neither"), "{e}");
+        // a quoted cell may hold commas, quotes and newlines; the row's line is its first
+        let subs = Submission::class_csv(
+            "student,q1.system\n\"ana\",\"{\"\"num\"\": [1], \"\"den\"\": [1, -0.5],\n \"\"ts\"\": 1}\"\nbo,2/z\n",
+            Some("c.csv"),
+        )
+        .unwrap();
+        assert_eq!(
+            subs[0].answers["q1"],
+            json!({"system": {"num": [1], "den": [1, -0.5], "ts": 1}})
+        );
+        assert_eq!(subs[1].source.as_deref(), Some("c.csv:4"));
+    }
+
+    #[test]
+    fn rosters_take_the_student_column_and_refuse_repeats() {
+        let r = Roster::from_csv("name,Student\nAna,ana\nBo,bo\n,\n", None).unwrap();
+        assert_eq!(r.students, vec!["ana".to_string(), "bo".to_string()]);
+        let e = Roster::from_csv("student\nana\nana\n", Some("r.csv")).unwrap_err();
+        assert_eq!(e.line, Some(3));
+        let e = Roster::from_csv("name\nana\n", Some("r.csv")).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("r.csv:1: the roster's header has no 'student' column"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -20,14 +20,19 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
+use rayon::prelude::*;
 use serde_json::{Map, Value};
 
 use super::file::{AssignmentFile, DefaultsFile, ProblemFile, VariableFile};
 use super::variant::{self, Variable};
 use super::{Ask, Assignment, Problem, substitute};
+use crate::api::compare::{Tolerance, ToleranceOut, tolerance_of};
 use crate::api::grade::{GradeTolerance, problem_op};
 use crate::api::{Limits, Op, Request, decode_value, execute};
 use crate::error::{ApiError, ErrorKind, pointer_token};
+
+/// The largest seed (a signed 64-bit integer's range, what JSON tools read exactly).
+pub const MAX_SEED: u64 = i64::MAX as u64;
 
 /// Problems with at most this many variants have every one of them computed by the check.
 pub const CHECK_ALL: u64 = 64;
@@ -116,6 +121,24 @@ fn merge_tolerance(
             })
         }
     }
+}
+
+/// grade's own check of a tolerance (`rel`, `abs` and every `fields` entry >= 0), at the
+/// pointer where it is written (defaults or problem).
+fn check_tolerance(t: Option<&GradeTolerance>, ptr: &str) -> Result<(), ApiError> {
+    let Some(t) = t else { return Ok(()) };
+    let base = tolerance_of(
+        Some(&Tolerance {
+            rel: t.rel,
+            abs: t.abs,
+        }),
+        ToleranceOut::default(),
+        ptr,
+    )?;
+    for (k, v) in t.fields.iter().flatten() {
+        tolerance_of(Some(v), base, &format!("{ptr}/fields/{}", pointer_token(k)))?;
+    }
+    Ok(())
 }
 
 fn variables(
@@ -310,6 +333,7 @@ fn problem(
         ));
     }
     let op = problem_op(&pf.op).map_err(|e| e.under(&base))?;
+    check_tolerance(pf.tolerance.as_ref(), &format!("{base}/tolerance"))?;
     let variables = variables(&pf.variables, &format!("{base}/variables"), limits)?;
     let names: BTreeSet<&str> = variables.iter().map(|v| v.name.as_str()).collect();
     let mut used = Vec::new();
@@ -434,10 +458,18 @@ fn problem(
         ));
     }
     // the other variants
-    for vars in sweep(&p.variables).into_iter().skip(1) {
-        let req = request(&p, &vars).map_err(|e| at_variant(e, &vars, "is not a valid request"))?;
-        compute(&req, limits).map_err(|e| at_variant(e, &vars, "does not compute"))?;
-    }
+    // the other variants, in parallel; the first failing one (in sweep order) is reported
+    let rest: Vec<Map<String, Value>> = sweep(&p.variables).into_iter().skip(1).collect();
+    let checked: Vec<Result<(), ApiError>> = rest
+        .par_iter()
+        .map(|vars| {
+            let req =
+                request(&p, vars).map_err(|e| at_variant(e, vars, "is not a valid request"))?;
+            compute(&req, limits).map_err(|e| at_variant(e, vars, "does not compute"))?;
+            Ok(())
+        })
+        .collect();
+    checked.into_iter().collect::<Result<(), ApiError>>()?;
     Ok(p)
 }
 
@@ -451,7 +483,7 @@ pub fn sweep(vars: &[Variable]) -> Vec<Map<String, Value>> {
     (0..longest)
         .map(|j| {
             vars.iter()
-                .map(|v| (v.name.clone(), v.values[j % v.values.len()].clone()))
+                .map(|v| (v.name.clone(), variant::pick(v, j % v.values.len().max(1))))
                 .collect()
         })
         .collect()
@@ -483,6 +515,15 @@ pub fn assignment(v: &Value, limits: &Limits) -> Result<Assignment, ApiError> {
         ));
     }
     let f: AssignmentFile = decode_value(v.clone()).map_err(at_unknown_member)?;
+    if f.seed > MAX_SEED {
+        return Err(ApiError::invalid(
+            "/seed",
+            format!(
+                "the seed is an integer from 0 to {MAX_SEED}, got {}",
+                f.seed
+            ),
+        ));
+    }
     if f.id.trim().is_empty() {
         return Err(ApiError::invalid("/id", "the assignment's id is non-empty"));
     }
@@ -502,6 +543,10 @@ pub fn assignment(v: &Value, limits: &Limits) -> Result<Assignment, ApiError> {
             ),
         ));
     }
+    check_tolerance(
+        f.defaults.as_ref().and_then(|d| d.tolerance.as_ref()),
+        "/defaults/tolerance",
+    )?;
     let mut seen: BTreeMap<&str, usize> = BTreeMap::new();
     for (i, p) in f.problem.iter().enumerate() {
         if let Some(j) = seen.insert(p.id.as_str(), i) {
@@ -514,12 +559,14 @@ pub fn assignment(v: &Value, limits: &Limits) -> Result<Assignment, ApiError> {
             ));
         }
     }
-    let problems = f
+    // problems in parallel; the first invalid one (in file order) is reported
+    let checked: Vec<Result<Problem, ApiError>> = f
         .problem
-        .iter()
+        .par_iter()
         .enumerate()
         .map(|(i, p)| problem(i, p, f.defaults.as_ref(), limits))
-        .collect::<Result<Vec<_>, _>>()?;
+        .collect();
+    let problems = checked.into_iter().collect::<Result<Vec<_>, _>>()?;
     Ok(Assignment {
         id: f.id,
         title: f.title,

@@ -434,6 +434,18 @@ pub const EXAMPLES: &[(&str, &str)] = &[
         "grade",
         r#"{"op": "c2d", "params": {"system": "1/(s+1)", "ts": 0.1}, "answer": {"system": {"num": [0.09516258196404048], "den": [1, -0.9048374180359595]}}}"#,
     ),
+    (
+        "assignments/grade",
+        r#"{"assignment": {"id": "hw1", "seed": 7, "problem": [{"id": "q1", "statement": "Discretise {K}/(s+1) with a ZOH, T = {T} s.", "op": "c2d", "params": {"system": "{K}/(s+1)", "ts": "{T}"}, "ask": {"system": 2}, "variables": {"K": [1, 2], "T": [0.1, 0.5]}}]}, "submissions": [{"student": "ana@uni.edu", "answers": {"q1": {"system": "0.1903/(z-0.9048)"}}}], "roster": ["ana@uni.edu", "bo@uni.edu"]}"#,
+    ),
+    (
+        "assignments/sheet",
+        r#"{"assignment": {"id": "hw1", "seed": 7, "problem": [{"id": "q1", "statement": "Discretise {K}/(s+1) with a ZOH, T = {T} s.", "op": "c2d", "params": {"system": "{K}/(s+1)", "ts": "{T}"}, "ask": {"system": 2}, "variables": {"K": [1, 2], "T": [0.1, 0.5]}}]}, "student": "ana@uni.edu"}"#,
+    ),
+    (
+        "assignments/key",
+        r#"{"assignment": {"id": "hw1", "seed": 7, "problem": [{"id": "q1", "statement": "Discretise {K}/(s+1) with a ZOH, T = {T} s.", "op": "c2d", "params": {"system": "{K}/(s+1)", "ts": "{T}"}, "ask": {"system": 2}, "variables": {"K": [1, 2], "T": [0.1, 0.5]}}]}, "student": "ana@uni.edu", "variables": {"q1": {"K": 2, "T": 0.1}}}"#,
+    ),
 ];
 
 /// The security scheme of the API keys (optional: a server runs with or without them).
@@ -447,6 +459,86 @@ fn security(doc: &mut Value) {
                 "description": "An API key (`pulso new-key LABEL`), required on /v1/ when the server runs with --api-keys-file"
             }}),
         );
+    }
+}
+
+/// The assignment file's bounds (the limits its validation checks) and the forms serde
+/// takes that the derived schemas do not state; a grade's `reference` is any JSON value.
+fn assignment_schemas(s: &mut Map<String, Value>, limits: &Limits) {
+    s.insert(
+        "VariableFile".into(),
+        json!({
+            "description": "A variable's values: a list of numbers or strings (one is picked), or a grid {min, max, step} (one of min, min + step, ..., max)",
+            "oneOf": [
+                {"type": "array", "minItems": 1, "maxItems": limits.max_variable_values,
+                 "items": {"type": ["number", "string"]}},
+                {"$ref": "#/components/schemas/GridFile"}
+            ]
+        }),
+    );
+    if let Some(p) = s
+        .get_mut("AssignmentFile")
+        .and_then(|a| a.pointer_mut("/properties/seed"))
+        .and_then(Value::as_object_mut)
+    {
+        p.insert(
+            "maximum".into(),
+            json!(crate::assignment::validate::MAX_SEED),
+        );
+    }
+    if let Some(p) = s
+        .get_mut("AssignmentFile")
+        .and_then(|a| a.pointer_mut("/properties/problem"))
+        .and_then(Value::as_object_mut)
+    {
+        p.insert("minItems".into(), json!(1));
+        p.insert("maxItems".into(), json!(limits.max_problems));
+    }
+    if let Some(pf) = s.get_mut("ProblemFile") {
+        let gradable: Vec<&str> = GRADABLE.iter().map(|op| op.name()).collect();
+        patch_property(pf, "op", &json!({"enum": gradable}));
+        if let Some(a) = pf
+            .pointer_mut("/properties/ask")
+            .and_then(Value::as_object_mut)
+        {
+            a.insert(
+                "additionalProperties".into(),
+                json!({"type": "number", "minimum": 0}),
+            );
+            a.insert("minProperties".into(), json!(1));
+        }
+        if let Some(v) = pf
+            .pointer_mut("/properties/variables")
+            .and_then(Value::as_object_mut)
+        {
+            v.insert("maxProperties".into(), json!(limits.max_variables));
+        }
+    }
+    if let Some(r) = s
+        .get_mut("FieldGrade")
+        .and_then(|f| f.pointer_mut("/properties/reference"))
+        .and_then(Value::as_object_mut)
+    {
+        r.remove("type");
+    }
+    for name in ["AssignmentGradeRequest", "AssignmentStudentRequest"] {
+        if let Some(v) = s
+            .get_mut(name)
+            .and_then(|g| g.pointer_mut("/properties/variables/additionalProperties"))
+            .and_then(Value::as_object_mut)
+        {
+            v.insert(
+                "additionalProperties".into(),
+                json!({"type": ["number", "string"]}),
+            );
+        }
+    }
+    if let Some(g) = s
+        .get_mut("AssignmentGradeRequest")
+        .and_then(|g| g.pointer_mut("/properties/submissions"))
+        .and_then(Value::as_object_mut)
+    {
+        g.insert("maxItems".into(), json!(limits.max_students));
     }
 }
 
@@ -499,6 +591,12 @@ pub fn refine(doc: &mut Value, limits: &Limits, max_job_items: usize) {
                         | "JobSubmission"
                         | "Tolerance"
                         | "GradeTolerance"
+                        | "AssignmentFile"
+                        | "ProblemFile"
+                        | "DefaultsFile"
+                        | "GridFile"
+                        | "VariableFile"
+                        | "SubmissionFile"
                 );
             if !input {
                 nullable_numbers(schema);
@@ -509,6 +607,7 @@ pub fn refine(doc: &mut Value, limits: &Limits, max_job_items: usize) {
                 );
             }
         }
+        assignment_schemas(s, limits);
         let rules = member_rules(limits);
         for (name, schema) in s.iter_mut() {
             let request = name.ends_with("Request")
@@ -609,6 +708,43 @@ pub fn refine(doc: &mut Value, limits: &Limits, max_job_items: usize) {
 mod tests {
     use super::*;
     use crate::api::{Op, Request, execute};
+
+    #[test]
+    fn the_assignment_examples_are_answered() {
+        use crate::api::assignments::{self, AssignmentGradeRequest, AssignmentStudentRequest};
+        use crate::api::decode_slice;
+        let body = |n: &str| {
+            EXAMPLES
+                .iter()
+                .find(|(k, _)| *k == n)
+                .map(|(_, b)| *b)
+                .unwrap()
+        };
+        let g: AssignmentGradeRequest = decode_slice(body("assignments/grade").as_bytes()).unwrap();
+        let r = assignments::grade(&g, &Limits::default()).unwrap();
+        assert_eq!(r.results.len(), 2);
+        assert!(!r.results[1].submitted);
+        let s: AssignmentStudentRequest =
+            decode_slice(body("assignments/sheet").as_bytes()).unwrap();
+        assert_eq!(
+            assignments::sheet(&s, &Limits::default())
+                .unwrap()
+                .problems
+                .len(),
+            1
+        );
+        let k: AssignmentStudentRequest = decode_slice(body("assignments/key").as_bytes()).unwrap();
+        let key = assignments::key(&k, &Limits::default()).unwrap();
+        // K = 2, T = 0.1: 2 (1 - e^-0.1) / (z - e^-0.1)
+        let den = key.answers["q1"]["system"]["den"]
+            .as_array()
+            .unwrap()
+            .clone();
+        assert!(
+            (den[1].as_f64().unwrap() + (-0.1f64).exp()).abs() < 1e-12,
+            "{den:?}"
+        );
+    }
 
     #[test]
     fn every_operation_has_an_example_that_the_service_answers() {
