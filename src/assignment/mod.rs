@@ -10,7 +10,8 @@
 //! * [`validate`]: everything checked before anything is graded;
 //! * [`submission`]: JSON/TOML submissions, a class CSV, a roster;
 //! * [`grade`]: a student's and a class's problems graded through `grade`;
-//! * [`render`]: sheets, keys, the CSV gradebook and the Markdown feedback.
+//! * [`render`]: sheets, keys, the CSV gradebook and the Markdown feedback;
+//! * [`platform`]: Gradescope and PrairieLearn (docs/PLATFORMS.md).
 //!
 //! ```no_run
 //! use pulso::api::Limits;
@@ -25,6 +26,7 @@
 pub mod cli;
 pub mod file;
 pub mod grade;
+pub mod platform;
 pub mod render;
 pub mod submission;
 pub mod substitute;
