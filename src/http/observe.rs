@@ -14,14 +14,6 @@ use tracing::Instrument;
 use super::problem::Outcome;
 use super::{AppState, REQUEST_ID};
 
-/// The label of a request's route: the template the router matched (`/v1/jobs/{id}`,
-/// never a raw path or an id, to keep label sets small), or `unmatched`.
-pub fn route_label(req: &Request) -> String {
-    req.extensions()
-        .get::<MatchedPath>()
-        .map_or_else(|| UNMATCHED.to_string(), |m| m.as_str().to_string())
-}
-
 /// The route label of a request no route matched.
 pub const UNMATCHED: &str = "unmatched";
 
