@@ -465,6 +465,26 @@ pub fn discrete_response(g: &Tf, u: &[f64]) -> Vec<f64> {
 /// `input_delay = N + n - m`, in the same double-double arithmetic. With no past outputs
 /// the operations are those of a start from rest, bit for bit.
 pub fn discrete_response_from(g: &Tf, u: &[f64], past: &[f64]) -> Vec<f64> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has the FMA instructions (detected just above).
+        return unsafe { recursion_with_fma(g, u, past) };
+    }
+    recursion(g, u, past)
+}
+
+/// [`recursion`] compiled with the FMA instructions: `f64::mul_add` is then one instruction
+/// instead of the software routine, with the same correctly rounded result (IEEE 754
+/// fusedMultiplyAdd), so the samples are bit for bit those of the portable build.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "fma")]
+unsafe fn recursion_with_fma(g: &Tf, u: &[f64], past: &[f64]) -> Vec<f64> {
+    recursion(g, u, past)
+}
+
+/// The double-double recursion of [`discrete_response_from`].
+#[inline(always)]
+fn recursion(g: &Tf, u: &[f64], past: &[f64]) -> Vec<f64> {
     let den = g.den().coeffs();
     let num = g.num().coeffs();
     let n = den.len() - 1;
@@ -505,7 +525,7 @@ impl Dd {
     const ZERO: Dd = Dd { s: 0.0, c: 0.0 };
 
     /// Adds `a (x + x_lo)`: `a x` exactly, `a x_lo` to first order.
-    #[inline]
+    #[inline(always)]
     fn add_product(&mut self, a: f64, x: f64, x_lo: f64) {
         let p = a * x;
         let e = a.mul_add(x, -p);
@@ -522,7 +542,7 @@ impl Dd {
     }
 
     /// `(hi, lo)` with `hi = fl(s + c)` and `lo` the rest (FastTwoSum).
-    #[inline]
+    #[inline(always)]
     fn normalized(self) -> (f64, f64) {
         let hi = self.s + self.c;
         if !hi.is_finite() {
@@ -1207,6 +1227,42 @@ mod tests {
             dt: Some(dt),
             ..StepOptions::default()
         }
+    }
+
+    /// The FMA build of the recursion gives the portable build's samples bit for bit (both
+    /// round `a x - p` once, IEEE fusedMultiplyAdd), on a clustered-pole servo near z = 1
+    /// with past outputs, where the compensated terms matter.
+    #[test]
+    fn fma_recursion_is_bit_identical_to_the_portable_one() {
+        let g = Tf::new(
+            Poly::new(vec![1e-7, 3.1e-7, -2.2e-7]),
+            Poly::new(vec![1.0, -3.9996, 5.9988, -3.9988, 0.9996]),
+            Timebase::Discrete(SampleTime::new(0.001).unwrap()),
+            2.0,
+        )
+        .unwrap();
+        let u: Vec<f64> = (0..5000).map(|k| ((k * 7919) % 13) as f64 - 6.0).collect();
+        let past = [0.3, -0.2, 0.1];
+        let portable = recursion(&g, &u, &past);
+        assert!(portable.iter().all(|y| y.is_finite()));
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has the FMA instructions (detected just above).
+            let fused = unsafe { recursion_with_fma(&g, &u, &past) };
+            assert!(
+                portable
+                    .iter()
+                    .zip(&fused)
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+            );
+        }
+        assert_eq!(
+            discrete_response_from(&g, &u, &past)
+                .iter()
+                .map(|y| y.to_bits())
+                .collect::<Vec<_>>(),
+            portable.iter().map(|y| y.to_bits()).collect::<Vec<_>>()
+        );
     }
 
     #[test]
