@@ -49,10 +49,13 @@ OPS = {
     "step": ("Step", "StepRequest"),
     "analyze": ("Analyze", "AnalyzeRequest"),
     "frequency": ("Frequency", "FrequencyRequest"),
+    "simulate": ("Simulate", "SimulateRequest"),
+    "steady_state": ("SteadyState", "SteadyStateRequest"),
 }
 
 # plot kind -> the PlotRequest oneof member holding its analysis request
-PLOT_FIELDS = {"step": "step", "bode": "frequency", "nyquist": "frequency", "pzmap": "analyze"}
+PLOT_FIELDS = {"step": "step", "response": "simulate", "bode": "frequency",
+               "nyquist": "frequency", "pzmap": "analyze"}
 
 # Plot vs POST /v1/plot/{kind}: (kind, HTTP body); the last one is an error (its pointer)
 PLOT_CASES = [
@@ -62,6 +65,11 @@ PLOT_CASES = [
     ("nyquist", {"system": {"expr": "2/(s*(s+1))"}, "n_points": 300}),
     ("pzmap", {"system": {"expr": "(z-0.5)/((z-0.2)*(z^2-z+0.5))", "ts": 0.1},
                "plot": {"title": "G(z)"}}),
+    ("response", {"system": {"expr": "0.5/(z-0.5)", "ts": 0.5},
+                  "input": {"kind": "ramp", "amplitude": 2}, "n_points": 20,
+                  "initial": {"output": [1]}}),
+    ("response", {"system": {"expr": "1/(s^2+s+1)"}, "input": {"kind": "sine", "frequency": 2},
+                  "t_final": 10}),
     ("step", {"system": {"expr": "1/(s+"}, "plot": {"width": 640}}),
 ]
 

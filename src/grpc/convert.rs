@@ -523,6 +523,7 @@ impl TryFrom<pb::PlotRequest> for PlotRequest {
             Some(R::Step(s)) => Request::Step(s.try_into()?),
             Some(R::Frequency(f)) => Request::Frequency(f.try_into()?),
             Some(R::Analyze(a)) => Request::Analyze(a.try_into()?),
+            Some(R::Simulate(m)) => Request::Simulate(m.try_into()?),
             None => {
                 let name = kind.op().name();
                 return Err(missing(&format!("/{name}"), name));

@@ -975,3 +975,64 @@ async fn response_plot_over_http_and_its_problems() {
     }
     srv.shutdown().await;
 }
+
+/// The response plot over gRPC (`Plot` with kind "response" and a `SimulateRequest`) is the
+/// SVG of `POST /v1/plot/response` byte for byte; a step request under kind "response" is
+/// refused at `/simulate`.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn grpc_response_plot_answers_the_http_bytes() {
+    let srv = spawn(ServeArgs::ephemeral()).await;
+    let base = format!("http://{}", srv.http_addr);
+    let c = client();
+    let body = json!({"system": {"expr": "0.5/(z-0.5)", "ts": 0.5},
+                      "input": {"kind": "ramp", "amplitude": 2}, "n_points": 20,
+                      "initial": {"output": [1]}, "plot": {"width": 640, "height": 400}});
+    let http = post_raw(&c, &base, "/v1/plot/response", &body).await;
+    assert_eq!(http.status, 200);
+    let mut g = AnalysisServiceClient::connect(format!("http://{}", srv.grpc_addr))
+        .await
+        .unwrap();
+    let system = pb::System {
+        expr: Some("0.5/(z-0.5)".into()),
+        ts: Some(0.5),
+        ..Default::default()
+    };
+    let req = pb::PlotRequest {
+        kind: "response".into(),
+        request: Some(pb::plot_request::Request::Simulate(pb::SimulateRequest {
+            system: Some(system.clone()),
+            input: Some(pb::SimulateInput {
+                kind: "ramp".into(),
+                amplitude: Some(2.0),
+                ..Default::default()
+            }),
+            initial: Some(pb::SimulateInitial {
+                output: vec![1.0],
+                state: vec![],
+            }),
+            n_points: Some(20),
+            ..Default::default()
+        })),
+        plot: Some(pb::PlotOptions {
+            width: Some(640),
+            height: Some(400),
+            ..Default::default()
+        }),
+    };
+    let r = g.plot(req).await.unwrap().into_inner();
+    assert_eq!(r.content_type, "image/svg+xml");
+    assert_eq!(String::from_utf8(r.svg).unwrap(), http.body);
+
+    let wrong = pb::PlotRequest {
+        kind: "response".into(),
+        request: Some(pb::plot_request::Request::Step(pb::StepRequest {
+            system: Some(system),
+            ..Default::default()
+        })),
+        plot: None,
+    };
+    let e = g.plot(wrong).await.unwrap_err();
+    assert_eq!(e.code(), tonic::Code::InvalidArgument);
+    assert!(e.message().starts_with("/simulate"), "{}", e.message());
+    srv.shutdown().await;
+}
