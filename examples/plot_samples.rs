@@ -33,6 +33,22 @@ fn cases() -> Vec<(&'static str, PlotKind, Value)> {
             json!({"system": g, "plot": {"c2d": {"ts": 1, "method": "pulse"}, "width": 300, "height": 200}}),
         ),
         (
+            "response-discrete-ramp",
+            PlotKind::Response,
+            json!({"system": {"expr": "0.5/(z-0.5)", "ts": 0.5}, "input": {"kind": "ramp", "amplitude": 2},
+                   "n_points": 20, "initial": {"output": [1]}}),
+        ),
+        (
+            "response-continuous-sine",
+            PlotKind::Response,
+            json!({"system": {"expr": "1/(s^2+s+1)"}, "input": {"kind": "sine", "frequency": 2}, "t_final": 10}),
+        ),
+        (
+            "response-impulse-biproper",
+            PlotKind::Response,
+            json!({"system": {"expr": "(s+2)/(s+1)"}, "input": {"kind": "impulse"}}),
+        ),
+        (
             "step-discrete",
             PlotKind::Step,
             json!({"system": {"expr": "0.3/(z-0.7)", "ts": 0.5}}),

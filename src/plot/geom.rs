@@ -572,6 +572,54 @@ pub(crate) fn trace_shape(i: usize) -> Shape {
     ][i % 7]
 }
 
+/// The stairs of a discrete signal `v` over the instants `t`: each sample held to the next
+/// instant (a zero-order hold's picture).
+pub(crate) fn stairs(t: &[f64], v: &[f64]) -> Vec<(f64, f64)> {
+    let mut out = Vec::with_capacity(2 * t.len());
+    for k in 0..t.len().min(v.len()) {
+        out.push((t[k], v[k]));
+        if let Some(&tn) = t.get(k + 1) {
+            out.push((tn, v[k]));
+        }
+    }
+    out
+}
+
+/// A discrete trace's samples drawn with more markers than this would be a smear: none
+/// are drawn then (the stairs show the samples).
+pub(crate) const MAX_SAMPLE_MARKERS: usize = 150;
+
+/// The markers of trace `i`'s samples `(t, v)` that lie inside the frame, each in the
+/// trace's shape and colour with the CSS `classes`, when at most [`MAX_SAMPLE_MARKERS`]
+/// are visible.
+pub(crate) fn sample_markers(
+    area: &Area,
+    f: &Frame,
+    t: &[f64],
+    v: &[f64],
+    i: usize,
+    classes: String,
+    styles: &mut Styles,
+) -> Result<(), ApiError> {
+    let visible: Vec<(f64, f64)> = t
+        .iter()
+        .copied()
+        .zip(v.iter().copied())
+        .filter(|(t, y)| f.contains(*t, *y))
+        .collect();
+    if visible.len() <= MAX_SAMPLE_MARKERS {
+        let c = styles.role(
+            classes,
+            style::TRACE_COLORS[i % style::TRACE_COLORS.len()],
+            None,
+        );
+        for (t, y) in visible {
+            marker(area, f, f.px(t, y), trace_shape(i), 3, c, 2)?;
+        }
+    }
+    Ok(())
+}
+
 /// Draws a marker centred at pixel `p` (skipped outside the frame).
 pub(crate) fn marker(
     area: &Area,

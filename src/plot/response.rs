@@ -10,7 +10,7 @@ use plotters::style::text_anchor::{HPos, VPos};
 
 use super::geom::{
     self, Area, Frame, LegendEntry, Shape, extent, footer, footer_height, legend, legend_height,
-    marker, padded, polyline, text, title, user_or,
+    marker, padded, polyline, sample_markers, text, title, user_or,
 };
 use super::style::{self, Meta, Styles, TRACE_COLORS, TRACE_DASHES, num};
 use super::{PlotOptions, Source, mismatch, relocate, sources};
@@ -19,20 +19,6 @@ use crate::api::{Limits, Op, Request, Response, execute};
 use crate::error::ApiError;
 
 /// Most samples drawn with a marker each (beyond, the stairs alone).
-const MAX_SAMPLE_MARKERS: usize = 150;
-
-/// The stairs of a discrete signal: each sample held to the next instant.
-fn stairs(t: &[f64], v: &[f64]) -> Vec<(f64, f64)> {
-    let mut out = Vec::with_capacity(2 * t.len());
-    for k in 0..t.len().min(v.len()) {
-        out.push((t[k], v[k]));
-        if let Some(&tn) = t.get(k + 1) {
-            out.push((tn, v[k]));
-        }
-    }
-    out
-}
-
 /// `A·` in front of a signal (nothing for A = 1, `−` for A = −1).
 fn amp(a: f64) -> String {
     if a == 1.0 {
@@ -349,28 +335,21 @@ fn draw_signal(
     styles: &mut Styles,
 ) -> Result<(), ApiError> {
     let pts: Vec<(f64, f64)> = if discrete {
-        stairs(t, v)
+        geom::stairs(t, v)
     } else {
         t.iter().copied().zip(v.iter().copied()).collect()
     };
     polyline(root, f, pts, c, style::trace_width(i))?;
     if discrete {
-        let visible: Vec<(f64, f64)> = t
-            .iter()
-            .copied()
-            .zip(v.iter().copied())
-            .filter(|(t, y)| f.contains(*t, *y))
-            .collect();
-        if visible.len() <= MAX_SAMPLE_MARKERS {
-            let mc = styles.role(
-                format!("samples samples-{i} {class}"),
-                TRACE_COLORS[i % TRACE_COLORS.len()],
-                None,
-            );
-            for (t, y) in visible {
-                marker(root, f, f.px(t, y), geom::trace_shape(i), 3, mc, 2)?;
-            }
-        }
+        sample_markers(
+            root,
+            f,
+            t,
+            v,
+            i,
+            format!("samples samples-{i} {class}"),
+            styles,
+        )?;
     }
     Ok(())
 }
@@ -472,7 +451,7 @@ mod tests {
 
     #[test]
     fn stairs_hold_each_sample() {
-        let s = stairs(&[0.0, 1.0, 2.0], &[0.0, 1.0, 3.0]);
+        let s = geom::stairs(&[0.0, 1.0, 2.0], &[0.0, 1.0, 3.0]);
         assert_eq!(
             s,
             vec![(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (2.0, 1.0), (2.0, 3.0)]

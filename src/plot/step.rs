@@ -7,7 +7,7 @@ use plotters::style::text_anchor::{HPos, VPos};
 
 use super::geom::{
     self, Area, Frame, LegendEntry, Shape, band, extent, footer, footer_height, legend,
-    legend_height, marker, padded, polyline, text, title, user_or,
+    legend_height, marker, padded, polyline, sample_markers, text, title, user_or,
 };
 use super::style::{self, Meta, Styles, TRACE_COLORS, num};
 use super::{PlotOptions, Source, run_step, sources};
@@ -16,8 +16,6 @@ use crate::api::step::{StepRequest, StepResponse};
 use crate::error::ApiError;
 
 /// Most samples drawn with a marker each (beyond, the stairs alone).
-const MAX_SAMPLE_MARKERS: usize = 150;
-
 /// The response's value at time `t` (linear between samples; a discrete response holds
 /// its sample).
 fn value_at(r: &StepResponse, t: f64, discrete: bool) -> Option<f64> {
@@ -50,18 +48,6 @@ fn first_reach(r: &StepResponse, level: f64, sgn: f64, discrete: bool) -> Option
     } else {
         Some(t1)
     }
-}
-
-/// The stairs of a discrete response: each sample held to the next instant.
-fn stairs(r: &StepResponse) -> Vec<(f64, f64)> {
-    let mut out = Vec::with_capacity(2 * r.t.len());
-    for k in 0..r.t.len() {
-        out.push((r.t[k], r.y[k]));
-        if let Some(&tn) = r.t.get(k + 1) {
-            out.push((tn, r.y[k]));
-        }
-    }
-    out
 }
 
 /// How far below the peak the response must end for the peak to count as an extremum
@@ -353,29 +339,14 @@ fn draw_traces(
 ) -> Result<(), ApiError> {
     for (i, (run, s)) in d.runs.iter().zip(&d.srcs).enumerate() {
         let pts: Vec<(f64, f64)> = if s.discrete() {
-            stairs(run)
+            geom::stairs(&run.t, &run.y)
         } else {
             run.t.iter().copied().zip(run.y.iter().copied()).collect()
         };
         polyline(root, f, pts, colors[i], style::trace_width(i))?;
         if s.discrete() {
-            let visible: Vec<(f64, f64)> = run
-                .t
-                .iter()
-                .copied()
-                .zip(run.y.iter().copied())
-                .filter(|(t, y)| f.contains(*t, *y))
-                .collect();
-            if visible.len() <= MAX_SAMPLE_MARKERS {
-                let mc = styles.role(
-                    format!("samples samples-{i}"),
-                    TRACE_COLORS[i % TRACE_COLORS.len()],
-                    None,
-                );
-                for (t, y) in visible {
-                    marker(root, f, f.px(t, y), geom::trace_shape(i), 3, mc, 2)?;
-                }
-            }
+            let classes = format!("samples samples-{i}");
+            sample_markers(root, f, &run.t, &run.y, i, classes, styles)?;
         }
     }
     Ok(())
@@ -515,6 +486,6 @@ mod tests {
         assert_eq!(value_at(&r, 1.5, true), Some(1.0));
         assert_eq!(first_reach(&r, 2.0, 1.0, false), Some(1.5));
         assert_eq!(first_reach(&r, 2.0, 1.0, true), Some(2.0));
-        assert_eq!(stairs(&r).len(), 5);
+        assert_eq!(geom::stairs(&r.t, &r.y).len(), 5);
     }
 }
