@@ -84,17 +84,9 @@ if [ ${#missing[@]} -gt 0 ]; then
     || { tail -n 20 "$WORK/apt.log" >&2; die "apt-get install ${missing[*]} failed"; }
 fi
 export PATH=$PATH:/usr/sbin:/sbin
-hard_nofile=$(ulimit -Hn)
-nofile=16384
-if [ "$hard_nofile" != unlimited ] && [ "$hard_nofile" -lt "$nofile" ]; then nofile=$hard_nofile; fi
-cat >"$WORK/containers.conf" <<EOF
-[containers]
-default_ulimits = ["nofile=$nofile:$nofile", "nproc=4096:4096"]
-[engine]
-runtime = "runc"
-events_logger = "file"
-EOF
-export CONTAINERS_CONF=$WORK/containers.conf
+# shellcheck source=scripts/lib/podman-conf.sh
+. "$ROOT/scripts/lib/podman-conf.sh"
+podman_runc_conf "$WORK"
 say "$(podman --version); $(podman-compose version 2>/dev/null | grep -i 'podman-compose' | head -n 1)"
 PY=python3
 [ -x "$VENV/bin/python" ] && PY=$VENV/bin/python

@@ -110,19 +110,10 @@ if [ ${#missing[@]} -gt 0 ]; then
 fi
 export PATH=$PATH:/usr/sbin:/sbin
 
-# crun (Debian's default) fails here on rlimits and hybrid cgroups; runc with explicit
-# ulimits works. The file replaces the system's containers.conf for this script only.
-hard_nofile=$(ulimit -Hn)
-nofile=16384
-if [ "$hard_nofile" != unlimited ] && [ "$hard_nofile" -lt "$nofile" ]; then nofile=$hard_nofile; fi
-cat >"$WORK/containers.conf" <<EOF
-[containers]
-default_ulimits = ["nofile=$nofile:$nofile", "nproc=4096:4096"]
-[engine]
-runtime = "runc"
-events_logger = "file"
-EOF
-export CONTAINERS_CONF=$WORK/containers.conf
+# runc with explicit ulimits (crun fails on these machines): scripts/lib/podman-conf.sh
+# shellcheck source=scripts/lib/podman-conf.sh
+. "$ROOT/scripts/lib/podman-conf.sh"
+podman_runc_conf "$WORK"
 CLEAN_PODMAN=1
 podman --version
 

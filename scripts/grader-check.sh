@@ -85,19 +85,10 @@ fi
 export PATH=$PATH:/usr/sbin:/sbin
 python3 -c 'import tomllib' 2>/dev/null || die "python3 >= 3.11 is needed (tomllib)"
 
-# crun fails here on rlimits and hybrid cgroups; runc with explicit ulimits works (as in
-# container-smoke.sh).
-hard_nofile=$(ulimit -Hn)
-nofile=16384
-if [ "$hard_nofile" != unlimited ] && [ "$hard_nofile" -lt "$nofile" ]; then nofile=$hard_nofile; fi
-cat >"$WORK/containers.conf" <<EOF
-[containers]
-default_ulimits = ["nofile=$nofile:$nofile", "nproc=4096:4096"]
-[engine]
-runtime = "runc"
-events_logger = "file"
-EOF
-export CONTAINERS_CONF=$WORK/containers.conf
+# runc with explicit ulimits (crun fails on these machines): scripts/lib/podman-conf.sh
+# shellcheck source=scripts/lib/podman-conf.sh
+. "$ROOT/scripts/lib/podman-conf.sh"
+podman_runc_conf "$WORK"
 CLEAN_PODMAN=1
 podman --version
 

@@ -125,17 +125,9 @@ kubectl kustomize "$KUBE/overlays/postgres-in-cluster" >"$WORK/postgres-in-clust
 "$PY" scripts/kube_check.py validate "$WORK/base.yaml" "$WORK/postgres-in-cluster.yaml"
 
 # ---------------------------------------------------------------------------------------
-hard_nofile=$(ulimit -Hn)
-nofile=16384
-if [ "$hard_nofile" != unlimited ] && [ "$hard_nofile" -lt "$nofile" ]; then nofile=$hard_nofile; fi
-cat >"$WORK/containers.conf" <<EOF
-[containers]
-default_ulimits = ["nofile=$nofile:$nofile", "nproc=4096:4096"]
-[engine]
-runtime = "runc"
-events_logger = "file"
-EOF
-export CONTAINERS_CONF=$WORK/containers.conf
+# shellcheck source=scripts/lib/podman-conf.sh
+. "$ROOT/scripts/lib/podman-conf.sh"
+podman_runc_conf "$WORK"
 for p in "${PODS[@]}"; do
   podman pod exists "$p" && die "a pod named $p exists already (not made by this run); remove it first"
 done
