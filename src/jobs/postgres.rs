@@ -402,6 +402,25 @@ impl JobStore for PgStore {
                 // the job was deleted while this chunk computed
                 return Ok(());
             }
+            // the job row, locked so that a cancel commits wholly before or after this chunk
+            let status: String = tx
+                .query_one(
+                    "SELECT status FROM jobs WHERE id = $1 FOR UPDATE",
+                    &[&chunk.job_id],
+                )
+                .await?
+                .try_get(0)?;
+            if status == "cancelled" {
+                // cancelled while this chunk computed: the job's record is final
+                tx.execute(
+                    "UPDATE chunks SET state = 'cancelled', lease_owner = NULL, lease_until = NULL \
+                     WHERE job_id = $1 AND chunk = $2",
+                    &[&chunk.job_id, &(chunk.chunk as i32)],
+                )
+                .await?;
+                tx.commit().await?;
+                return Ok(());
+            }
             let idx: Vec<i64> = results.iter().map(|r| r.idx as i64).collect();
             let ok: Vec<bool> = results.iter().map(|r| r.ok).collect();
             let body: Vec<&str> = results.iter().map(|r| r.body.as_str()).collect();

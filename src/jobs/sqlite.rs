@@ -378,6 +378,20 @@ impl JobStore for SqliteStore {
                 // the job was deleted while this chunk computed
                 return Ok(());
             }
+            let status: String =
+                tx.query_row("SELECT status FROM jobs WHERE id = ?1", params![job], |r| {
+                    r.get(0)
+                })?;
+            if status == "cancelled" {
+                // cancelled while this chunk computed: the job's record is final
+                tx.execute(
+                    "UPDATE chunks SET state = 'cancelled', lease_owner = NULL, lease_until = NULL \
+                     WHERE job_id = ?1 AND chunk = ?2",
+                    params![job, n],
+                )?;
+                tx.commit()?;
+                return Ok(());
+            }
             let (mut inserted, mut failed) = (0i64, 0i64);
             {
                 let mut ins = tx.prepare_cached(

@@ -240,7 +240,8 @@ pub trait JobStore: Send + Sync {
 
     /// Stores a chunk's results (each index at most once), marks the chunk done, updates
     /// the counters by the rows really inserted, and finishes the job when no chunk is
-    /// left. A chunk whose job was deleted meanwhile stores nothing (and is no error).
+    /// left. A chunk whose job was deleted or cancelled meanwhile stores nothing (and is no
+    /// error): a cancelled job's counters and results never change afterwards.
     fn complete<'a>(
         &'a self,
         chunk: &'a ClaimedChunk,

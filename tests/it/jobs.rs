@@ -222,15 +222,18 @@ async fn store_contract(store: &dyn JobStore) {
             None => break,
         }
     }
-    // the chunk that was running still stores its results; the job stays cancelled
+    // the chunk that was running stores nothing: a cancelled job's record is final (what a
+    // client reads once it sees the terminal status is all there will ever be)
     store
         .complete(&again, results_of(&again, true), now, 5)
         .await
         .unwrap();
+    let j = store.get(&id2).await.unwrap().unwrap();
     assert_eq!(
-        store.get(&id2).await.unwrap().unwrap().status,
-        JobStatus::Cancelled
+        (j.status, j.completed, j.failed_items),
+        (JobStatus::Cancelled, 0, 0)
     );
+    assert!(store.results(&id2, 0, 10).await.unwrap().is_empty());
 
     // deletion of a running job: the row, its chunks and results go; a chunk that was
     // computing stores nothing afterwards, and nothing of the job comes back
