@@ -46,6 +46,9 @@ pub struct LimitArgs {
     /// Maximum students of one graded class (assignments).
     #[arg(long, env = "PULSO_MAX_STUDENTS", default_value_t = Limits::DEFAULT.max_students)]
     pub max_students: usize,
+    /// Classes with more students than this are graded as a job (HTTP 202 + Location) when the server runs jobs.
+    #[arg(long, env = "PULSO_MAX_SYNC_STUDENTS", default_value_t = Limits::DEFAULT.max_sync_students)]
+    pub max_sync_students: usize,
     /// Maximum problems of an assignment.
     #[arg(long, env = "PULSO_MAX_PROBLEMS", default_value_t = Limits::DEFAULT.max_problems)]
     pub max_problems: usize,
@@ -75,6 +78,7 @@ impl LimitArgs {
             max_frequencies: self.max_frequencies,
             max_monomial_order: self.max_monomial_order,
             max_students: self.max_students,
+            max_sync_students: self.max_sync_students,
             max_problems: self.max_problems,
             max_variables: self.max_variables,
             max_variable_values: self.max_variable_values,

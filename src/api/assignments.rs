@@ -11,7 +11,7 @@ use serde_json::{Map, Value};
 
 use super::Limits;
 use crate::assignment::render::{self, Sheet};
-use crate::assignment::{Assignment, Roster, StudentResult, Submission, grade_class};
+use crate::assignment::{Assignment, Roster, StudentResult, Submission, class_order, grade_class};
 use crate::error::{ApiError, ErrorKind, pointer_token};
 
 /// A submission in its JSON form.
@@ -82,12 +82,15 @@ pub struct AssignmentKeyResponse {
     pub answers: Map<String, Value>,
 }
 
-fn assignment(v: &Value, limits: &Limits) -> Result<Assignment, ApiError> {
+pub(crate) fn assignment(v: &Value, limits: &Limits) -> Result<Assignment, ApiError> {
     Assignment::from_json(v, limits).map_err(|e| e.under("/assignment"))
 }
 
 /// Every override names a problem and its variables, with a number or a string.
-fn check_variables(a: &Assignment, vars: Option<&Map<String, Value>>) -> Result<(), ApiError> {
+pub(crate) fn check_variables(
+    a: &Assignment,
+    vars: Option<&Map<String, Value>>,
+) -> Result<(), ApiError> {
     let Some(vars) = vars else { return Ok(()) };
     for (pid, v) in vars {
         let at = format!("/variables/{}", pointer_token(pid));
@@ -109,24 +112,27 @@ fn check_variables(a: &Assignment, vars: Option<&Map<String, Value>>) -> Result<
     Ok(())
 }
 
-fn student_id(s: &str, ptr: &str) -> Result<(), ApiError> {
+pub(crate) fn student_id(s: &str, ptr: &str) -> Result<(), ApiError> {
     if s.trim().is_empty() {
         return Err(ApiError::invalid(ptr, "the student id is non-empty"));
     }
     Ok(())
 }
 
-/// Grades a class.
-pub fn grade(
-    req: &AssignmentGradeRequest,
-    limits: &Limits,
-) -> Result<AssignmentGradeResponse, ApiError> {
+/// A class's request, validated: the assignment, the submissions, the roster.
+struct Class {
+    assignment: Assignment,
+    submissions: Vec<Submission>,
+    roster: Option<Roster>,
+}
+
+fn class(req: &AssignmentGradeRequest, limits: &Limits) -> Result<Class, ApiError> {
     if req.submissions.len() > limits.max_students {
         return Err(too_many(req.submissions.len(), limits));
     }
     let a = assignment(&req.assignment, limits)?;
     check_variables(&a, req.variables.as_ref())?;
-    let subs = req
+    let submissions = req
         .submissions
         .iter()
         .enumerate()
@@ -150,10 +156,101 @@ pub fn grade(
             })
         }
     };
-    let class = grade_class(&a, &subs, roster.as_ref(), req.variables.as_ref(), limits)?;
+    Ok(Class {
+        assignment: a,
+        submissions,
+        roster,
+    })
+}
+
+/// Grades a class.
+pub fn grade(
+    req: &AssignmentGradeRequest,
+    limits: &Limits,
+) -> Result<AssignmentGradeResponse, ApiError> {
+    let c = class(req, limits)?;
+    let graded = grade_class(
+        &c.assignment,
+        &c.submissions,
+        c.roster.as_ref(),
+        req.variables.as_ref(),
+        limits,
+    )?;
     Ok(AssignmentGradeResponse {
-        results: class.results,
-        warnings: class.warnings,
+        results: graded.results,
+        warnings: graded.warnings,
+    })
+}
+
+/// How many students a class request names (submissions plus roster students), before it
+/// is validated: the size that decides between grading it at once and as a job.
+pub fn class_size(req: &AssignmentGradeRequest) -> usize {
+    match &req.roster {
+        None => req.submissions.len(),
+        Some(roster) => {
+            let listed: std::collections::HashSet<&str> =
+                roster.iter().map(String::as_str).collect();
+            let extra = req
+                .submissions
+                .iter()
+                .filter(|s| {
+                    s.get("student")
+                        .and_then(Value::as_str)
+                        .is_none_or(|st| !listed.contains(st))
+                })
+                .count();
+            roster.len() + extra
+        }
+    }
+}
+
+/// A class as the items of a job: one `grade_student` batch item per student, in the
+/// order of [`grade`]'s `results` (id: the student id), and the warnings [`grade`] would
+/// give. Validated as [`grade`] validates, so a class that is refused at once is refused
+/// here with the same error, and every item's result is the object [`grade`] returns for
+/// that student.
+pub struct ClassJob {
+    /// The NDJSON item lines.
+    pub items: Vec<Vec<u8>>,
+    /// What the teacher should know (a submission of a student not in the roster).
+    pub warnings: Vec<String>,
+}
+
+/// See [`ClassJob`].
+pub fn class_job(req: &AssignmentGradeRequest, limits: &Limits) -> Result<ClassJob, ApiError> {
+    let c = class(req, limits)?;
+    let order = class_order(&c.submissions, c.roster.as_ref(), limits)?;
+    let op = <super::grade_student::GradeStudent as super::Operation>::NAME;
+    let items = order
+        .students
+        .iter()
+        .map(|(student, sub)| {
+            let mut params = Map::new();
+            params.insert("assignment".into(), req.assignment.clone());
+            params.insert("student".into(), Value::String(student.clone()));
+            match sub {
+                Some(s) => {
+                    let answers: Map<String, Value> = s
+                        .answers
+                        .iter()
+                        .map(|(k, v)| (k.clone(), v.clone()))
+                        .collect();
+                    params.insert("answers".into(), Value::Object(answers));
+                }
+                None => {
+                    params.insert("submitted".into(), Value::Bool(false));
+                }
+            }
+            if let Some(v) = &req.variables {
+                params.insert("variables".into(), Value::Object(v.clone()));
+            }
+            let item = serde_json::json!({"id": student, "op": op, "params": params});
+            serde_json::to_vec(&item).unwrap_or_default()
+        })
+        .collect();
+    Ok(ClassJob {
+        items,
+        warnings: order.warnings,
     })
 }
 

@@ -28,6 +28,11 @@ pub struct Limits {
     /// Maximum number of students of one graded class (submissions plus roster-only
     /// students); larger classes are a 413.
     pub max_students: usize,
+    /// `POST /v1/assignments/grade` grades a class of more students than this as a job of
+    /// the server's job engine (202 + Location, one `grade_student` item per student), so
+    /// no request holds a connection for the whole class; a server without jobs grades it
+    /// at once (up to `max_students`).
+    pub max_sync_students: usize,
     /// Maximum number of problems of an assignment.
     pub max_problems: usize,
     /// Maximum number of variables of one assignment problem.
@@ -55,6 +60,7 @@ impl Limits {
         max_frequencies: 100_000,
         max_monomial_order: 20,
         max_students: 5_000,
+        max_sync_students: 200,
         max_problems: 100,
         max_variables: 20,
         max_variable_values: 1_000,

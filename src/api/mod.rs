@@ -12,6 +12,7 @@ pub mod conventions;
 pub mod feedback;
 pub mod frequency;
 pub mod grade;
+pub mod grade_student;
 pub mod grid_json_cache;
 pub mod jobs;
 pub mod json_out;

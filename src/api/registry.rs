@@ -26,6 +26,7 @@ macro_rules! for_each_operation {
             SteadyState steady_state SteadyStateRequest SteadyStateResponse,
             Compare compare CompareRequest CompareResponse,
             Grade grade GradeRequest GradeResponse,
+            GradeStudent grade_student GradeStudentRequest GradeStudentResponse,
         }
     };
 }

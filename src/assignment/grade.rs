@@ -390,31 +390,60 @@ pub fn grade_student(
     overrides: Option<&Map<String, Value>>,
     limits: &Limits,
 ) -> StudentResult {
+    grade_one(a, &s.student, Some(s), overrides, limits)
+}
+
+/// Grades a roster's student who submitted nothing: every field 0, "no submission"
+/// (`submitted` false), as [`grade_class`] does for them.
+pub fn grade_missing(
+    a: &Assignment,
+    student: &str,
+    overrides: Option<&Map<String, Value>>,
+    limits: &Limits,
+) -> StudentResult {
+    grade_one(a, student, None, overrides, limits)
+}
+
+fn grade_one(
+    a: &Assignment,
+    student: &str,
+    sub: Option<&Submission>,
+    overrides: Option<&Map<String, Value>>,
+    limits: &Limits,
+) -> StudentResult {
     let mut tasks = Vec::new();
-    let planned = vec![plan(a, 0, &s.student, Some(s), overrides, &mut tasks)];
+    let planned = vec![plan(a, 0, student, sub, overrides, &mut tasks)];
     let mut out = run(a, planned, tasks, limits);
     out.pop().unwrap_or_else(|| StudentResult {
-        student: s.student.clone(),
+        student: student.to_string(),
         assignment: a.id.clone(),
         score: 0.0,
         max_score: a.max_score(),
         problems: Vec::new(),
-        submitted: true,
+        submitted: sub.is_some(),
         unmatched: Vec::new(),
     })
 }
 
-/// Grades a class: every submission, and with a roster every student of it (those without
-/// a submission get 0, "no submission"; submissions of students not in it are graded and
-/// reported in `warnings`). Refused: two submissions of one student, more than
-/// `max_students` students.
-pub fn grade_class(
-    a: &Assignment,
-    subs: &[Submission],
+/// The students of a class, in grading order, each with their submission (None: a roster
+/// student who submitted nothing), and the warnings for the teacher.
+pub struct ClassOrder<'a> {
+    /// The roster's order, then the submissions not in it (or the submissions' order).
+    pub students: Vec<(String, Option<&'a Submission>)>,
+    /// A submission of a student not in the roster (graded anyway).
+    pub warnings: Vec<String>,
+}
+
+/// Orders a class for grading: with a roster every student of it (with their submission
+/// or none), then the submissions of students not in it (each named in a warning); without
+/// one the submissions in their order. Refused: two submissions of one student, more than
+/// `max_students` students. [`grade_class`] and a class graded as a job both use it, so
+/// both grade the same students in the same order.
+pub fn class_order<'a>(
+    subs: &'a [Submission],
     roster: Option<&Roster>,
-    overrides: Option<&Map<String, Value>>,
     limits: &Limits,
-) -> Result<ClassResult, ApiError> {
+) -> Result<ClassOrder<'a>, ApiError> {
     let mut by_student: HashMap<&str, usize> = HashMap::new();
     for (i, s) in subs.iter().enumerate() {
         if let Some(j) = by_student.insert(s.student.as_str(), i) {
@@ -468,6 +497,26 @@ pub fn grade_class(
         )
         .with_field("/submissions"));
     }
+    Ok(ClassOrder {
+        students: order,
+        warnings,
+    })
+}
+
+/// Grades a class: every submission, and with a roster every student of it (those without
+/// a submission get 0, "no submission"; submissions of students not in it are graded and
+/// reported in `warnings`). Refused as [`class_order`] refuses.
+pub fn grade_class(
+    a: &Assignment,
+    subs: &[Submission],
+    roster: Option<&Roster>,
+    overrides: Option<&Map<String, Value>>,
+    limits: &Limits,
+) -> Result<ClassResult, ApiError> {
+    let ClassOrder {
+        students: order,
+        warnings,
+    } = class_order(subs, roster, limits)?;
     let mut tasks = Vec::with_capacity(order.len() * a.problems.len());
     let planned: Vec<Planned> = order
         .iter()

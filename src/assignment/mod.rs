@@ -44,7 +44,8 @@ use crate::error::ApiError;
 
 pub use file::{AssignmentFile, FileError};
 pub use grade::{
-    ClassResult, FieldResult, ProblemResult, StudentResult, Unmatched, grade_class, grade_student,
+    ClassOrder, ClassResult, FieldResult, ProblemResult, StudentResult, Unmatched, class_order,
+    grade_class, grade_missing, grade_student,
 };
 pub use submission::{Roster, Submission};
 pub use variant::Variable;

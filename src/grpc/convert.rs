@@ -32,6 +32,7 @@ use crate::api::compare::{
 use crate::api::feedback::{FeedbackRequest, FeedbackResponse};
 use crate::api::frequency::{FrequencyRequest, FrequencyResponse};
 use crate::api::grade::{FieldGrade, GradeRequest, GradeResponse, GradeTolerance};
+use crate::api::grade_student::GradeStudentRequest;
 use crate::api::margins::{GainMarginOut, MarginOut, MarginsRequest, MarginsResponse};
 use crate::api::simulate::{InitialSpec, InputSpec, SimulateRequest, SimulateResponse};
 use crate::api::steady_state::{
@@ -40,6 +41,7 @@ use crate::api::steady_state::{
 use crate::api::step::{StepInfoOut, StepRequest, StepResponse};
 use crate::api::system::{Complex, ScalarOrRows, SystemOut, SystemSpec, VecOrRows};
 use crate::api::{Request, Response, WarningOut};
+use crate::assignment::{FieldResult, ProblemResult, StudentResult, Unmatched};
 use crate::error::{ApiError, ErrorBody, ErrorKind, pointer_token};
 use crate::plot::{C2dOverlay, PlotKind, PlotOptions, PlotRequest, kind_names};
 
@@ -679,6 +681,95 @@ impl From<GradeResponse> for pb::GradeResponse {
             total: r.total,
             fields: r.fields.into_iter().map(pb::FieldGrade::from).collect(),
             conventions: conventions_pb(r.conventions),
+        }
+    }
+}
+
+/// The members of an optional Struct at `ptr` (absent: none).
+fn struct_members(
+    s: Option<prost_types::Struct>,
+    ptr: &str,
+) -> Result<Map<String, Value>, ApiError> {
+    match s {
+        None => Ok(Map::new()),
+        Some(s) => match struct_to_json(s, ptr)? {
+            Value::Object(m) => Ok(m),
+            _ => Ok(Map::new()),
+        },
+    }
+}
+
+impl TryFrom<pb::GradeStudentRequest> for GradeStudentRequest {
+    type Error = ApiError;
+    fn try_from(r: pb::GradeStudentRequest) -> Result<Self, ApiError> {
+        let assignment = match r.assignment {
+            Some(a) => struct_to_json(a, "/assignment")?,
+            None => return Err(missing("/assignment", "assignment")),
+        };
+        let variables = struct_members(r.variables, "/variables")?;
+        Ok(GradeStudentRequest {
+            assignment,
+            student: r.student,
+            answers: struct_members(r.answers, "/answers")?.into_iter().collect(),
+            submitted: r.submitted.unwrap_or(true),
+            // proto3: an empty Struct is as absent
+            variables: (!variables.is_empty()).then_some(variables),
+        })
+    }
+}
+
+impl From<FieldResult> for pb::AssignmentFieldResult {
+    fn from(f: FieldResult) -> Self {
+        let g = pb::FieldGrade::from(f.grade);
+        pb::AssignmentFieldResult {
+            field: g.field,
+            correct: g.correct,
+            verdict: g.verdict,
+            message: g.message,
+            reference: g.reference,
+            tolerance: g.tolerance,
+            relative_error: g.relative_error,
+            comparison: g.comparison,
+            error: g.error,
+            points: f.points,
+            max_points: f.max_points,
+        }
+    }
+}
+
+impl From<ProblemResult> for pb::AssignmentProblemResult {
+    fn from(p: ProblemResult) -> Self {
+        pb::AssignmentProblemResult {
+            id: p.id,
+            score: p.score,
+            max_score: p.max_score,
+            fields: p.fields.into_iter().map(Into::into).collect(),
+            variables: Some(json_object_to_struct(p.variables)),
+            error: p.error.map(pb::ErrorBody::from),
+        }
+    }
+}
+
+impl From<Unmatched> for pb::UnmatchedAnswer {
+    fn from(u: Unmatched) -> Self {
+        pb::UnmatchedAnswer {
+            problem: u.problem,
+            field: u.field,
+            message: u.message,
+        }
+    }
+}
+
+impl From<StudentResult> for pb::GradeStudentResponse {
+    fn from(r: StudentResult) -> Self {
+        pb::GradeStudentResponse {
+            student: r.student,
+            assignment: r.assignment,
+            score: r.score,
+            max_score: r.max_score,
+            problems: r.problems.into_iter().map(Into::into).collect(),
+            submitted: r.submitted,
+            unmatched: r.unmatched.into_iter().map(Into::into).collect(),
         }
     }
 }

@@ -435,6 +435,10 @@ pub const EXAMPLES: &[(&str, &str)] = &[
         r#"{"op": "c2d", "params": {"system": "1/(s+1)", "ts": 0.1}, "answer": {"system": {"num": [0.09516258196404048], "den": [1, -0.9048374180359595]}}}"#,
     ),
     (
+        "grade_student",
+        r#"{"assignment": {"id": "hw1", "seed": 7, "problem": [{"id": "q1", "statement": "Discretise {K}/(s+1) with a ZOH, T = {T} s.", "op": "c2d", "params": {"system": "{K}/(s+1)", "ts": "{T}"}, "ask": {"system": 2}, "variables": {"K": [1, 2], "T": [0.1, 0.5]}}]}, "student": "ana@uni.edu", "answers": {"q1": {"system": "0.1903/(z-0.9048)"}}}"#,
+    ),
+    (
         "assignments/grade",
         r#"{"assignment": {"id": "hw1", "seed": 7, "problem": [{"id": "q1", "statement": "Discretise {K}/(s+1) with a ZOH, T = {T} s.", "op": "c2d", "params": {"system": "{K}/(s+1)", "ts": "{T}"}, "ask": {"system": 2}, "variables": {"K": [1, 2], "T": [0.1, 0.5]}}]}, "submissions": [{"student": "ana@uni.edu", "answers": {"q1": {"system": "0.1903/(z-0.9048)"}}}], "roster": ["ana@uni.edu", "bo@uni.edu"]}"#,
     ),

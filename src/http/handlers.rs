@@ -10,7 +10,6 @@ use serde_json::json;
 use super::extract::{JsonBody, is_ndjson, media_type};
 use super::problem::{Outcome, ProblemResponse};
 use super::{AppState, json_response};
-use crate::api::assignments::{self, AssignmentGradeRequest, AssignmentStudentRequest};
 use crate::api::batch::{BatchRequest, BatchResponse};
 use crate::api::{Op, Request, decode_slice};
 use crate::error::{ApiError, ErrorKind};
@@ -192,70 +191,4 @@ pub async fn method_not_allowed(method: Method, uri: Uri) -> ProblemResponse {
             uri.path()
         ),
     ))
-}
-
-/// Reads an assignment route's body (after the caller's item rate limit for `items` of it).
-async fn assignment_body<T: serde::de::DeserializeOwned>(
-    app: &AppState,
-    req: axum::extract::Request,
-) -> Result<(T, crate::access::Caller), ProblemResponse> {
-    let caller = super::guard::caller_of(req.extensions());
-    let JsonBody(body) = JsonBody::from_request(req, app).await?;
-    let r: T = decode_slice(&body)?;
-    Ok((r, caller))
-}
-
-/// `POST /v1/assignments/grade`: a class's submissions graded (every answer through
-/// `grade`, in parallel on the compute pool, under the batch time budget).
-pub async fn assignment_grade(
-    State(app): State<AppState>,
-    req: axum::extract::Request,
-) -> Result<Response, ProblemResponse> {
-    tracing::Span::current().record("op", "assignment_grade");
-    let (r, caller): (AssignmentGradeRequest, _) = assignment_body(&app, req).await?;
-    let problems = r
-        .assignment
-        .get("problem")
-        .and_then(serde_json::Value::as_array)
-        .map_or(1, |p| p.len().max(1));
-    let students = r.submissions.len() + r.roster.as_ref().map_or(0, Vec::len);
-    app.access
-        .admit_items(&caller, (students.max(1) * problems) as u64)?;
-    let resp = app
-        .service
-        .compute_batch("assignment_grade", move |limits| {
-            assignments::grade(&r, limits)
-        })
-        .await?;
-    Ok(json_response(&resp))
-}
-
-/// `POST /v1/assignments/sheet`: a student's sheet.
-pub async fn assignment_sheet(
-    State(app): State<AppState>,
-    req: axum::extract::Request,
-) -> Result<Response, ProblemResponse> {
-    tracing::Span::current().record("op", "assignment_sheet");
-    let (r, _): (AssignmentStudentRequest, _) = assignment_body(&app, req).await?;
-    let resp = app
-        .service
-        .compute_batch("assignment_sheet", move |limits| {
-            assignments::sheet(&r, limits)
-        })
-        .await?;
-    Ok(json_response(&resp))
-}
-
-/// `POST /v1/assignments/key`: a student's key (a submission that earns full marks).
-pub async fn assignment_key(
-    State(app): State<AppState>,
-    req: axum::extract::Request,
-) -> Result<Response, ProblemResponse> {
-    tracing::Span::current().record("op", "assignment_key");
-    let (r, _): (AssignmentStudentRequest, _) = assignment_body(&app, req).await?;
-    let resp = app
-        .service
-        .compute_batch("assignment_key", move |limits| assignments::key(&r, limits))
-        .await?;
-    Ok(json_response(&resp))
 }

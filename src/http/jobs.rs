@@ -36,7 +36,7 @@ pub const MAX_PAGE_BYTES: usize = 16 * 1024 * 1024;
 #[derive(Clone, Debug, Default)]
 pub struct Owner(pub String);
 
-fn owner(headers_ext: &axum::http::Extensions) -> String {
+pub(super) fn owner(headers_ext: &axum::http::Extensions) -> String {
     headers_ext
         .get::<Owner>()
         .map(|o| o.0.clone())
@@ -103,7 +103,7 @@ pub async fn submit(
     Ok(view_response(status, &view))
 }
 
-fn idempotency_key(h: &HeaderMap) -> Result<Option<String>, ApiError> {
+pub(super) fn idempotency_key(h: &HeaderMap) -> Result<Option<String>, ApiError> {
     match h.get("idempotency-key") {
         None => Ok(None),
         Some(v) => {

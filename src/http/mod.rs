@@ -3,6 +3,7 @@
 //! health and readiness, the OpenAPI document, SVG plots (`/v1/plot/{kind}`) and the
 //! playground page (`/`, `/static/{file}`).
 
+pub mod assignments;
 pub mod contract;
 pub mod extract;
 pub mod guard;
@@ -85,9 +86,9 @@ pub fn router(state: AppState) -> Router {
         .route("/", get(playground::index))
         .route("/static/{file}", get(playground::static_file))
         .route("/v1/batch", post(handlers::batch))
-        .route("/v1/assignments/grade", post(handlers::assignment_grade))
-        .route("/v1/assignments/sheet", post(handlers::assignment_sheet))
-        .route("/v1/assignments/key", post(handlers::assignment_key))
+        .route("/v1/assignments/grade", post(assignments::grade))
+        .route("/v1/assignments/sheet", post(assignments::sheet))
+        .route("/v1/assignments/key", post(assignments::key))
         .route("/v1/echo", post(handlers::echo))
         .route("/v1/jobs", post(jobs::submit))
         .route("/v1/jobs/{id}", get(jobs::get).delete(jobs::delete))

@@ -3,6 +3,7 @@
 
 use utoipa::OpenApi;
 
+use super::assignments::AssignmentJobAccepted;
 use super::problem::Problem;
 use crate::api::Op;
 use crate::api::assignments::{
@@ -111,11 +112,18 @@ fn batch() {}
     path = "/v1/assignments/grade",
     summary = "A class's submissions to an assignment graded: points per asked field, every answer through grade (stateless: the assignment's JSON form travels in the body)",
     description = "The assignment is validated first (its errors point into /assignment: an unknown op, a params member the op does not take, an asked field that is not in the op's response, an undefined {variable}, a variant that does not compute). Each student's variables are drawn from (seed, student, problem) by the function of docs/ASSIGNMENTS.md, or given in `variables`. A field earns its points when grade's verdict is `correct`; a missing answer is `incorrect`, \"no answer\" (\"no submission\" for a roster student without one); answers for unknown problems or unasked fields are listed in `unmatched`. Rules across members that JSON Schema cannot state are answered 400 with the member's pointer.",
+    params(
+        ("Prefer" = Option<String>, Header, description = "`respond-async` (RFC 7240): grade the class as a job whatever its size (answered with Preference-Applied: respond-async; a server without jobs ignores it and answers at once)"),
+        ("Idempotency-Key" = Option<String>, Header, description = "For a class graded as a job: the same key and body return the same job; another body is a 409")
+    ),
     request_body(content = AssignmentGradeRequest, content_type = "application/json"),
     responses(
         (status = 200, description = "One result per student", body = AssignmentGradeResponse),
+        (status = 202, description = "A class of more than max_sync_students students (default 200), or sent with Prefer: respond-async, accepted as a job of one grade_student item per student (Location: /v1/jobs/{id}); its results, in the order of the synchronous `results`, are each student's graded assignment. The same Idempotency-Key and body answer the same job again (202)", body = AssignmentJobAccepted),
         (status = 400, description = "Invalid input; `field` is the JSON pointer of the offending member", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "The idempotency key names a job with another body", body = Problem, content_type = "application/problem+json"),
         (status = 413, description = "Body larger than the limit, or more students than max_students", body = Problem, content_type = "application/problem+json"),
+        (status = 429, description = "The job queue is full, or the caller's rate limit (Retry-After)", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Body is not JSON", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "A variant's result overflows or exceeds the work budget", body = Problem, content_type = "application/problem+json"),
         (status = 503, description = "At the concurrency limit or draining (see Retry-After)", body = Problem, content_type = "application/problem+json"),

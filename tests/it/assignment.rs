@@ -782,3 +782,131 @@ async fn the_http_routes_grade_sheet_and_key_as_the_library_does() {
     }
     srv.shutdown().await;
 }
+
+/// A class above `max_sync_students`, or sent with `Prefer: respond-async`, goes through
+/// the job engine: 202 + Location, one `grade_student` item per student, and each result is
+/// exactly the synchronous answer's object for that student (the same points through every
+/// path); the warnings, idempotency and validation are those of the synchronous route.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_big_class_is_graded_as_a_job_with_the_same_results() {
+    let mut args = pulso::config::ServeArgs::ephemeral();
+    args.limits.max_sync_students = 2;
+    let srv = crate::http::spawn(args).await;
+    let base = format!("http://{}", srv.http_addr);
+    let c = crate::http::client();
+    let (assignment, _) = pulso::assignment::file::toml_to_json(TAREA, None).unwrap();
+    let limits = Limits::default();
+    let a = tarea();
+    let key = key_json(
+        "bo@uni.edu",
+        &render::key(&a, "bo@uni.edu", None, &limits).unwrap(),
+    );
+    let wrong = json!({"student": "cy@uni.edu", "answers": {"q2": {"gain_margin_db": 17.5, "stable": false}}});
+    let stranger = json!({"student": "zed@uni.edu", "answers": {"q9": {"x": 1}}});
+    let roster = ["bo@uni.edu", "cy@uni.edu", "dee@uni.edu"];
+    let body =
+        json!({"assignment": assignment, "submissions": [key, wrong, stranger], "roster": roster});
+
+    // the synchronous reference: the library's class grading
+    let subs: Vec<Submission> = [&key, &wrong, &stranger]
+        .iter()
+        .map(|s| Submission::from_json(s).unwrap())
+        .collect();
+    let lib = grade_class(
+        &a,
+        &subs,
+        Some(&Roster {
+            students: roster.iter().map(|s| s.to_string()).collect(),
+        }),
+        None,
+        &limits,
+    )
+    .unwrap();
+
+    let r = c
+        .post(format!("{base}/v1/assignments/grade"))
+        .header("idempotency-key", "class-1")
+        .json(&body)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status().as_u16(), 202);
+    let loc = r.headers()["location"].to_str().unwrap().to_string();
+    assert!(r.headers().get("preference-applied").is_none());
+    let accepted: Value = r.json().await.unwrap();
+    let id = accepted["job"]["id"].as_str().unwrap().to_string();
+    assert_eq!(loc, format!("/v1/jobs/{id}"));
+    assert_eq!(accepted["students"], 4);
+    assert_eq!(accepted["job"]["total"], 4);
+    assert_eq!(accepted["warnings"], json!(lib.warnings));
+    assert_eq!(lib.warnings.len(), 1, "{:?}", lib.warnings);
+
+    let done = crate::jobs::wait_done(&c, &base, &id, std::time::Duration::from_secs(60)).await;
+    assert_eq!(done["status"], "succeeded", "{done}");
+    assert_eq!(done["failed_items"], 0);
+    let results = crate::jobs::all_results(&c, &base, &id, 3).await;
+    let want = serde_json::to_value(&lib.results).unwrap();
+    assert_eq!(results.len(), 4);
+    for (i, r) in results.iter().enumerate() {
+        assert_eq!(r["ok"], true, "{r}");
+        assert_eq!(r["id"], want[i]["student"]);
+        assert_eq!(r["result"], want[i], "student {i}");
+    }
+    let scores: Vec<f64> = results
+        .iter()
+        .map(|r| r["result"]["score"].as_f64().unwrap())
+        .collect();
+    assert_eq!(scores, vec![7.0, 1.0, 0.0, 0.0]);
+    assert_eq!(results[2]["result"]["submitted"], false);
+    assert_eq!(results[3]["result"]["unmatched"][0]["problem"], "q9");
+
+    // the same key and body: the same job
+    let again = c
+        .post(format!("{base}/v1/assignments/grade"))
+        .header("idempotency-key", "class-1")
+        .json(&body)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(again.status().as_u16(), 202);
+    let again: Value = again.json().await.unwrap();
+    assert_eq!(again["job"]["id"], id.as_str());
+
+    // a small class on request: Prefer: respond-async
+    let small = json!({"assignment": assignment, "submissions": [key]});
+    let r = c
+        .post(format!("{base}/v1/assignments/grade"))
+        .header("prefer", "wait=10, respond-async")
+        .json(&small)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status().as_u16(), 202);
+    assert_eq!(r.headers()["preference-applied"], "respond-async");
+    let v: Value = r.json().await.unwrap();
+    let small_id = v["job"]["id"].as_str().unwrap().to_string();
+    crate::jobs::wait_done(&c, &base, &small_id, std::time::Duration::from_secs(60)).await;
+    let one = crate::jobs::all_results(&c, &base, &small_id, 10).await;
+    assert_eq!(one[0]["result"], want[0]);
+    // without the preference a small class is answered at once
+    let (status, sync) = post_json(&c, format!("{base}/v1/assignments/grade"), &small).await;
+    assert_eq!(status, 200);
+    assert_eq!(sync["results"][0], want[0]);
+
+    // a big class is validated as the synchronous route validates it, before any job
+    let mut bad = assignment.clone();
+    bad["problem"][1]["op"] = json!("margin");
+    let (status, problem) = post_json(
+        &c,
+        format!("{base}/v1/assignments/grade"),
+        &json!({"assignment": bad, "submissions": [key, wrong, stranger]}),
+    )
+    .await;
+    assert_eq!(status, 400, "{problem}");
+    assert_eq!(problem["field"], "/assignment/problem/1/op");
+    let dup = json!({"assignment": assignment, "submissions": [key, wrong, key]});
+    let (status, problem) = post_json(&c, format!("{base}/v1/assignments/grade"), &dup).await;
+    assert_eq!(status, 400, "{problem}");
+    assert_eq!(problem["field"], "/submissions/2/student");
+    srv.shutdown().await;
+}

@@ -618,6 +618,49 @@ fn check_grade(exp: &Value, resp: &Value, tol: &Value, errors: &mut Vec<String>)
     }
 }
 
+/// grade_student: the numbers and `submitted` given at the top level; per listed problem
+/// (matched by id) its score and, per listed field, its verdict and points.
+fn check_grade_student(exp: &Value, resp: &Value, tol: &Value, errors: &mut Vec<String>) {
+    for (k, e) in exp.as_object().unwrap() {
+        if k == "problems" {
+            let got = resp["problems"].as_array().cloned().unwrap_or_default();
+            for w in e.as_array().unwrap() {
+                let Some(g) = got.iter().find(|g| g["id"] == w["id"]) else {
+                    errors.push(format!("problem {}: absent", w["id"]));
+                    continue;
+                };
+                cmp_number(
+                    &format!("{}.score", w["id"]),
+                    g.get("score"),
+                    &w["score"],
+                    field_tol(tol, "score"),
+                    errors,
+                );
+                for wf in w["fields"].as_array().cloned().unwrap_or_default() {
+                    let gf = g["fields"]
+                        .as_array()
+                        .and_then(|fs| fs.iter().find(|f| f["field"] == wf["field"]));
+                    match gf {
+                        Some(gf)
+                            if gf["verdict"] == wf["verdict"]
+                                && gf["points"].as_f64() == wf["points"].as_f64() => {}
+                        other => errors.push(format!(
+                            "{} field {}: expected {wf}, got {other:?}",
+                            w["id"], wf["field"]
+                        )),
+                    }
+                }
+            }
+        } else if e.is_boolean() {
+            if resp.get(k) != Some(e) {
+                errors.push(format!("{k}: expected {e}, got {:?}", resp.get(k)));
+            }
+        } else {
+            cmp_number(k, resp.get(k), e, field_tol(tol, k), errors);
+        }
+    }
+}
+
 /// Compares one response with a case's `expect`; returns every mismatch.
 /// `[[t, v]]` looked up in the response's `t` / `key` arrays (the same t within
 /// 1e-9 max(1, t_final)), as `cmp_samples` of the shared checker.
@@ -758,6 +801,7 @@ pub fn check_case(case: &Value, resp: &Value) -> Vec<String> {
         "steady_state" => check_steady_state(exp, resp, tol, &mut errors),
         "compare" => check_compare(exp, resp, tol, &mut errors),
         "grade" => check_grade(exp, resp, tol, &mut errors),
+        "grade_student" => check_grade_student(exp, resp, tol, &mut errors),
         "frequency" => check_frequency(exp, resp, tol, &mut errors),
         other => errors.push(format!("unknown op {other}")),
     }

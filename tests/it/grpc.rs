@@ -351,6 +351,27 @@ async fn call_and_compare(
                 .then_some(())
                 .ok_or_else(mismatch)
         }
+        (Op::GradeStudent, Response::GradeStudent(e)) => {
+            let obj = |k: &str| -> Result<Option<prost_types::Struct>, String> {
+                b.get(k)
+                    .map(|v| json_to_struct(v.clone()).map_err(|e| e.message))
+                    .transpose()
+            };
+            let got = client
+                .grade_student(pb::GradeStudentRequest {
+                    assignment: obj("assignment")?,
+                    student: string(&b["student"]).unwrap_or_default(),
+                    answers: obj("answers")?,
+                    submitted: b["submitted"].as_bool(),
+                    variables: obj("variables")?,
+                })
+                .await
+                .map_err(|s| format!("{s:?}"))?
+                .into_inner();
+            (got == pb::GradeStudentResponse::from(e))
+                .then_some(())
+                .ok_or_else(mismatch)
+        }
         (op, _) => Err(format!("execute answered another op than {}", op.name())),
     }
 }

@@ -396,7 +396,7 @@ fn args_with(dir: &std::path::Path) -> ServeArgs {
     a
 }
 
-async fn wait_done(c: &reqwest::Client, base: &str, id: &str, limit: Duration) -> Value {
+pub(crate) async fn wait_done(c: &reqwest::Client, base: &str, id: &str, limit: Duration) -> Value {
     let t = Instant::now();
     loop {
         let v: Value = c
@@ -415,7 +415,12 @@ async fn wait_done(c: &reqwest::Client, base: &str, id: &str, limit: Duration) -
     }
 }
 
-async fn all_results(c: &reqwest::Client, base: &str, id: &str, page: usize) -> Vec<Value> {
+pub(crate) async fn all_results(
+    c: &reqwest::Client,
+    base: &str,
+    id: &str,
+    page: usize,
+) -> Vec<Value> {
     let mut out = Vec::new();
     let mut offset = 0;
     loop {
