@@ -4,6 +4,9 @@
 # their own key (so every field is graded, systems through compare) as one JSON file.
 #   scripts/assignment-bench.sh [target/release/pulso] [students]
 # Prints the wall time of the grading and checks the gradebook (every student full marks).
+# Then the same class over HTTP against a loopback server (SQLite job store in a temp dir):
+# POST /v1/assignments/grade answered at once, and as a job (Prefer: respond-async) until
+# every result is read (scripts/assignment_http_bench.py).
 set -euo pipefail
 BIN=${1:-target/release/pulso}
 N=${2:-300}
@@ -48,3 +51,13 @@ full=$(awk -F, 'NR > 1 && $NF != 25 { bad++ } END { print bad + 0 }' "$WORK/out/
 rows=$(($(wc -l < "$WORK/out/gradebook.csv") - 1))
 echo "graded $rows students x 10 problems in $(awk -v s="$start" -v e="$end" 'BEGIN { printf "%.2f", e - s }') s; students without full marks: $full"
 [ "$rows" -eq "$N" ] && [ "$full" -eq 0 ]
+
+PORT=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1]); s.close()')
+GPORT=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1]); s.close()')
+RUST_LOG=warn PULSO_DATA_DIR="$WORK/data" "$BIN" serve --http-addr "127.0.0.1:$PORT" --grpc-addr "127.0.0.1:$GPORT" \
+  --max-sync-students 100000 &
+SERVER=$!
+trap 'kill $SERVER 2>/dev/null; wait $SERVER 2>/dev/null; rm -rf "$WORK"' EXIT
+for _ in $(seq 1 100); do "$BIN" healthcheck --url "http://127.0.0.1:$PORT/healthz" 2>/dev/null && break; sleep 0.1; done
+python3 "$(dirname "$0")/assignment_http_bench.py" --base-url "http://127.0.0.1:$PORT" \
+  --assignment "$WORK/bench.toml" --subs "$WORK/subs" --full 25

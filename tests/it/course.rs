@@ -1016,3 +1016,76 @@ fn a_students_numbers_are_the_same_on_the_sheet_the_key_and_the_platforms() {
         distinct.len()
     );
 }
+
+/// The example course over HTTP, at once and as a job (`Prefer: respond-async`): every
+/// student's result is the committed `graded/<student>.json` that `pulso assignment grade`
+/// wrote — the same submission gets the same points through the CLI, the synchronous route
+/// and the job engine.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_course_grades_the_same_over_http_at_once_and_as_a_job() {
+    let dir = course_dir();
+    let (assignment, _) = pulso::assignment::file::read_path(&dir.join(ASSIGNMENT)).unwrap();
+    let mut paths: Vec<PathBuf> = fs::read_dir(dir.join("submissions"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    paths.sort();
+    let submissions: Vec<Value> = paths
+        .iter()
+        .filter_map(|p| pulso::assignment::Submission::from_path(p).ok())
+        .map(|s| json!({"student": s.student, "answers": s.answers}))
+        .collect();
+    assert_eq!(
+        submissions.len(),
+        18,
+        "the two garbage files are unreadable"
+    );
+    let roster: Vec<String> = STUDENTS.iter().map(|(s, _)| s.to_string()).collect();
+    let body = json!({"assignment": assignment, "submissions": submissions, "roster": roster});
+    let committed: Vec<Value> = roster
+        .iter()
+        .map(|s| {
+            read_json(&dir.join(format!(
+                "graded/{}.json",
+                pulso::assignment::cli::file_stem(s)
+            )))
+        })
+        .collect();
+
+    let srv = crate::http::spawn(pulso::config::ServeArgs::ephemeral()).await;
+    let base = format!("http://{}", srv.http_addr);
+    let c = crate::http::client();
+    let url = format!("{base}/v1/assignments/grade");
+    let r = c.post(&url).json(&body).send().await.unwrap();
+    assert_eq!(r.status().as_u16(), 200);
+    let at_once: Value = r.json().await.unwrap();
+    let at_once = at_once["results"].as_array().unwrap().clone();
+    assert_eq!(at_once.len(), 20);
+    for (got, want) in at_once.iter().zip(&committed) {
+        assert!(close(got, want), "{} differs from graded/", want["student"]);
+    }
+
+    let r = c
+        .post(&url)
+        .header("prefer", "respond-async")
+        .json(&body)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status().as_u16(), 202);
+    let accepted: Value = r.json().await.unwrap();
+    let id = accepted["job"]["id"].as_str().unwrap().to_string();
+    let done = crate::jobs::wait_done(&c, &base, &id, std::time::Duration::from_secs(120)).await;
+    assert_eq!(done["status"], "succeeded", "{done}");
+    let results = crate::jobs::all_results(&c, &base, &id, 7).await;
+    assert_eq!(results.len(), 20);
+    for (i, r) in results.iter().enumerate() {
+        assert_eq!(r["id"], committed[i]["student"]);
+        assert_eq!(
+            r["result"], at_once[i],
+            "{}: the job and the route differ",
+            r["id"]
+        );
+    }
+    srv.shutdown().await;
+}
