@@ -353,27 +353,39 @@ pub async fn results(
     Ok(resp)
 }
 
+/// Rows per page of a results stream: ~10 MB of 1 000-point step results, so that reading
+/// the next page from the store overlaps sending this one.
+pub const STREAM_PAGE: u64 = 1_000;
+
 /// Streams results from `offset` on as NDJSON ([`Jobs::follow`]); ends when the job is over
-/// and everything stored was sent (or the job expired, or the client left).
+/// and everything stored was sent (or the job expired, or the client left). A spawned
+/// producer reads the pages into a bounded channel (two pages ahead at most) that feeds the
+/// response body.
 fn follow(jobs: Jobs, who: String, id: String, offset: u64) -> Response {
-    let pages = jobs.follow(who, id, offset, MAX_PAGE, true);
-    let stream = pages
-        .take_while(|page| {
-            if let Err(e) = page {
-                // the status line is sent: all that is left is to end the stream
-                tracing::warn!(error = %e.message, "a job's result stream ended early");
-            }
-            std::future::ready(page.is_ok())
-        })
-        .map(|page| {
-            let rows = page.unwrap_or_default();
+    let (tx, rx) = tokio::sync::mpsc::channel::<Result<Bytes, std::io::Error>>(2);
+    tokio::spawn(async move {
+        let pages = jobs.follow(who, id, offset, STREAM_PAGE, true);
+        futures_util::pin_mut!(pages);
+        while let Some(page) = pages.next().await {
+            let rows = match page {
+                Ok(rows) => rows,
+                Err(e) => {
+                    // the status line is sent: all that is left is to end the stream
+                    tracing::warn!(error = %e.message, "a job's result stream ended early");
+                    return;
+                }
+            };
             let mut buf = Vec::with_capacity(rows.iter().map(|(_, b)| b.len() + 1).sum());
             for (_, body) in &rows {
                 buf.extend_from_slice(body.as_bytes());
                 buf.push(b'\n');
             }
-            Ok::<_, std::io::Error>(Bytes::from(buf))
-        });
+            if tx.send(Ok(Bytes::from(buf))).await.is_err() {
+                return; // the client went away
+            }
+        }
+    });
+    let stream = tokio_stream::wrappers::ReceiverStream::new(rx);
     let mut resp = (StatusCode::OK, Body::from_stream(stream)).into_response();
     resp.headers_mut().insert(
         header::CONTENT_TYPE,

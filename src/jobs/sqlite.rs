@@ -78,8 +78,27 @@ impl SqliteStore {
                 dir.display()
             ))
         })?;
-        let conn = Connection::open(dir.join("pulso-jobs.sqlite3"))?;
-        Self::init(conn)
+        let path = dir.join("pulso-jobs.sqlite3");
+        let conn = Connection::open(&path)?;
+        // reads of large results come from the page cache without a copy per page, and
+        // the pages of a chunk being written stay in SQLite's own cache
+        conn.pragma_update(None, "mmap_size", MMAP_BYTES)?;
+        conn.pragma_update(None, "cache_size", CACHE_KIB)?;
+        let store = Self::init(conn)?;
+        // the WAL is copied into the database by the checkpointer, off the store's lock
+        {
+            let writer = store.lock()?;
+            writer.pragma_update(None, "wal_autocheckpoint", 0)?;
+            writer.pragma_update(None, "journal_size_limit", WAL_KEEP_BYTES)?;
+        }
+        spawn_checkpointer(&path, Arc::downgrade(&store.conn))?;
+        Ok(store)
+    }
+
+    fn lock(&self) -> Result<std::sync::MutexGuard<'_, Connection>, StoreError> {
+        self.conn
+            .lock()
+            .map_err(|_| StoreError("the SQLite connection is poisoned".into()))
     }
 
     /// A private in-memory database (tests, `--job-store memory`).
@@ -127,6 +146,61 @@ impl SqliteStore {
             .map_err(|e| StoreError(format!("the store task failed: {e}")))?
         })
     }
+}
+
+/// `mmap_size` of the file store: up to this many bytes of the database are read through
+/// a memory map.
+const MMAP_BYTES: i64 = 256 << 20;
+/// `cache_size` of the file store (negative: KiB), 64 MiB.
+const CACHE_KIB: i64 = -65_536;
+/// How often the checkpointer looks at the WAL.
+const CHECKPOINT_EVERY: std::time::Duration = std::time::Duration::from_millis(500);
+/// While chunks run, the WAL is copied into the database only once it is this large.
+const WAL_CAP_BYTES: u64 = 256 << 20;
+/// After a checkpoint the WAL file is cut back to this size (`journal_size_limit`).
+const WAL_KEEP_BYTES: i64 = 64 << 20;
+
+/// The checkpointer: SQLite's automatic checkpoint would copy the WAL into the database
+/// inside a committing transaction, under the store's lock, in the middle of a job (for
+/// result-heavy jobs a third of the store's time: `perf`, BENCHMARKS.md). Instead a thread
+/// with its own connection runs `PRAGMA wal_checkpoint(PASSIVE)` — which never blocks the
+/// writer or the readers — every [`CHECKPOINT_EVERY`] when no chunk is leased, or when the
+/// WAL has grown past [`WAL_CAP_BYTES`] anyway. It stops when the store is dropped.
+/// Durability is the WAL's either way (`synchronous = NORMAL`: a committed chunk survives a
+/// killed process; the WAL is replayed at the next open).
+fn spawn_checkpointer(
+    path: &Path,
+    store: std::sync::Weak<Mutex<Connection>>,
+) -> Result<(), StoreError> {
+    let conn = Connection::open(path)?;
+    conn.busy_timeout(std::time::Duration::from_secs(5))?;
+    let wal = path.with_extension("sqlite3-wal");
+    std::thread::Builder::new()
+        .name("pulso-checkpoint".into())
+        .spawn(move || {
+            while store.strong_count() > 0 {
+                std::thread::sleep(CHECKPOINT_EVERY);
+                let wal_bytes = std::fs::metadata(&wal).map_or(0, |m| m.len());
+                if wal_bytes == 0 {
+                    continue;
+                }
+                let running = conn
+                    .query_row(
+                        "SELECT EXISTS (SELECT 1 FROM chunks WHERE state = 'leased')",
+                        [],
+                        |r| r.get::<_, bool>(0),
+                    )
+                    .unwrap_or(true);
+                if running && wal_bytes < WAL_CAP_BYTES {
+                    continue;
+                }
+                if let Err(e) = conn.query_row("PRAGMA wal_checkpoint(PASSIVE)", [], |_| Ok(())) {
+                    tracing::warn!(error = %e, "a WAL checkpoint failed; retrying later");
+                }
+            }
+        })
+        .map_err(|e| StoreError(format!("cannot start the checkpointer: {e}")))?;
+    Ok(())
 }
 
 /// `PRAGMA auto_vacuum` value of incremental vacuuming (free pages are kept in the file
