@@ -80,10 +80,9 @@ impl SqliteStore {
         })?;
         let path = dir.join("pulso-jobs.sqlite3");
         let conn = Connection::open(&path)?;
-        // reads of large results come from the page cache without a copy per page, and
-        // the pages of a chunk being written stay in SQLite's own cache
+        // reads of large results come from the OS page cache without a copy per page
+        // (file-backed memory, not the process's heap)
         conn.pragma_update(None, "mmap_size", MMAP_BYTES)?;
-        conn.pragma_update(None, "cache_size", CACHE_KIB)?;
         let store = Self::init(conn)?;
         // the WAL is copied into the database by the checkpointer, off the store's lock
         {
@@ -151,8 +150,6 @@ impl SqliteStore {
 /// `mmap_size` of the file store: up to this many bytes of the database are read through
 /// a memory map.
 const MMAP_BYTES: i64 = 256 << 20;
-/// `cache_size` of the file store (negative: KiB), 64 MiB.
-const CACHE_KIB: i64 = -65_536;
 /// How often the checkpointer looks at the WAL.
 const CHECKPOINT_EVERY: std::time::Duration = std::time::Duration::from_millis(500);
 /// While chunks run, the WAL is copied into the database only once it is this large.
