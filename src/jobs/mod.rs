@@ -567,7 +567,19 @@ impl Jobs {
         let renewing = CancellationToken::new();
         let renewer = self.keep_lease(&chunk, worker, renewing.clone());
         let results = compute_with_retries(service, lines).await;
-        let items = item_results(chunk.first_idx, &results);
+        // encoding a chunk of long results takes tens of milliseconds: not on the runtime
+        let first_idx = chunk.first_idx;
+        let items = match tokio::task::spawn_blocking(move || item_results(first_idx, &results))
+            .await
+        {
+            Ok(items) => items,
+            Err(e) => {
+                tracing::error!(error = %e, "encoding a chunk's results failed; its lease will expire and it will re-run");
+                renewing.cancel();
+                let _ = renewer.await;
+                return;
+            }
+        };
         let failed = items.iter().filter(|r| !r.ok).count() as u64;
         let compute = start.elapsed();
         let stored = self.store_results(&chunk, items).await;
