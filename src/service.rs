@@ -165,31 +165,53 @@ impl Service {
         light: bool,
         job: impl FnOnce(&Limits) -> Result<T, ApiError> + Send + 'static,
     ) -> Result<T, ApiError> {
+        if light {
+            return self.inline(label, job);
+        }
         let permit = self.permit()?;
         let limits = self.inner.limits.clone();
         let start = Instant::now();
-        let r = if light {
-            let r = catch_logged(|| job(&limits)).unwrap_or_else(|| Err(bug(label)));
-            drop(permit);
-            r
-        } else {
-            match self
-                .on_pool(permit, self.inner.compute_timeout, move || job(&limits))
-                .await
-            {
-                Ok(Some(r)) => r,
-                Ok(None) => Err(bug(label)),
-                Err(_) => Err(ApiError::new(
-                    ErrorKind::DeadlineExceeded,
-                    format!(
-                        "the computation exceeded the compute timeout of {} ms",
-                        self.inner.compute_timeout.as_millis()
-                    ),
-                )),
-            }
+        let r = match self
+            .on_pool(permit, self.inner.compute_timeout, move || job(&limits))
+            .await
+        {
+            Ok(Some(r)) => r,
+            Ok(None) => Err(bug(label)),
+            Err(_) => Err(ApiError::new(
+                ErrorKind::DeadlineExceeded,
+                format!(
+                    "the computation exceeded the compute timeout of {} ms",
+                    self.inner.compute_timeout.as_millis()
+                ),
+            )),
         };
         record(label, &r, start);
         r
+    }
+
+    /// Runs `job` here (the light path of [`Service::run_job`]): within the concurrency
+    /// limit, a panic answered as an internal error, the metrics of `label` recorded.
+    fn inline<T>(
+        &self,
+        label: &'static str,
+        job: impl FnOnce(&Limits) -> Result<T, ApiError>,
+    ) -> Result<T, ApiError> {
+        let permit = self.permit()?;
+        let start = Instant::now();
+        let r = catch_logged(|| job(&self.inner.limits)).unwrap_or_else(|| Err(bug(label)));
+        drop(permit);
+        record(label, &r, start);
+        r
+    }
+
+    /// A request that is certainly light ([`Request::is_light`]) computed here and now,
+    /// exactly as [`Service::run`] would compute it (same limit, metrics and panic
+    /// handling); `None` for any other request (then call [`Service::run`]). A caller on
+    /// the async runtime saves the future of [`Service::run`], which moves the request
+    /// (about 1 KB) and its answer through several states.
+    pub fn run_light(&self, req: &Request) -> Option<Result<Response, ApiError>> {
+        req.is_light()
+            .then(|| self.inline(req.op().name(), |limits| execute(req, limits)))
     }
 
     /// Runs one request of any operation off the runtime, within the concurrency limit and
@@ -205,6 +227,14 @@ impl Service {
         let light = O::is_light(&req);
         self.run_job(O::NAME, light, move |limits| execute_op::<O>(&req, limits))
             .await
+    }
+
+    /// [`Service::run_light`] for a request of a known operation ([`Operation::is_light`]).
+    pub fn run_op_light<O: Operation>(
+        &self,
+        req: &O::Request,
+    ) -> Option<Result<O::Response, ApiError>> {
+        O::is_light(req).then(|| self.inline(O::NAME, |limits| execute_op::<O>(req, limits)))
     }
 
     /// Runs any CPU job (e.g. rendering a plot) on the compute pool, within the concurrency

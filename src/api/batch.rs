@@ -127,30 +127,116 @@ pub fn parse_item(item: Value) -> (Value, Result<Request, ApiError>) {
     )
 }
 
-/// A well-formed batch line as it is read by [`parse_line_fast`]: its params stay text.
+/// The members of a batch line (any other member makes [`parse_line_fast`] give up).
 #[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct FastItem<'a> {
-    #[serde(default)]
-    id: Value,
-    #[serde(borrow)]
-    op: &'a str,
-    #[serde(borrow)]
-    params: Option<&'a RawValue>,
+#[serde(field_identifier, rename_all = "lowercase")]
+enum FastKey {
+    Id,
+    Op,
+    Params,
 }
 
-/// The id and request of a well-formed line, read straight from its bytes (no
-/// [`Value`] tree of the params), or `None` for anything else — invalid JSON, an unknown
-/// member or op, a duplicate key, params the operation rejects — which
-/// [`parse_line`] + [`parse_item`] then read as before, with their exact errors. For a
-/// line both accept they give the same id and request: serde reads the same numbers and
-/// strings from the text as from the value tree.
+/// Reads a whole batch line object for [`parse_line_fast`]: `params` is decoded in place
+/// as the request of the `op` read before it (the usual order); only when `params` comes
+/// first is its text kept and decoded once `op` is known.
+struct FastLine;
+
+/// A line's `params` decoded in place as a request of the operation: absent or `null`
+/// params are `{}`.
+struct FastParams(Op);
+
+impl<'de> serde::de::DeserializeSeed<'de> for FastParams {
+    type Value = Request;
+
+    fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> Result<Request, D::Error> {
+        d.deserialize_option(self)
+    }
+}
+
+impl<'de> serde::de::Visitor<'de> for FastParams {
+    type Value = Request;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("the params of the operation")
+    }
+
+    fn visit_none<E: serde::de::Error>(self) -> Result<Request, E> {
+        Request::from_slice_fast(self.0, b"{}").ok_or_else(|| E::custom("params"))
+    }
+
+    fn visit_unit<E: serde::de::Error>(self) -> Result<Request, E> {
+        self.visit_none()
+    }
+
+    fn visit_some<D: serde::Deserializer<'de>>(self, d: D) -> Result<Request, D::Error> {
+        Request::deserialize_op(self.0, d)
+    }
+}
+
+impl<'de> serde::de::Visitor<'de> for FastLine {
+    type Value = (Value, Request);
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("a batch line object")
+    }
+
+    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+        use serde::de::Error;
+        let mut id: Option<Value> = None;
+        let mut op: Option<Op> = None;
+        let mut req: Option<Request> = None;
+        let mut early: Option<Option<&'de RawValue>> = None;
+        while let Some(key) = map.next_key::<FastKey>()? {
+            match key {
+                FastKey::Id => {
+                    if id.is_some() {
+                        return Err(A::Error::duplicate_field("id"));
+                    }
+                    id = Some(map.next_value()?);
+                }
+                FastKey::Op => {
+                    if op.is_some() {
+                        return Err(A::Error::duplicate_field("op"));
+                    }
+                    let name: &'de str = map.next_value()?;
+                    op = Some(Op::from_name(name).ok_or_else(|| A::Error::custom("op"))?);
+                }
+                FastKey::Params => {
+                    if req.is_some() || early.is_some() {
+                        return Err(A::Error::duplicate_field("params"));
+                    }
+                    match op {
+                        Some(op) => req = Some(map.next_value_seed(FastParams(op))?),
+                        None => early = Some(map.next_value()?),
+                    }
+                }
+            }
+        }
+        let op = op.ok_or_else(|| A::Error::missing_field("op"))?;
+        let req = match req {
+            Some(r) => r,
+            None => {
+                let params = early.flatten().map_or("{}", |p| p.get());
+                Request::from_slice_fast(op, params.as_bytes())
+                    .ok_or_else(|| A::Error::custom("params"))?
+            }
+        };
+        Ok((id.unwrap_or(Value::Null), req))
+    }
+}
+
+/// The id and request of a well-formed line, read straight from its bytes in one pass (no
+/// [`Value`] tree of the params, no second scan of their text), or `None` for anything
+/// else — invalid JSON, an unknown member or op, a duplicate key, params the operation
+/// rejects — which [`parse_line`] + [`parse_item`] then read as before, with their exact
+/// errors. For a line both accept they give the same id and request: serde reads the same
+/// numbers and strings from the text as from the value tree.
 pub fn parse_line_fast(line: &[u8]) -> Option<(Value, Request)> {
-    let item: FastItem<'_> = serde_json::from_slice(line).ok()?;
-    let op = Op::from_name(item.op)?;
-    let params = item.params.map_or("{}", |p| p.get());
-    let req = Request::from_slice_fast(op, params.as_bytes())?;
-    Some((item.id, req))
+    use serde::Deserializer as _;
+    let mut de = serde_json::Deserializer::from_slice(line);
+    let r = (&mut de).deserialize_map(FastLine).ok()?;
+    de.end().ok()?;
+    Some(r)
 }
 
 /// Runs one item.
@@ -214,4 +300,58 @@ pub fn run_line(line: &[u8], number: Option<u64>, limits: &Limits) -> BatchResul
 /// True for a line that holds only whitespace (skipped, not an item).
 pub fn is_blank(line: &[u8]) -> bool {
     line.iter().all(|b| b.is_ascii_whitespace())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// What the general path (value tree, then the item) makes of a line.
+    fn slow(line: &str) -> Option<(Value, Request)> {
+        let (id, req) = parse_item(parse_line(line.as_bytes()).ok()?);
+        Some((id, req.ok()?))
+    }
+
+    #[test]
+    fn the_fast_line_reader_agrees_with_the_general_one() {
+        let c2d = r#"{"system":{"num":[1,-2],"den":[1,3,20]},"ts":0.1,"method":"zoh"}"#;
+        let accepted = [
+            format!(r#"{{"id":1,"op":"c2d","params":{c2d}}}"#),
+            format!(r#"{{"op":"c2d","id":"a","params":{c2d}}}"#),
+            format!(r#"{{"params":{c2d},"op":"c2d","id":[1,{{"x":null}}]}}"#),
+            format!(r#"{{"op":"c2d","params":{c2d}}}"#),
+            format!(r#" {{ "id" : 2.5 , "op" : "c2d" , "params" : {c2d} }} "#),
+            format!(r#"{{"id":1,"\u006fp":"c2d","params":{c2d}}}"#),
+            r#"{"id":3,"op":"margins","params":{"system":{"num":[25],"den":[1,10,10,10]}}}"#
+                .to_string(),
+            r#"{"id":4,"op":"step","params":{"system":"1/(s+1)","n_points":5,"t_final":1}}"#
+                .to_string(),
+        ];
+        for line in &accepted {
+            let fast = parse_line_fast(line.as_bytes());
+            assert!(fast.is_some(), "{line}");
+            assert_eq!(fast, slow(line), "{line}");
+        }
+        // everything else is left to the general reader (with its exact errors)
+        let refused = [
+            format!(r#"{{"id":1,"id":2,"op":"c2d","params":{c2d}}}"#),
+            format!(r#"{{"id":1,"op":"c2d","op":"c2d","params":{c2d}}}"#),
+            format!(r#"{{"id":1,"op":"c2d","params":{c2d},"params":{c2d}}}"#),
+            format!(r#"{{"params":{c2d},"op":"c2d","params":{c2d}}}"#),
+            format!(r#"{{"id":1,"op":"nope","params":{c2d}}}"#),
+            format!(r#"{{"id":1,"op":"c2d","params":{c2d},"extra":0}}"#),
+            format!(r#"{{"id":1,"params":{c2d}}}"#),
+            format!(r#"{{"id":1,"op":"c2d","params":{c2d}}} x"#),
+            format!(r#"{{"id":1,"op":"c2d","params":[{c2d}]}}"#),
+            r#"{"id":1,"op":"c2d","params":null}"#.to_string(),
+            r#"{"id":1,"op":"c2d"}"#.to_string(),
+            r#"{"id":1,"op":"c2d","params":{"system":{"num":[1],"den":[1,1]},"ts":0.1,"bad":1}}"#
+                .to_string(),
+            r#"[1,2]"#.to_string(),
+            r#"{"id":1,"op":"c2d","params":{"#.to_string(),
+        ];
+        for line in &refused {
+            assert_eq!(parse_line_fast(line.as_bytes()), None, "{line}");
+        }
+    }
 }

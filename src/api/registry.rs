@@ -134,6 +134,22 @@ macro_rules! define_operations {
                 }
             }
 
+            /// Decodes a valid body of `op` from any deserializer, as
+            /// [`Request::from_slice_fast`] does from bytes (structs from objects only, no
+            /// path tracking): the batch lines read their `params` through it in place.
+            pub(crate) fn deserialize_op<'de, D: serde::Deserializer<'de>>(
+                op: Op,
+                d: D,
+            ) -> Result<Request, D::Error> {
+                Ok(match op {
+                    $(Op::$variant => Request::$variant(
+                        <super::$module::$req as serde::Deserialize>::deserialize(
+                            super::maps_only::MapsOnly(d),
+                        )?,
+                    ),)*
+                })
+            }
+
             /// Decodes an operation's body from a JSON value.
             pub fn from_value(op: Op, v: serde_json::Value) -> Result<Request, ApiError> {
                 Ok(match op {

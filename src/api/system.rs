@@ -297,6 +297,16 @@ pub fn system_out(tf: &Tf) -> Result<SystemOut, CoreError> {
     })
 }
 
+/// The pointer of member `leaf` under `ptr` (`{ptr}/{leaf}`, without the formatting
+/// machinery: every system a request carries makes four of them).
+fn join(ptr: &str, leaf: &str) -> String {
+    let mut s = String::with_capacity(ptr.len() + 1 + leaf.len());
+    s.push_str(ptr);
+    s.push('/');
+    s.push_str(leaf);
+    s
+}
+
 fn finite_vec(v: &[f64], ptr: &str, what: &str) -> Result<(), ApiError> {
     if let Some(i) = v.iter().position(|x| !x.is_finite()) {
         return Err(ApiError::invalid(
@@ -467,8 +477,8 @@ fn build(
             "the system mixes forms; give exactly one of: num and den, zeros/poles/gain, a/b/c/d, or expr",
         ));
     }
-    let ts_ptr = format!("{ptr}/ts");
-    let delay_ptr = format!("{ptr}/delay");
+    let ts_ptr = join(ptr, "ts");
+    let delay_ptr = join(ptr, "delay");
     let mut tb = timebase_of(spec.ts, &ts_ptr)?;
     let mut delay = spec.delay.unwrap_or(0.0);
     if !delay.is_finite() || delay < 0.0 {
@@ -479,8 +489,8 @@ fn build(
     }
     let map_core = |e: CoreError| ApiError::from_core(e, |_| ptr.to_string(), ptr);
     let tf = if has_tf {
-        let num_ptr = format!("{ptr}/num");
-        let den_ptr = format!("{ptr}/den");
+        let num_ptr = join(ptr, "num");
+        let den_ptr = join(ptr, "den");
         let num = spec
             .num
             .as_ref()

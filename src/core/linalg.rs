@@ -120,7 +120,7 @@ pub fn expm(a: &Mat) -> Result<Mat, LinalgError> {
         crate::core::budget::charge(k as u64 * n * n * n).map_err(|_| LinalgError::NonFinite)?;
     }
     let scaled = if k > 0 { a * 2f64.powi(-k) } else { a.clone() };
-    let mut e = scaled.exp();
+    let mut e = pade_exp(&scaled);
     for _ in 0..k {
         if !e.iter().all(|v| v.is_finite()) {
             return Err(LinalgError::NonFinite);
@@ -131,6 +131,32 @@ pub fn expm(a: &Mat) -> Result<Mat, LinalgError> {
         Ok(e)
     } else {
         Err(LinalgError::NonFinite)
+    }
+}
+
+/// nalgebra's `exp` (see [`expm`]) of a square matrix; sizes 2 to 5 (the augmented
+/// matrices of the hold integrals of systems up to order 4) go through the same algorithm on
+/// fixed-size, stack-allocated matrices. Those perform the same floating-point operations in
+/// the same order as the heap-allocated ones (nalgebra multiplies matrices of at most 5 rows
+/// or columns column by column with `gemv` for both), so the result is identical bit for
+/// bit (`tests::small_exp_is_nalgebras_bit_for_bit`); they only save the ~40 heap
+/// allocations of the intermediate powers and Padé terms.
+fn pade_exp(a: &Mat) -> Mat {
+    macro_rules! fixed {
+        ($n:literal) => {{
+            let e = nalgebra::SMatrix::<f64, $n, $n>::from_fn(|i, j| a[(i, j)]).exp();
+            Mat::from_fn($n, $n, |i, j| e[(i, j)])
+        }};
+    }
+    if a.nrows() != a.ncols() {
+        return a.exp();
+    }
+    match a.nrows() {
+        2 => fixed!(2),
+        3 => fixed!(3),
+        4 => fixed!(4),
+        5 => fixed!(5),
+        _ => a.exp(),
     }
 }
 
@@ -207,6 +233,37 @@ mod tests {
         for (got, want) in ev.iter().zip([1.0, 2.0, 3.0]) {
             assert!((got - want).abs() < 1e-12, "{got} vs {want}");
         }
+    }
+
+    #[test]
+    fn small_exp_is_nalgebras_bit_for_bit() {
+        // matrices of every size 2..=5 over norms from 1e-8 to 1e3 (every Padé degree, and
+        // scaling and squaring) give exactly nalgebra's heap-allocated result
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for n in 2..=5 {
+            for scale in [1e-8, 1e-3, 0.05, 0.3, 1.0, 2.5, 10.0, 100.0, 1e3] {
+                for _ in 0..20 {
+                    let a = Mat::from_fn(n, n, |_, _| next() * scale);
+                    let want = a.exp();
+                    let got = pade_exp(&a);
+                    assert_eq!(got.shape(), want.shape());
+                    for (g, w) in got.iter().zip(want.iter()) {
+                        assert_eq!(g.to_bits(), w.to_bits(), "n {n}, scale {scale}: {a}");
+                    }
+                }
+            }
+        }
+        // the hold-integral shape: [[A h, b h], [0, 0]] of a 2nd-order companion form
+        let h = 0.1;
+        let a = Mat::from_row_slice(3, 3, &[-3.0 * h, -20.0 * h, h, h, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let (want, got) = (a.exp(), pade_exp(&a));
+        assert!(got.iter().zip(want.iter()).all(|(g, w)| g.to_bits() == w.to_bits()));
     }
 
     #[test]

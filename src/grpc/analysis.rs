@@ -110,6 +110,9 @@ impl Analysis {
     {
         self.unary(method, O::NAME, request, |svc, msg| async move {
             let req = O::Request::try_from(msg)?;
+            if let Some(r) = svc.run_op_light::<O>(&req) {
+                return Ok(r?.into());
+            }
             Ok(svc.run_op::<O>(req).await?.into())
         })
         .await

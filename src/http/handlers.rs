@@ -24,15 +24,21 @@ pub async fn operation(
 ) -> Result<Response, ProblemResponse> {
     let req = Request::from_slice(op, &body)?;
     let span = tracing::Span::current();
-    span.record("op", op.name());
-    let summary = req.summary();
-    if let Some(m) = summary.method {
-        span.record("c2d_method", m.as_str());
+    // (a disabled span records nothing: the summary is not even made)
+    if !span.is_disabled() {
+        span.record("op", op.name());
+        let summary = req.summary();
+        if let Some(m) = summary.method {
+            span.record("c2d_method", m.as_str());
+        }
+        if let Some(n) = summary.order {
+            span.record("order", n);
+        }
     }
-    if let Some(n) = summary.order {
-        span.record("order", n);
-    }
-    let resp = app.service.run(req).await?;
+    let resp = match app.service.run_light(&req) {
+        Some(r) => r?,
+        None => app.service.run(req).await?,
+    };
     Ok(super::json_response_sized(&resp, resp.json_size_hint()))
 }
 
@@ -119,7 +125,11 @@ pub async fn batch(
 /// with no computation: the load benchmark's no-op route, and a cheap end-to-end check.
 pub async fn echo(JsonBody(body): JsonBody) -> Result<Response, ProblemResponse> {
     tracing::Span::current().record("op", "echo");
-    let v: serde_json::Value = decode_slice(&body)?;
+    // a valid body is read once, without path tracking (which only names a bad field)
+    let v: serde_json::Value = match crate::api::decode_fast(&body) {
+        Some(v) => v,
+        None => decode_slice(&body)?,
+    };
     Ok(json_response(&v))
 }
 
