@@ -263,7 +263,11 @@ mod tests {
         let h = 0.1;
         let a = Mat::from_row_slice(3, 3, &[-3.0 * h, -20.0 * h, h, h, 0.0, 0.0, 0.0, 0.0, 0.0]);
         let (want, got) = (a.exp(), pade_exp(&a));
-        assert!(got.iter().zip(want.iter()).all(|(g, w)| g.to_bits() == w.to_bits()));
+        assert!(
+            got.iter()
+                .zip(want.iter())
+                .all(|(g, w)| g.to_bits() == w.to_bits())
+        );
     }
 
     #[test]
