@@ -358,6 +358,12 @@ fn search_limit(l: &Tf, wgc: &[f64]) -> Result<f64, CoreError> {
     Ok(hi)
 }
 
+/// A value whose argument means something: finite, and normal in magnitude (a subnormal
+/// has a few bits of precision left, its argument is noise).
+fn informative(v: C64) -> bool {
+    v.re.is_finite() && v.im.is_finite() && v.norm() >= f64::MIN_POSITIVE
+}
+
 /// Samples `f` (complex) on `[lo, hi]` with steps refined until the argument moves less
 /// than `max_deg` per step; calls `visit(w0, v0, w1, v1)` for every accepted step.
 fn adaptive_walk(
@@ -374,7 +380,23 @@ fn adaptive_walk(
         stack.push((a, f(a), b, f(b), 0));
         while let Some((a, fa, b, fb, depth)) = stack.pop() {
             budget::charge(cost)?;
-            let step = (fb / fa).arg().abs();
+            if !informative(fa) && !informative(fb) {
+                // halving cannot resolve an interval whose ends carry no phase: where the
+                // response under- or overflows everywhere, refining would take 2^24 steps
+                // per interval (seconds) before the budget stops it
+                return Err(CoreError::not_computable(format!(
+                    "the frequency response is zero or not finite between {a:.6e} and {b:.6e} rad/s (it under- or overflows in double precision); scale the coefficients"
+                )));
+            }
+            // fb / fa divides by |fa|^2, which underflows for |fa| ~ 1e-160 and below: then
+            // the angle between them is taken from their own arguments
+            let step = match (fb / fa).arg() {
+                q if q.is_finite() => q.abs(),
+                _ => ((fb.arg() - fa.arg() + std::f64::consts::PI)
+                    .rem_euclid(std::f64::consts::TAU)
+                    - std::f64::consts::PI)
+                    .abs(),
+            };
             let ratio = (fb.norm() / fa.norm()).ln().abs();
             if depth < 24 && (step > lim || ratio > 1.0 || !step.is_finite()) {
                 let m = 0.5 * (a + b);
@@ -633,5 +655,20 @@ mod tests {
         // phase crossover where w tau = pi/2: w = pi, GM = pi
         assert!((m.phase_crossover_frequency.unwrap() - std::f64::consts::PI).abs() < 1e-9);
         assert!(!margins(&l.with_delay(1.6).unwrap()).unwrap().stable);
+    }
+
+    #[test]
+    fn a_response_that_underflows_everywhere_is_refused_at_once() {
+        // den ~1e308: |L(jw)| is subnormal or exactly 0 (the denominator overflows) on the
+        // whole search grid; halving such intervals once took seconds of release time
+        let l = ctf(&[3.765625, 16.7099609375], &[1e308, -1e308, 1e308], 0.0661);
+        let t = std::time::Instant::now();
+        let e = crate::core::budget::scoped(300_000_000, || margins(&l)).unwrap_err();
+        assert_eq!(e.kind, crate::core::error::CoreErrorKind::NotComputable);
+        assert!(e.message.contains("under- or overflows"), "{}", e.message);
+        assert!(t.elapsed().as_secs_f64() < 2.0, "{:?}", t.elapsed());
+        // the same loop scaled to sane coefficients has its margins
+        let sane = ctf(&[3.765625, 16.7099609375], &[1.0, -1.0, 1.0], 0.0661);
+        assert!(margins(&sane).is_ok());
     }
 }
