@@ -358,6 +358,12 @@ fn search_limit(l: &Tf, wgc: &[f64]) -> Result<f64, CoreError> {
     Ok(hi)
 }
 
+/// Work units of one step of [`adaptive_walk`]: one evaluation of L(jw), charged as
+/// [`crate::core::freqresp::freqresp`] charges a point (8 per coefficient).
+fn walk_step_cost(l: &Tf) -> u64 {
+    8 * (l.num().coeffs().len() + l.den().coeffs().len()) as u64
+}
+
 /// A value whose argument means something: finite, and normal in magnitude (a subnormal
 /// has a few bits of precision left, its argument is noise).
 fn informative(v: C64) -> bool {
@@ -445,7 +451,7 @@ fn delayed_phase_crossings(l: &Tf, wgc: &[f64]) -> Result<Vec<f64>, CoreError> {
     let grid = delay_grid(l, hi)?;
     let f = |w: f64| l.freq_response(w);
     let mut brackets = Vec::new();
-    let cost = l.order() as u64 + 1;
+    let cost = walk_step_cost(l);
     adaptive_walk(&f, &grid, 20.0, cost, |a, fa: C64, b, fb: C64| {
         if fa.im == 0.0 && fa.re < 0.0 {
             brackets.push((a, a));
@@ -545,7 +551,7 @@ pub(crate) fn nyquist_stable(l: &Tf) -> Result<bool, CoreError> {
     let mut total = 0.0;
     let mut min_f = f64::INFINITY;
     let mut failed = None;
-    let cost = l.order() as u64 + 1;
+    let cost = walk_step_cost(l);
     let mut track = |path: &dyn Fn(f64) -> C64, t0: f64, t1: f64, n0: usize| {
         let g = |t: f64| f(path(t));
         let grid: Vec<f64> = (0..=n0)
