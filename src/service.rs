@@ -168,22 +168,33 @@ impl Service {
         if light {
             return self.inline(label, job);
         }
+        let timeout = self.inner.compute_timeout;
+        self.timed_on_pool(label, timeout, job, || {
+            format!(
+                "the computation exceeded the compute timeout of {} ms",
+                timeout.as_millis()
+            )
+        })
+        .await
+    }
+
+    /// Runs `job` on the pool within the concurrency limit and `timeout` (beyond it a
+    /// deadline_exceeded error saying `exceeded()`), recording the metrics of `label`: the
+    /// one body of [`Service::run_job`]'s pool path and [`Service::compute_batch`].
+    async fn timed_on_pool<T: Send + 'static>(
+        &self,
+        label: &'static str,
+        timeout: std::time::Duration,
+        job: impl FnOnce(&Limits) -> Result<T, ApiError> + Send + 'static,
+        exceeded: impl FnOnce() -> String,
+    ) -> Result<T, ApiError> {
         let permit = self.permit()?;
         let limits = self.inner.limits.clone();
         let start = Instant::now();
-        let r = match self
-            .on_pool(permit, self.inner.compute_timeout, move || job(&limits))
-            .await
-        {
+        let r = match self.on_pool(permit, timeout, move || job(&limits)).await {
             Ok(Some(r)) => r,
             Ok(None) => Err(bug(label)),
-            Err(_) => Err(ApiError::new(
-                ErrorKind::DeadlineExceeded,
-                format!(
-                    "the computation exceeded the compute timeout of {} ms",
-                    self.inner.compute_timeout.as_millis()
-                ),
-            )),
+            Err(_) => Err(ApiError::new(ErrorKind::DeadlineExceeded, exceeded())),
         };
         record(label, &r, start);
         r
@@ -255,25 +266,14 @@ impl Service {
         label: &'static str,
         job: impl FnOnce(&Limits) -> Result<T, ApiError> + Send + 'static,
     ) -> Result<T, ApiError> {
-        let permit = self.permit()?;
-        let limits = self.inner.limits.clone();
-        let start = Instant::now();
-        let r = match self
-            .on_pool(permit, self.inner.batch_timeout, move || job(&limits))
-            .await
-        {
-            Ok(Some(r)) => r,
-            Ok(None) => Err(bug(label)),
-            Err(_) => Err(ApiError::new(
-                ErrorKind::DeadlineExceeded,
-                format!(
-                    "the {label} exceeded its time budget of {} s (the batch timeout)",
-                    self.inner.batch_timeout.as_secs()
-                ),
-            )),
-        };
-        record(label, &r, start);
-        r
+        let timeout = self.inner.batch_timeout;
+        self.timed_on_pool(label, timeout, job, || {
+            format!(
+                "the {label} exceeded its time budget of {} s (the batch timeout)",
+                timeout.as_secs()
+            )
+        })
+        .await
     }
 
     /// Renders a plot on the compute pool (within the concurrency limit and the compute
