@@ -269,9 +269,15 @@ impl Access {
         peer: Option<IpAddr>,
     ) -> Result<Caller, ApiError> {
         let Some(keys) = &self.keys else {
+            // the address is the bucket's name only when a rate limit reads it (formatting
+            // it per request was measurable under load)
+            let limited = self.requests.is_some() || self.items.is_some();
             return Ok(Caller {
                 label: String::new(),
-                bucket: peer.map(|p| p.to_string()).unwrap_or_default(),
+                bucket: match peer {
+                    Some(p) if limited => p.to_string(),
+                    _ => String::new(),
+                },
             });
         };
         let Some(value) = authorization else {

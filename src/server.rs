@@ -77,13 +77,13 @@ pub async fn start(args: &ServeArgs) -> std::io::Result<Running> {
     if access.keys_required() {
         tracing::info!("API keys required on /v1 and gRPC");
     }
-    let state = AppState {
+    let state = AppState::new(crate::http::AppParts {
         service: service.clone(),
         http: std::sync::Arc::new(args.http_settings()),
         metrics: metrics.clone(),
         jobs: Some(jobs.clone()),
         access: access.clone(),
-    };
+    });
     let app = router(state);
     let header_timeout = Duration::from_secs(args.header_timeout_seconds.max(1));
     let mut tasks = Vec::new();

@@ -31,15 +31,12 @@ pub const MAX_PAGE: u64 = 10_000;
 /// A page stops growing past this many bytes (long step responses are ~40 KB each).
 pub const MAX_PAGE_BYTES: usize = 16 * 1024 * 1024;
 
-/// The caller's identity for job ownership (set by the authentication layer; "" when
-/// the service runs without API keys).
-#[derive(Clone, Debug, Default)]
-pub struct Owner(pub String);
-
+/// The caller's identity for job ownership: the label of the caller the access check
+/// admitted ("" when the service runs without API keys).
 pub(super) fn owner(headers_ext: &axum::http::Extensions) -> String {
     headers_ext
-        .get::<Owner>()
-        .map(|o| o.0.clone())
+        .get::<crate::access::Caller>()
+        .map(|c| c.label.clone())
         .unwrap_or_default()
 }
 

@@ -6,6 +6,7 @@
 pub mod assignments;
 pub mod contract;
 pub mod extract;
+pub mod frame;
 pub mod guard;
 pub mod handlers;
 pub mod jobs;
@@ -23,9 +24,6 @@ use axum::http::{HeaderName, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use metrics_exporter_prometheus::PrometheusHandle;
-use tower::ServiceBuilder;
-use tower_http::catch_panic::CatchPanicLayer;
-use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
 
 use crate::api::Op;
 use crate::error::{ApiError, ErrorKind};
@@ -50,9 +48,8 @@ impl Default for HttpSettings {
     }
 }
 
-/// Shared state of the handlers.
-#[derive(Clone)]
-pub struct AppState {
+/// What the handlers share (built once; reached through [`AppState`]).
+pub struct AppParts {
     /// The shared service.
     pub service: Service,
     /// Door settings.
@@ -63,6 +60,27 @@ pub struct AppState {
     pub jobs: Option<crate::jobs::Jobs>,
     /// API keys and rate limits.
     pub access: Arc<crate::access::Access>,
+}
+
+/// Shared state of the handlers: one `Arc`, so the clones axum makes per request (the
+/// `State` extractor, the middleware) are one reference count, not one per part (the
+/// parts' reference counts were 2 % of the server's time under load, bouncing between
+/// the two cores' caches).
+#[derive(Clone)]
+pub struct AppState(Arc<AppParts>);
+
+impl AppState {
+    /// The state of these parts.
+    pub fn new(parts: AppParts) -> AppState {
+        AppState(Arc::new(parts))
+    }
+}
+
+impl std::ops::Deref for AppState {
+    type Target = AppParts;
+    fn deref(&self) -> &AppParts {
+        &self.0
+    }
 }
 
 /// The request-id header.
@@ -101,17 +119,7 @@ pub fn router(state: AppState) -> Router {
         .fallback(handlers::not_found)
         .method_not_allowed_fallback(handlers::method_not_allowed)
         .with_state(state.clone())
-        .layer(
-            ServiceBuilder::new()
-                .layer(SetRequestIdLayer::new(REQUEST_ID, MakeRequestUuid))
-                .layer(PropagateRequestIdLayer::new(REQUEST_ID))
-                .layer(axum::middleware::from_fn_with_state(
-                    state.clone(),
-                    observe::observe,
-                ))
-                .layer(axum::middleware::from_fn_with_state(state, guard::guard))
-                .layer(CatchPanicLayer::custom(panic_response)),
-        )
+        .layer(frame::FrameLayer::new(state))
 }
 
 /// The 500 problem answered when a handler panics (the process keeps serving).

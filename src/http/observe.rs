@@ -1,18 +1,15 @@
-//! The access middleware: one `http` span per request (method, route template, request
-//! id, W3C trace id, op, c2d method, order, outcome, status, latency), the Prometheus
-//! metrics `http_requests_total{route,status}` and `http_request_duration_seconds{route}`,
-//! and W3C `traceparent` continuation (the trace id is kept, a new span id is answered).
+//! What is observed of a request: one `http` span (method, route template, request id,
+//! W3C trace id, op, c2d method, order, outcome, status, latency), the Prometheus metrics
+//! `http_requests_total{route,status}` and `http_request_duration_seconds{route}`, and W3C
+//! `traceparent` continuation (the trace id is kept, a new span id is answered). The
+//! request frame ([`super::frame`]) calls these.
 
 use std::time::Instant;
 
-use axum::extract::{MatchedPath, Request, State};
 use axum::http::HeaderValue;
-use axum::middleware::Next;
 use axum::response::Response;
-use tracing::Instrument;
 
 use super::problem::Outcome;
-use super::{AppState, REQUEST_ID};
 
 /// The route label of a request no route matched.
 pub const UNMATCHED: &str = "unmatched";
@@ -55,27 +52,17 @@ static HTTP_METRICS: crate::telemetry::RouteMetrics = crate::telemetry::RouteMet
     "http_request_duration_seconds",
 );
 
-/// The middleware (see the module documentation). Nothing is formatted or copied for the
-/// span unless the span is enabled (the span macro evaluates its fields only then); the
-/// metrics go through kept handles.
-pub async fn observe(State(_app): State<AppState>, req: Request, next: Next) -> Response {
-    let start = Instant::now();
-    let matched = req.extensions().get::<MatchedPath>().cloned();
-    let route = matched.as_ref().map_or(UNMATCHED, |m| m.as_str());
-    let request_id = req
-        .headers()
-        .get(REQUEST_ID)
-        .and_then(|v| v.to_str().ok())
-        .unwrap_or("");
-    let trace = req
-        .headers()
-        .get("traceparent")
-        .and_then(|v| v.to_str().ok())
-        .and_then(parse_traceparent);
-    let trace_id = trace.as_ref().map_or("", |t| t.0.as_str());
-    let span = tracing::info_span!(
+/// The `http` span of a request (its fields are evaluated only when the span is enabled:
+/// nothing is formatted or copied for a disabled one).
+pub(super) fn request_span(
+    method: &axum::http::Method,
+    route: &str,
+    request_id: &str,
+    trace_id: &str,
+) -> tracing::Span {
+    tracing::info_span!(
         "http",
-        method = %req.method(),
+        method = %method,
         route = %route,
         request_id = %request_id,
         trace_id = %trace_id,
@@ -86,8 +73,18 @@ pub async fn observe(State(_app): State<AppState>, req: Request, next: Next) -> 
         outcome = tracing::field::Empty,
         status = tracing::field::Empty,
         latency_ms = tracing::field::Empty,
-    );
-    let mut resp = next.run(req).instrument(span.clone()).await;
+    )
+}
+
+/// The end of a request: outcome, status and latency into its span, one event (a warning
+/// for a 5xx), the continued `traceparent`, and the route metrics.
+pub(super) fn finish(
+    span: &tracing::Span,
+    route: &str,
+    trace: Option<&(String, String)>,
+    start: Instant,
+    resp: &mut Response,
+) {
     let status = resp.status();
     let outcome = resp
         .extensions()
@@ -95,9 +92,11 @@ pub async fn observe(State(_app): State<AppState>, req: Request, next: Next) -> 
         .map(|o| o.0)
         .unwrap_or(if status.as_u16() < 400 { "ok" } else { "error" });
     let elapsed = start.elapsed();
-    span.record("outcome", outcome);
-    span.record("status", status.as_u16());
-    span.record("latency_ms", elapsed.as_secs_f64() * 1e3);
+    if !span.is_disabled() {
+        span.record("outcome", outcome);
+        span.record("status", status.as_u16());
+        span.record("latency_ms", elapsed.as_secs_f64() * 1e3);
+    }
     span.in_scope(|| {
         if status.as_u16() >= 500 {
             tracing::warn!("request done");
@@ -105,13 +104,12 @@ pub async fn observe(State(_app): State<AppState>, req: Request, next: Next) -> 
             tracing::info!("request done");
         }
     });
-    if let Some((tid, flags)) = &trace
+    if let Some((tid, flags)) = trace
         && let Ok(v) = HeaderValue::from_str(&format!("00-{tid}-{}-{flags}", new_span_id()))
     {
         resp.headers_mut().insert("traceparent", v);
     }
     HTTP_METRICS.record(route, status.as_str(), elapsed.as_secs_f64());
-    resp
 }
 
 #[cfg(test)]

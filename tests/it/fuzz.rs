@@ -179,13 +179,13 @@ fn mutated_bodies_through_the_router_never_5xx() {
         .enable_all()
         .build()
         .unwrap();
-    let state = AppState {
+    let state = AppState::new(pulso::http::AppParts {
         service: Service::new(&ServiceConfig::default()).unwrap(),
         http: std::sync::Arc::new(HttpSettings::default()),
         metrics: pulso::telemetry::metrics_handle(),
         jobs: None,
         access: Default::default(),
-    };
+    });
     let app = router(state);
     let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {
         cases,
