@@ -169,6 +169,32 @@ pub(crate) fn build_loop(
             ),
         ));
     }
+    // in a hybrid loop a continuous part's delay becomes whole samples of the discrete
+    // parts' T (the rest a modified-z fraction): as many as a discrete delay may have
+    let loop_ts = [Some(&plant), controller.as_ref(), sensor.as_ref()]
+        .into_iter()
+        .flatten()
+        .find_map(|x| x.timebase().ts());
+    if let Some(ts) = loop_ts {
+        for (x, ptr) in [
+            (Some(&plant), "/plant/delay"),
+            (sensor.as_ref(), "/sensor/delay"),
+        ] {
+            let Some(x) = x.filter(|x| !x.timebase().is_discrete()) else {
+                continue;
+            };
+            let samples = (x.delay() / ts).floor();
+            if samples > limits.max_delay_samples as f64 {
+                return Err(ApiError::invalid(
+                    ptr,
+                    format!(
+                        "the delay is {samples} samples of the loop's T = {ts} s, above the limit of {} (configurable: max_delay_samples)",
+                        limits.max_delay_samples
+                    ),
+                ));
+            }
+        }
+    }
     // delays must fit the limit once folded
     let total_order = [Some(&plant), controller.as_ref(), sensor.as_ref()]
         .into_iter()

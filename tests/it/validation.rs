@@ -251,6 +251,18 @@ fn bad_options_name_their_field() {
         "/plant/ts",
         "sample time",
     );
+    // a hybrid loop turns the plant's delay into whole samples of the controller's T:
+    // 0.5 s of a T of 1e-210 s is far beyond any delay limit (it was a capacity-overflow
+    // panic, found by the router fuzz)
+    let plant = json!({"num": [2.5], "den": [1.0, 2.875, 0.0], "delay": 0.5});
+    for op in [Op::Feedback, Op::SteadyState] {
+        rejects(
+            op,
+            json!({"plant": plant, "controller": {"num": [1.468, -1.05], "den": [1.0, -0.01], "ts": 1.8562585321682438e-210}}),
+            "/plant/delay",
+            "max_delay_samples",
+        );
+    }
 }
 
 #[test]
