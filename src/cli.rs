@@ -147,6 +147,39 @@ fn block_lines(threads: usize, items: u64, out_bytes: u64) -> usize {
     lines.clamp(min, BLOCK_LINES)
 }
 
+/// The pipe buffer asked for on `pulso batch`'s standard input and output.
+pub const PIPE_BYTES: i32 = 1 << 20;
+
+/// Widens the pipes of standard input and output (when they are pipes) to [`PIPE_BYTES`]
+/// (Linux `F_SETPIPE_SZ`, within `/proc/sys/fs/pipe-max-size`; refused or not a pipe: left
+/// as is). A 64 KiB pipe holds one or two step results: the writer and the reader at the
+/// other end then woke each other for every result, and half of both cores sat idle
+/// (`perf record -a` of `cat | pulso batch | cat`).
+pub fn widen_pipes() {
+    #[cfg(target_os = "linux")]
+    for fd in [0, 1] {
+        // SAFETY: fcntl on the process's own standard descriptors with an integer
+        // argument; it reads and writes no memory of ours, and a failure changes nothing.
+        unsafe {
+            libc::fcntl(fd, libc::F_SETPIPE_SZ, PIPE_BYTES);
+        }
+    }
+}
+
+/// Writes all of `pieces`, in order (`Write::write_all_vectored` is not stable yet).
+fn write_all_vectored(out: &mut impl Write, mut pieces: &mut [io::IoSlice<'_>]) -> io::Result<()> {
+    io::IoSlice::advance_slices(&mut pieces, 0);
+    while !pieces.is_empty() {
+        match out.write_vectored(pieces) {
+            Ok(0) => return Err(io::ErrorKind::WriteZero.into()),
+            Ok(n) => io::IoSlice::advance_slices(&mut pieces, n),
+            Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(())
+}
+
 /// Runs every line of `input` through `api::execute`, writing one result line per item in
 /// input order. Fails only when the input cannot be read or the output cannot be written.
 pub fn run_batch(input: impl BufRead, output: impl Write, limits: &Limits) -> io::Result<Summary> {
@@ -209,13 +242,18 @@ pub fn run_batch_with(
         } else {
             block.par_iter_mut().for_each(|s| s.run(limits));
         }
+        // the block's results go out in one vectored write (a write per result was a
+        // pipe wake-up per result: for 37 KB step results, as much time as the work)
+        let mut pieces: Vec<io::IoSlice<'_>> =
+            block.iter().map(|s| io::IoSlice::new(&s.output)).collect();
+        write_all_vectored(&mut output, &mut pieces)?;
+        drop(pieces);
         for slot in block.iter_mut() {
             summary.items += 1;
             if !slot.ok {
                 summary.failed += 1;
             }
             out_bytes += slot.output.len() as u64;
-            output.write_all(&slot.output)?;
             if slot.output.capacity() > KEEP_BUFFER_BYTES {
                 // one huge result does not pin its memory for the rest of the run
                 slot.output = Vec::new();

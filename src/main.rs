@@ -125,6 +125,7 @@ fn serve(args: ServeArgs) -> ExitCode {
 
 fn batch(input: Option<PathBuf>, output: Option<PathBuf>, limits: LimitArgs) -> ExitCode {
     let limits = limits.limits();
+    pulso::cli::widen_pipes();
     let reader: Box<dyn io::BufRead> = match input {
         Some(p) => match File::open(&p) {
             Ok(f) => Box::new(BufReader::new(f)),

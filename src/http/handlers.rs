@@ -21,7 +21,31 @@ pub async fn operation(
     op: Op,
     JsonBody(body): JsonBody,
 ) -> Result<Response, ProblemResponse> {
-    let req = Request::from_slice(op, &body)?;
+    match answer_inline(&app, op, &body)? {
+        Answer::Done(resp) => Ok(resp),
+        // boxed: the future of a pool job (the request, its answer and the pool's states,
+        // a few KB) would otherwise be part of this handler's future, which axum builds and
+        // moves for every request, the light ones too (`perf`: a third of a c2d's memcpy)
+        Answer::OnPool(req) => {
+            let resp = Box::pin(app.service.run(*req)).await?;
+            Ok(super::json_response_sized(&resp, resp.json_size_hint()))
+        }
+    }
+}
+
+/// What [`answer_inline`] did with a request.
+enum Answer {
+    /// Answered (a light request, computed on the spot).
+    Done(Response),
+    /// Decoded; to be run on the compute pool.
+    OnPool(Box<Request>),
+}
+
+/// Decodes the body of `POST /v1/{op}`, records the span's fields, and answers a light
+/// request on the spot. A plain function, so that none of its locals (the ~1 KB request)
+/// is kept in the handler's future.
+fn answer_inline(app: &AppState, op: Op, body: &[u8]) -> Result<Answer, ApiError> {
+    let req = Request::from_slice(op, body)?;
     let span = tracing::Span::current();
     // (a disabled span records nothing: the summary is not even made)
     if !span.is_disabled() {
@@ -34,11 +58,13 @@ pub async fn operation(
             span.record("order", n);
         }
     }
-    let resp = match app.service.run_light(&req) {
-        Some(r) => r?,
-        None => app.service.run(req).await?,
-    };
-    Ok(super::json_response_sized(&resp, resp.json_size_hint()))
+    Ok(match app.service.run_light(&req) {
+        Some(r) => {
+            let resp = r?;
+            Answer::Done(super::json_response_sized(&resp, resp.json_size_hint()))
+        }
+        None => Answer::OnPool(Box::new(req)),
+    })
 }
 
 /// `POST /v1/plot/{kind}`: the body is the analysis request of the kind (`step`;
