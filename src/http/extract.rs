@@ -2,6 +2,7 @@
 //! within the size limit and the body-read timeout, and answers every failure as problem
 //! details (never axum's plain-text rejections).
 
+use std::borrow::Cow;
 use std::time::Duration;
 
 use axum::extract::{FromRequest, Request};
@@ -22,18 +23,16 @@ pub enum BodyKind {
     Ndjson,
 }
 
-/// The media type of a request, lowercased without parameters (None when absent).
-pub fn media_type(req_headers: &axum::http::HeaderMap) -> Option<String> {
-    req_headers
-        .get(header::CONTENT_TYPE)
-        .and_then(|v| v.to_str().ok())
-        .map(|v| {
-            v.split(';')
-                .next()
-                .unwrap_or("")
-                .trim()
-                .to_ascii_lowercase()
-        })
+/// The media type of a request, lowercased without parameters (None when absent);
+/// borrowed from the header when it is lowercase already (as clients send it).
+pub fn media_type(req_headers: &axum::http::HeaderMap) -> Option<Cow<'_, str>> {
+    let v = req_headers.get(header::CONTENT_TYPE)?.to_str().ok()?;
+    let mt = v.split(';').next().unwrap_or("").trim();
+    Some(if mt.bytes().any(|b| b.is_ascii_uppercase()) {
+        Cow::Owned(mt.to_ascii_lowercase())
+    } else {
+        Cow::Borrowed(mt)
+    })
 }
 
 /// True for `application/json` and `application/*+json`.
@@ -104,5 +103,32 @@ pub async fn read_body(req: Request, max: usize, timeout: Duration) -> Result<By
             }
         }
         Ok(Ok(c)) => Ok(c.to_bytes()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use axum::http::{HeaderMap, HeaderValue};
+
+    fn mt(v: &'static str) -> Option<String> {
+        let mut h = HeaderMap::new();
+        h.insert(header::CONTENT_TYPE, HeaderValue::from_static(v));
+        media_type(&h).map(Cow::into_owned)
+    }
+
+    #[test]
+    fn media_type_is_lowercased_without_parameters() {
+        assert_eq!(mt("application/json").as_deref(), Some("application/json"));
+        assert_eq!(
+            mt("Application/JSON; charset=utf-8").as_deref(),
+            Some("application/json")
+        );
+        assert_eq!(
+            mt(" application/x-ndjson ;q=1").as_deref(),
+            Some("application/x-ndjson")
+        );
+        assert!(is_json(&mt("application/problem+json").unwrap()));
+        assert_eq!(media_type(&HeaderMap::new()), None);
     }
 }
