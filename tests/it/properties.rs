@@ -108,13 +108,16 @@ proptest! {
     fn zoh_and_matched_keep_the_dc_gain(g in stable_system(true), t in 0.01f64..1.0) {
         let k = g.dc_gain().unwrap();
         // the discrete zeros are known only through the coefficients: num(1) is as accurate
-        // as their sum allows (cond = sum|num_j| / |num(1)|)
+        // as their magnitudes allow, so the gain carries an absolute error of the order of
+        // sum|num_j| / |den(1)| times the coefficients' accuracy (1e-9 here: clustered slow
+        // poles sampled fast give ~1e-11). Also right when the gain is 0 (zeros at s = 0:
+        // num(1) comes out ~1e-12 of the coefficients, not exactly 0)
         for m in [Method::Zoh, Method::Matched] {
             let gd = c2d(&g, ts(t), m).unwrap().system;
             let kd = gd.dc_gain().unwrap();
-            let n1 = gd.num().eval(1.0).abs();
-            let cond = gd.num().coeffs().iter().map(|c| c.abs()).sum::<f64>() / n1.max(1e-300);
-            prop_assert!(close(kd, k, 1e-9 + 1e3 * f64::EPSILON * cond, 1e-300), "{:?}: {} vs {} (cond {})", m, kd, k, cond);
+            let d1 = gd.den().eval(1.0).abs();
+            let scale = gd.num().coeffs().iter().map(|c| c.abs()).sum::<f64>() / d1;
+            prop_assert!(close(kd, k, 1e-9, 1e-9 * scale), "{:?}: {} vs {} (scale {})", m, kd, k, scale);
         }
     }
 
