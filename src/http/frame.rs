@@ -61,7 +61,10 @@ pub struct Frame<S> {
 fn new_request_id() -> HeaderValue {
     let mut buf = [0u8; uuid::fmt::Hyphenated::LENGTH];
     let text = uuid::Uuid::new_v4().hyphenated().encode_lower(&mut buf);
-    HeaderValue::from_str(text).expect("a UUID is a valid header value")
+    // the hyphenated form is 36 ASCII hex digits and hyphens, always a valid value: the
+    // nil UUID is only there so that no panic path is left
+    HeaderValue::from_str(text)
+        .unwrap_or_else(|_| HeaderValue::from_static("00000000-0000-0000-0000-000000000000"))
 }
 
 impl<S> Service<Request> for Frame<S>
