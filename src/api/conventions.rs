@@ -1,15 +1,133 @@
 //! The `conventions` member of every response: the choices applied where MATLAB,
 //! python-control and textbooks differ (docs/CONVENTIONS.md), so no client has to guess.
+//!
+//! Most sets depend only on which variant of an operation ran (the c2d method, a discrete or
+//! continuous system), so each such set is built and rendered to JSON once per process and
+//! every response shares it: building the sorted map and escaping its ~250 bytes of text
+//! were 7 % of a c2d item in `pulso batch` (`perf`). The bytes written are those of the map
+//! serialised afresh (tested below).
 
 use std::borrow::Cow;
 use std::collections::BTreeMap;
+use std::sync::OnceLock;
+
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use serde_json::value::RawValue;
 
 use crate::core::discretize::Method;
 
 /// Convention name -> the choice applied (static text: no allocation per response).
-pub type Conventions = BTreeMap<Cow<'static, str>, Cow<'static, str>>;
+pub type ConventionMap = BTreeMap<Cow<'static, str>, Cow<'static, str>>;
 
-fn map(pairs: &[(&'static str, &'static str)]) -> Conventions {
+/// The conventions of a response: a JSON object of convention name -> choice, in name
+/// order. Reads as its map ([`std::ops::Deref`]).
+#[derive(Clone, Debug)]
+pub struct Conventions(Repr);
+
+#[derive(Clone, Debug)]
+enum Repr {
+    /// A set fixed by the variant of the operation, built and rendered once.
+    Shared(&'static Rendered),
+    /// A set with request-dependent text (the hybrid hold), or one edited after building.
+    Owned(ConventionMap),
+}
+
+/// A set and its JSON text (serde_json's encoding of the map).
+#[derive(Debug)]
+struct Rendered {
+    map: ConventionMap,
+    json: Option<Box<RawValue>>,
+}
+
+impl Conventions {
+    /// The set built by `build`, built and rendered once in `cell` (one cell per variant).
+    fn shared(cell: &'static OnceLock<Rendered>, build: impl FnOnce() -> ConventionMap) -> Self {
+        Conventions(Repr::Shared(cell.get_or_init(|| {
+            let map = build();
+            let json = serde_json::to_string(&map)
+                .ok()
+                .and_then(|t| RawValue::from_string(t).ok());
+            Rendered { map, json }
+        })))
+    }
+
+    /// A set built for this response.
+    fn owned(map: ConventionMap) -> Self {
+        Conventions(Repr::Owned(map))
+    }
+
+    /// The map, to edit (a shared set is copied first).
+    pub fn to_mut(&mut self) -> &mut ConventionMap {
+        if let Repr::Shared(r) = self.0 {
+            self.0 = Repr::Owned(r.map.clone());
+        }
+        match &mut self.0 {
+            Repr::Owned(m) => m,
+            Repr::Shared(_) => unreachable!("replaced by an owned copy above"),
+        }
+    }
+
+    /// The map, owned.
+    pub fn into_map(self) -> ConventionMap {
+        match self.0 {
+            Repr::Shared(r) => r.map.clone(),
+            Repr::Owned(m) => m,
+        }
+    }
+}
+
+impl std::ops::Deref for Conventions {
+    type Target = ConventionMap;
+
+    fn deref(&self) -> &ConventionMap {
+        match &self.0 {
+            Repr::Shared(r) => &r.map,
+            Repr::Owned(m) => m,
+        }
+    }
+}
+
+impl PartialEq for Conventions {
+    fn eq(&self, other: &Self) -> bool {
+        **self == **other
+    }
+}
+
+impl From<ConventionMap> for Conventions {
+    fn from(map: ConventionMap) -> Self {
+        Conventions::owned(map)
+    }
+}
+
+impl Serialize for Conventions {
+    /// A shared set writes its remembered text (serde_json, and `serde_json::to_value`,
+    /// take it as it is: the same bytes as the map; other formats are not used for
+    /// responses), any other set its map.
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match &self.0 {
+            Repr::Shared(Rendered {
+                json: Some(text), ..
+            }) => text.serialize(s),
+            _ => (**self).serialize(s),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Conventions {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        ConventionMap::deserialize(d).map(Conventions::owned)
+    }
+}
+
+/// One cell per variant of a set: `cells!(N)` is `[OnceLock<Rendered>; N]`, empty.
+macro_rules! cells {
+    ($n:expr) => {{
+        static CELLS: [OnceLock<Rendered>; $n] = [const { OnceLock::new() }; $n];
+        &CELLS
+    }};
+}
+
+fn map(pairs: &[(&'static str, &'static str)]) -> ConventionMap {
     pairs
         .iter()
         .map(|&(k, v)| (Cow::Borrowed(k), Cow::Borrowed(v)))
@@ -19,7 +137,7 @@ fn map(pairs: &[(&'static str, &'static str)]) -> Conventions {
 const COEFFS: (&str, &str) = ("coefficient_order", "highest_power_first");
 
 /// c2d conventions for one method.
-pub fn c2d(method: Method) -> Conventions {
+fn c2d_map(method: Method) -> ConventionMap {
     let mut c = map(&[COEFFS, ("normalisation", "monic_den_common_power_removed")]);
     let delay = if method.exact_delay() {
         "exact_modified_z"
@@ -73,7 +191,7 @@ pub fn c2d(method: Method) -> Conventions {
 }
 
 /// feedback conventions.
-pub fn feedback(hybrid: bool, hold: &str) -> Conventions {
+fn feedback_map(hybrid: bool, hold: &str) -> ConventionMap {
     let mut c = map(&[
         COEFFS,
         (
@@ -101,7 +219,7 @@ pub fn feedback(hybrid: bool, hold: &str) -> Conventions {
 }
 
 /// analyze conventions.
-pub fn analyze(discrete: bool) -> Conventions {
+fn analyze_map(discrete: bool) -> ConventionMap {
     let mut c = map(&[
         COEFFS,
         ("boundary_tolerance", "1e-6*max(1,|p|)"),
@@ -124,7 +242,7 @@ pub fn analyze(discrete: bool) -> Conventions {
 }
 
 /// margins conventions.
-pub fn margins() -> Conventions {
+fn margins_map() -> ConventionMap {
     map(&[
         ("margin_selection", "closest_to_0db"),
         ("phase_margin_range", "[-180, 180)"),
@@ -142,7 +260,7 @@ pub fn margins() -> Conventions {
 }
 
 /// step conventions.
-pub fn step(discrete: bool) -> Conventions {
+fn step_map(discrete: bool) -> ConventionMap {
     let mut c = map(&[
         (
             "rise_time",
@@ -170,7 +288,7 @@ pub fn step(discrete: bool) -> Conventions {
 }
 
 /// simulate conventions (CONVENTIONS §5b).
-pub fn simulate(discrete: bool) -> Conventions {
+fn simulate_map(discrete: bool) -> ConventionMap {
     let mut c = map(&[
         (
             "input",
@@ -210,7 +328,7 @@ pub fn simulate(discrete: bool) -> Conventions {
 }
 
 /// frequency conventions.
-pub fn frequency() -> Conventions {
+fn frequency_map() -> ConventionMap {
     map(&[
         (
             "phase",
@@ -252,7 +370,7 @@ const COMPARE: [(&str, &str); 6] = [
 ];
 
 /// compare conventions.
-pub fn compare() -> Conventions {
+fn compare_map() -> ConventionMap {
     let mut c = map(&COMPARE);
     c.insert(
         "candidate_ts".into(),
@@ -262,7 +380,7 @@ pub fn compare() -> Conventions {
 }
 
 /// grade conventions.
-pub fn grade() -> Conventions {
+fn grade_map() -> ConventionMap {
     let mut c = map(&COMPARE);
     c.insert(
         "answer_ts".into(),
@@ -285,7 +403,7 @@ pub fn grade() -> Conventions {
 }
 
 /// steady_state conventions.
-pub fn steady_state(hybrid: bool, hold: &str) -> Conventions {
+fn steady_state_map(hybrid: bool, hold: &str) -> ConventionMap {
     let mut c = map(&[
         (
             "type",
@@ -321,4 +439,163 @@ pub fn steady_state(hybrid: bool, hold: &str) -> Conventions {
         );
     }
     c
+}
+
+/// c2d conventions for one method (shared per method; tustin with and without prewarp).
+pub fn c2d(method: Method) -> Conventions {
+    let key = match method {
+        Method::Zoh => 0,
+        Method::Foh => 1,
+        Method::Impulse => 2,
+        Method::Pulse => 3,
+        Method::Tustin { prewarp: None } => 4,
+        Method::Tustin { prewarp: Some(_) } => 5,
+        Method::Matched => 6,
+        Method::ForwardEuler => 7,
+        Method::BackwardEuler => 8,
+        Method::Simpson => 9,
+    };
+    Conventions::shared(&cells!(10)[key], || c2d_map(method))
+}
+
+/// The loop transfers a feedback response can name (`loop_transfer`).
+const LOOP_TRANSFERS: [&str; 6] = ["Y/R", "E/R", "U/R", "Y/W", "E/W", "U/W"];
+
+/// feedback conventions for the loop transfer `transfer` (e.g. `Y/R`); shared per transfer
+/// when not hybrid (the hybrid set names the hold).
+pub fn feedback(hybrid: bool, hold: &str, transfer: &'static str) -> Conventions {
+    let with_transfer = |mut c: ConventionMap| {
+        c.insert("loop_transfer".into(), transfer.into());
+        c
+    };
+    match LOOP_TRANSFERS.iter().position(|&t| t == transfer) {
+        Some(key) if !hybrid => {
+            Conventions::shared(&cells!(6)[key], || with_transfer(feedback_map(false, "")))
+        }
+        _ => Conventions::owned(with_transfer(feedback_map(hybrid, hold))),
+    }
+}
+
+/// analyze conventions.
+pub fn analyze(discrete: bool) -> Conventions {
+    Conventions::shared(&cells!(2)[usize::from(discrete)], || analyze_map(discrete))
+}
+
+/// margins conventions.
+pub fn margins() -> Conventions {
+    Conventions::shared(&cells!(1)[0], margins_map)
+}
+
+/// step conventions.
+pub fn step(discrete: bool) -> Conventions {
+    Conventions::shared(&cells!(2)[usize::from(discrete)], || step_map(discrete))
+}
+
+/// simulate conventions (CONVENTIONS §5b).
+pub fn simulate(discrete: bool) -> Conventions {
+    Conventions::shared(&cells!(2)[usize::from(discrete)], || simulate_map(discrete))
+}
+
+/// frequency conventions.
+pub fn frequency() -> Conventions {
+    Conventions::shared(&cells!(1)[0], frequency_map)
+}
+
+/// compare conventions.
+pub fn compare() -> Conventions {
+    Conventions::shared(&cells!(1)[0], compare_map)
+}
+
+/// grade conventions.
+pub fn grade() -> Conventions {
+    Conventions::shared(&cells!(1)[0], grade_map)
+}
+
+/// steady_state conventions (shared when not hybrid: the hybrid set names the hold).
+pub fn steady_state(hybrid: bool, hold: &str) -> Conventions {
+    if hybrid {
+        Conventions::owned(steady_state_map(true, hold))
+    } else {
+        Conventions::shared(&cells!(1)[0], || steady_state_map(false, ""))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every set, shared or not, as the door would write it and as its map would be.
+    fn every_set() -> Vec<Conventions> {
+        let methods = [
+            Method::Zoh,
+            Method::Foh,
+            Method::Impulse,
+            Method::Pulse,
+            Method::Tustin { prewarp: None },
+            Method::Tustin { prewarp: Some(2.0) },
+            Method::Matched,
+            Method::ForwardEuler,
+            Method::BackwardEuler,
+            Method::Simpson,
+        ];
+        let mut all: Vec<Conventions> = methods.into_iter().map(c2d).collect();
+        for b in [false, true] {
+            all.extend([
+                feedback(b, "foh", "Y/R"),
+                feedback(b, "zoh", "U/W"),
+                analyze(b),
+                step(b),
+                simulate(b),
+                steady_state(b, "zoh"),
+            ]);
+        }
+        all.extend([margins(), frequency(), compare(), grade()]);
+        all
+    }
+
+    #[test]
+    fn shared_sets_write_the_bytes_of_their_map() {
+        for c in every_set() {
+            let map: &ConventionMap = &c;
+            let want = serde_json::to_string(map).unwrap();
+            assert_eq!(serde_json::to_string(&c).unwrap(), want);
+            let mut out = b"[".to_vec();
+            crate::api::json_out::write_json(&mut out, &c).unwrap();
+            assert_eq!(&out[1..], want.as_bytes());
+            assert_eq!(
+                serde_json::to_value(&c).unwrap(),
+                serde_json::to_value(map).unwrap()
+            );
+            let back: Conventions = serde_json::from_str(&want).unwrap();
+            assert_eq!(back, c);
+        }
+    }
+
+    #[test]
+    fn each_variant_has_its_own_set() {
+        let tustin = c2d(Method::Tustin { prewarp: None });
+        let prewarped = c2d(Method::Tustin { prewarp: Some(2.0) });
+        assert_eq!(tustin["tustin"], "s=(2/T)(z-1)/(z+1)");
+        assert_eq!(prewarped["tustin"], "s=(w/tan(wT/2))(z-1)/(z+1)");
+        assert_eq!(c2d(Method::Zoh)["fractional_delay"], "exact_modified_z");
+        assert!(!c2d(Method::Zoh).contains_key("tustin"));
+        assert_eq!(step(true).contains_key("discrete_settling"), true);
+        assert_eq!(step(false).contains_key("event_times"), true);
+        assert_eq!(feedback(true, "foh", "Y/R")["hybrid_hold"], "foh");
+        for t in LOOP_TRANSFERS {
+            assert_eq!(feedback(false, "", t)["loop_transfer"], t);
+            assert_eq!(feedback(true, "zoh", t)["loop_transfer"], t);
+        }
+        assert_eq!(steady_state(true, "zoh")["hybrid_hold"], "zoh");
+        assert!(!feedback(false, "", "Y/R").contains_key("hybrid_hold"));
+    }
+
+    #[test]
+    fn editing_a_shared_set_leaves_the_shared_one_alone() {
+        let mut c = margins();
+        c.to_mut().clear();
+        assert!(c.is_empty());
+        assert!(!margins().is_empty());
+        assert_eq!(serde_json::to_string(&c).unwrap(), "{}");
+    }
 }

@@ -321,10 +321,6 @@ pub fn run(req: &FeedbackRequest, limits: &Limits) -> Result<FeedbackResponse, A
         poles: r.poles.iter().map(|&p| Complex::from(p)).collect(),
         stable: r.stable,
         warnings,
-        conventions: {
-            let mut c = conventions::feedback(r.hybrid, &hold_name);
-            c.insert("loop_transfer".into(), transfer_name(input, output).into());
-            c
-        },
+        conventions: conventions::feedback(r.hybrid, &hold_name, transfer_name(input, output)),
     })
 }

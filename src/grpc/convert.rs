@@ -930,8 +930,8 @@ fn response_to_struct(r: Response) -> Result<prost_types::Struct, ApiError> {
 fn conventions_pb(
     c: crate::api::conventions::Conventions,
 ) -> std::collections::BTreeMap<String, String> {
-    c.into_iter()
-        .map(|(k, v)| (k.into_owned(), v.into_owned()))
+    c.iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
         .collect()
 }
 
