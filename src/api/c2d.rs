@@ -72,8 +72,12 @@ pub const METHOD_ALIASES: &[(&str, Method)] = &[
 
 /// Parses a method name or alias (case-insensitive, '-' or ' ' as '_').
 pub fn parse_method(name: &str, prewarp: Option<f64>, ptr: &str) -> Result<Method, ApiError> {
-    let key = name.trim().to_ascii_lowercase().replace(['-', ' '], "_");
-    match METHOD_ALIASES.iter().find(|(n, _)| *n == key) {
+    // the canonical spelling needs no normalised copy
+    let found = METHOD_ALIASES.iter().find(|(n, _)| *n == name).or_else(|| {
+        let key = name.trim().to_ascii_lowercase().replace(['-', ' '], "_");
+        METHOD_ALIASES.iter().find(|(n, _)| *n == key)
+    });
+    match found {
         Some((_, Method::Tustin { .. })) => Ok(Method::Tustin { prewarp }),
         Some((_, m)) => Ok(*m),
         None => Err(ApiError::invalid(

@@ -579,8 +579,8 @@ mod tests {
         assert_eq!(prewarped["tustin"], "s=(w/tan(wT/2))(z-1)/(z+1)");
         assert_eq!(c2d(Method::Zoh)["fractional_delay"], "exact_modified_z");
         assert!(!c2d(Method::Zoh).contains_key("tustin"));
-        assert_eq!(step(true).contains_key("discrete_settling"), true);
-        assert_eq!(step(false).contains_key("event_times"), true);
+        assert!(step(true).contains_key("discrete_settling"));
+        assert!(step(false).contains_key("event_times"));
         assert_eq!(feedback(true, "foh", "Y/R")["hybrid_hold"], "foh");
         for t in LOOP_TRANSFERS {
             assert_eq!(feedback(false, "", t)["loop_transfer"], t);

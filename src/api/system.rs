@@ -307,7 +307,31 @@ fn join(ptr: &str, leaf: &str) -> String {
     s
 }
 
-fn finite_vec(v: &[f64], ptr: &str, what: &str) -> Result<(), ApiError> {
+/// A JSON pointer as the checks take it: text (`&str`, `&String`) or a [`Member`], made
+/// into a `String` only when an error names it.
+pub trait Pointer: Copy + std::fmt::Display + Into<String> {}
+
+impl<T: Copy + std::fmt::Display + Into<String>> Pointer for T {}
+
+/// The pointer `parent/leaf`, joined only when an error names it: a valid system (the
+/// common case) builds none of its members' pointers (four allocations per system were
+/// ~2 % of a c2d item in `pulso batch`).
+#[derive(Clone, Copy, Debug)]
+pub struct Member<'a>(pub &'a str, pub &'static str);
+
+impl std::fmt::Display for Member<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        write!(f, "{}/{}", self.0, self.1)
+    }
+}
+
+impl From<Member<'_>> for String {
+    fn from(m: Member<'_>) -> String {
+        join(m.0, m.1)
+    }
+}
+
+fn finite_vec(v: &[f64], ptr: impl Pointer, what: &str) -> Result<(), ApiError> {
     if let Some(i) = v.iter().position(|x| !x.is_finite()) {
         return Err(ApiError::invalid(
             format!("{ptr}/{i}"),
@@ -317,7 +341,7 @@ fn finite_vec(v: &[f64], ptr: &str, what: &str) -> Result<(), ApiError> {
     Ok(())
 }
 
-fn check_order(n: usize, ptr: &str, what: &str, limits: &Limits) -> Result<(), ApiError> {
+fn check_order(n: usize, ptr: impl Pointer, what: &str, limits: &Limits) -> Result<(), ApiError> {
     if n > limits.max_order {
         return Err(ApiError::invalid(
             ptr,
@@ -377,7 +401,7 @@ fn complex_list(v: &[Complex], ptr: &str) -> Result<Vec<C64>, ApiError> {
 }
 
 /// The timebase a request's `ts` names (null/absent = continuous).
-pub fn timebase_of(ts: Option<f64>, ptr: &str) -> Result<Timebase, ApiError> {
+pub fn timebase_of(ts: Option<f64>, ptr: impl Pointer) -> Result<Timebase, ApiError> {
     match ts {
         None => Ok(Timebase::Continuous),
         Some(t) => SampleTime::new(t).map(Timebase::Discrete).ok_or_else(|| {
@@ -477,53 +501,53 @@ fn build(
             "the system mixes forms; give exactly one of: num and den, zeros/poles/gain, a/b/c/d, or expr",
         ));
     }
-    let ts_ptr = join(ptr, "ts");
-    let delay_ptr = join(ptr, "delay");
-    let mut tb = timebase_of(spec.ts, &ts_ptr)?;
+    let ts_ptr = Member(ptr, "ts");
+    let delay_ptr = Member(ptr, "delay");
+    let mut tb = timebase_of(spec.ts, ts_ptr)?;
     let mut delay = spec.delay.unwrap_or(0.0);
     if !delay.is_finite() || delay < 0.0 {
         return Err(ApiError::invalid(
-            &delay_ptr,
+            delay_ptr,
             format!("the delay must be a number >= 0 (got {delay})"),
         ));
     }
     let map_core = |e: CoreError| ApiError::from_core(e, |_| ptr.to_string(), ptr);
     let tf = if has_tf {
-        let num_ptr = join(ptr, "num");
-        let den_ptr = join(ptr, "den");
+        let num_ptr = Member(ptr, "num");
+        let den_ptr = Member(ptr, "den");
         let num = spec
             .num
             .as_ref()
-            .ok_or_else(|| ApiError::invalid(&num_ptr, "num is missing (den is given)"))?;
+            .ok_or_else(|| ApiError::invalid(num_ptr, "num is missing (den is given)"))?;
         let den = spec
             .den
             .as_ref()
-            .ok_or_else(|| ApiError::invalid(&den_ptr, "den is missing (num is given)"))?;
+            .ok_or_else(|| ApiError::invalid(den_ptr, "den is missing (num is given)"))?;
         if num.is_empty() {
             return Err(ApiError::invalid(
-                &num_ptr,
+                num_ptr,
                 "num is empty; give at least one coefficient, highest power first",
             ));
         }
         if den.is_empty() {
             return Err(ApiError::invalid(
-                &den_ptr,
+                den_ptr,
                 "den is empty; give at least one coefficient, highest power first",
             ));
         }
-        finite_vec(num, &num_ptr, "numerator")?;
-        finite_vec(den, &den_ptr, "denominator")?;
+        finite_vec(num, num_ptr, "numerator")?;
+        finite_vec(den, den_ptr, "denominator")?;
         let nump = Poly::new(num.clone());
         let denp = Poly::new(den.clone());
         if denp.is_zero() {
             return Err(ApiError::invalid(
-                &den_ptr,
+                den_ptr,
                 "the denominator is all zeros; give at least one non-zero coefficient",
             ));
         }
-        check_order(denp.degree(), &den_ptr, "the denominator", limits)?;
-        check_order(nump.degree(), &num_ptr, "the numerator", limits)?;
-        check_delay(tb, delay, &delay_ptr, limits)?;
+        check_order(denp.degree(), den_ptr, "the denominator", limits)?;
+        check_order(nump.degree(), num_ptr, "the numerator", limits)?;
+        check_delay(tb, delay, delay_ptr, limits)?;
         let (poles, zeros) = if returned_object {
             let p = spec
                 .poles
@@ -566,12 +590,12 @@ fn build(
         )?;
         let z = complex_list(zeros, &format!("{ptr}/zeros"))?;
         let p = complex_list(poles, &format!("{ptr}/poles"))?;
-        check_delay(tb, delay, &delay_ptr, limits)?;
+        check_delay(tb, delay, delay_ptr, limits)?;
         let zpk = Zpk::new(z, p, gain).map_err(map_core)?;
         zpk_to_tf(&zpk, tb, delay).map_err(map_core)?
     } else if has_ss {
         let ss = parse_ss(spec, ptr, limits)?;
-        check_delay(tb, delay, &delay_ptr, limits)?;
+        check_delay(tb, delay, delay_ptr, limits)?;
         ss_to_tf(&ss, tb, delay).map_err(map_core)?
     } else {
         let expr_ptr = format!("{ptr}/expr");
@@ -599,23 +623,23 @@ fn build(
             }
             (Some('z'), Timebase::Continuous, None) => {
                 return Err(ApiError::invalid(
-                    &ts_ptr,
+                    ts_ptr,
                     "the expression is in z (discrete) but ts is missing; give the sample time ts > 0",
                 ));
             }
             (Some('s'), Timebase::Discrete(_), None) => {
                 return Err(ApiError::invalid(
-                    &ts_ptr,
+                    ts_ptr,
                     "the expression is in s (continuous) but ts is given; omit ts, or write the system in z",
                 ));
             }
             _ => {}
         }
         if parsed.var.is_none() && tb.is_discrete() {
-            tb = timebase_of(spec.ts, &ts_ptr)?;
+            tb = timebase_of(spec.ts, ts_ptr)?;
         }
         delay += parsed.delay;
-        check_delay(tb, delay, &delay_ptr, limits)?;
+        check_delay(tb, delay, delay_ptr, limits)?;
         Tf::new(parsed.num, parsed.den, tb, delay)
             .map_err(|e| ApiError::from_core(e, |_| expr_ptr.clone(), &expr_ptr))?
     };
@@ -694,7 +718,12 @@ pub fn build_state_space(
     parse_ss(spec, ptr, limits).map(Some)
 }
 
-fn check_delay(tb: Timebase, delay: f64, ptr: &str, limits: &Limits) -> Result<(), ApiError> {
+fn check_delay(
+    tb: Timebase,
+    delay: f64,
+    ptr: impl Pointer,
+    limits: &Limits,
+) -> Result<(), ApiError> {
     if tb.is_discrete() {
         if delay.fract() != 0.0 {
             return Err(ApiError::invalid(

@@ -8,7 +8,7 @@ use axum::response::{IntoResponse, Response};
 use serde_json::json;
 
 use super::extract::{JsonBody, is_ndjson, media_type};
-use super::problem::{Outcome, ProblemResponse};
+use super::problem::ProblemResponse;
 use super::{AppState, json_response};
 use crate::api::batch::{BatchRequest, BatchResponse};
 use crate::api::{Op, Request, decode_slice};
@@ -123,7 +123,6 @@ async fn render_plot(
         HeaderName::from_static("x-content-type-options"),
         HeaderValue::from_static("nosniff"),
     );
-    resp.extensions_mut().insert(Outcome("ok"));
     Ok(resp)
 }
 

@@ -16,7 +16,7 @@ use sha2::{Digest, Sha256};
 
 use super::AppState;
 use super::extract::{is_json, is_ndjson, media_type};
-use super::problem::{Outcome, ProblemResponse};
+use super::problem::ProblemResponse;
 use crate::api::jobs::{check_count, check_idempotency_key, empty, items_from_json};
 use crate::api::ndjson::{Line, LineSplitter};
 use crate::error::{ApiError, ErrorKind};
@@ -227,9 +227,7 @@ pub async fn delete(
 ) -> Result<Response, ProblemResponse> {
     tracing::Span::current().record("op", "jobs.delete");
     jobs(&app)?.delete(&owner(req.extensions()), &id).await?;
-    let mut resp = StatusCode::NO_CONTENT.into_response();
-    resp.extensions_mut().insert(Outcome("ok"));
-    Ok(resp)
+    Ok(StatusCode::NO_CONTENT.into_response())
 }
 
 /// `POST /v1/jobs/{id}/cancel`: items not started are not run; what was computed is kept
@@ -337,7 +335,7 @@ pub async fn results(
         out.extend_from_slice(body.as_bytes());
     }
     out.extend_from_slice(b"]}");
-    let mut resp = (
+    Ok((
         StatusCode::OK,
         [(
             header::CONTENT_TYPE,
@@ -345,9 +343,7 @@ pub async fn results(
         )],
         out,
     )
-        .into_response();
-    resp.extensions_mut().insert(Outcome("ok"));
-    Ok(resp)
+        .into_response())
 }
 
 /// Rows per page of a results stream: ~10 MB of 1 000-point step results, so that reading
@@ -388,6 +384,5 @@ fn follow(jobs: Jobs, who: String, id: String, offset: u64) -> Response {
         header::CONTENT_TYPE,
         HeaderValue::from_static(super::stream::NDJSON),
     );
-    resp.extensions_mut().insert(Outcome("ok"));
     resp
 }

@@ -141,19 +141,15 @@ pub fn json_response<T: serde::Serialize>(value: &T) -> Response {
 pub fn json_response_sized<T: serde::Serialize>(value: &T, size_hint: usize) -> Response {
     let mut body = Vec::with_capacity(size_hint);
     match crate::api::json_out::write_json(&mut body, value) {
-        Ok(()) => {
-            let mut resp = (
-                StatusCode::OK,
-                [(
-                    header::CONTENT_TYPE,
-                    HeaderValue::from_static("application/json"),
-                )],
-                body,
-            )
-                .into_response();
-            resp.extensions_mut().insert(problem::Outcome("ok"));
-            resp
-        }
+        Ok(()) => (
+            StatusCode::OK,
+            [(
+                header::CONTENT_TYPE,
+                HeaderValue::from_static("application/json"),
+            )],
+            body,
+        )
+            .into_response(),
         Err(e) => ProblemResponse(ApiError::new(
             ErrorKind::Internal,
             format!("the response could not be encoded: {e}"),

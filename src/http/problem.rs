@@ -94,6 +94,8 @@ impl IntoResponse for ProblemResponse {
     }
 }
 
-/// The outcome of a request, left in the response extensions for the middleware.
+/// The outcome of a failed request (its error code), left in the response extensions for
+/// the middleware. A response below 400 carries none: its outcome is "ok" (an extension
+/// map is two allocations per request, and every success paid them for a constant).
 #[derive(Clone, Copy, Debug)]
 pub struct Outcome(pub &'static str);

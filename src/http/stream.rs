@@ -181,6 +181,5 @@ pub async fn batch_ndjson(app: AppState, caller: Caller, req: axum::extract::Req
     let mut resp = (StatusCode::OK, Body::from_stream(stream)).into_response();
     resp.headers_mut()
         .insert(header::CONTENT_TYPE, HeaderValue::from_static(NDJSON));
-    resp.extensions_mut().insert(super::problem::Outcome("ok"));
     resp
 }
