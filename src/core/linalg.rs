@@ -5,7 +5,7 @@
 //! or an exponential that overflows is reported as [`LinalgError`].
 
 use super::C64;
-use nalgebra::{DMatrix, DVector, Schur};
+use nalgebra::{DMatrix, DVector, SMatrix, Schur};
 
 /// Dense real matrix.
 pub type Mat = DMatrix<f64>;
@@ -21,6 +21,21 @@ pub enum LinalgError {
     /// A result overflowed or became NaN.
     #[error("the computation overflowed (non-finite intermediate result)")]
     NonFinite,
+}
+
+/// The eigenvalues of the `$n x $n` matrix `m` by the same real Schur iteration as the
+/// dynamic case, on a matrix whose size is known at compile time: the same operations in
+/// the same order (bit for bit the same eigenvalues, tested below) without the heap and the
+/// run-time index arithmetic (the Schur iteration of a 3x3 companion matrix was a quarter
+/// of a `margins` item in `pulso batch`, `perf`). A macro: nalgebra's Schur needs a
+/// concrete `Const<N>`.
+macro_rules! schur_fixed {
+    ($n:literal, $m:expr, $max_iter:expr) => {{
+        let fixed = SMatrix::<f64, $n, $n>::from_iterator($m.iter().copied());
+        let schur =
+            Schur::try_new(fixed, f64::EPSILON, $max_iter).ok_or(LinalgError::NoConvergence)?;
+        schur.complex_eigenvalues().iter().copied().collect()
+    }};
 }
 
 /// Eigenvalues of a real square matrix: balanced (Parlett–Reinsch, powers of two, so the
@@ -39,9 +54,19 @@ pub fn eigenvalues(a: &Mat) -> Result<Vec<C64>, LinalgError> {
     }
     crate::core::budget::charge(10 * (n as u64).pow(3)).map_err(|_| LinalgError::NonFinite)?;
     let (m, _) = balance(a);
-    let schur =
-        Schur::try_new(m, f64::EPSILON, 200 * n.max(10)).ok_or(LinalgError::NoConvergence)?;
-    let ev: Vec<C64> = schur.complex_eigenvalues().iter().copied().collect();
+    let max_iter = 200 * n.max(10);
+    let ev: Vec<C64> = match n {
+        2 => schur_fixed!(2, m, max_iter),
+        3 => schur_fixed!(3, m, max_iter),
+        4 => schur_fixed!(4, m, max_iter),
+        5 => schur_fixed!(5, m, max_iter),
+        6 => schur_fixed!(6, m, max_iter),
+        _ => {
+            let schur =
+                Schur::try_new(m, f64::EPSILON, max_iter).ok_or(LinalgError::NoConvergence)?;
+            schur.complex_eigenvalues().iter().copied().collect()
+        }
+    };
     if ev.iter().any(|z| !z.re.is_finite() || !z.im.is_finite()) {
         return Err(LinalgError::NonFinite);
     }
@@ -223,6 +248,87 @@ pub fn balance(a: &Mat) -> (Mat, Vec<f64>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The general (dynamic-size) Schur path for any size.
+    fn eigenvalues_dynamic(a: &Mat) -> Vec<C64> {
+        let n = a.nrows();
+        let (m, _) = balance(a);
+        Schur::try_new(m, f64::EPSILON, 200 * n.max(10))
+            .unwrap()
+            .complex_eigenvalues()
+            .iter()
+            .copied()
+            .collect()
+    }
+
+    #[test]
+    fn fixed_size_schur_equals_the_dynamic_one_bit_for_bit() {
+        let mut state: u64 = 0x2545_f491_4f6c_dd1d;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut checked = 0;
+        for n in 2..=6 {
+            for case in 0..400 {
+                let a = match case % 4 {
+                    // dense, entries spread over decades
+                    0 => Mat::from_fn(n, n, |_, _| next() * 10f64.powi((next() * 6.0) as i32)),
+                    // a companion matrix (how roots() calls it)
+                    1 => {
+                        let c: Vec<f64> = (0..n).map(|_| next() * 50.0).collect();
+                        Mat::from_fn(n, n, |i, j| {
+                            if i == 0 {
+                                -c[j]
+                            } else if i == j + 1 {
+                                1.0
+                            } else {
+                                0.0
+                            }
+                        })
+                    }
+                    // repeated roots: the companion of (x - r)^n
+                    2 => {
+                        let r = next() * 3.0;
+                        let mut p = vec![1.0];
+                        for _ in 0..n {
+                            let mut q = vec![0.0; p.len() + 1];
+                            for (k, &v) in p.iter().enumerate() {
+                                q[k] += v;
+                                q[k + 1] -= r * v;
+                            }
+                            p = q;
+                        }
+                        Mat::from_fn(n, n, |i, j| {
+                            if i == 0 {
+                                -p[j + 1]
+                            } else if i == j + 1 {
+                                1.0
+                            } else {
+                                0.0
+                            }
+                        })
+                    }
+                    // sparse, with exact zeros
+                    _ => Mat::from_fn(n, n, |_, _| if next() > 0.3 { next() } else { 0.0 }),
+                };
+                let fixed = eigenvalues(&a).unwrap();
+                let dynamic = eigenvalues_dynamic(&a);
+                assert_eq!(fixed.len(), dynamic.len());
+                for (f, d) in fixed.iter().zip(&dynamic) {
+                    assert_eq!(
+                        (f.re.to_bits(), f.im.to_bits()),
+                        (d.re.to_bits(), d.im.to_bits()),
+                        "n = {n}, case {case}: {f} vs {d}"
+                    );
+                }
+                checked += 1;
+            }
+        }
+        assert_eq!(checked, 5 * 400);
+    }
 
     #[test]
     fn eigenvalues_of_companion() {
