@@ -30,13 +30,13 @@ pub struct JsonOut<'a>(pub &'a mut Vec<u8>);
 fn append_short(out: &mut Vec<u8>, buf: &[u8]) {
     let n = buf.len();
     debug_assert!(n <= SHORT);
-    out.reserve(SHORT);
+    out.reserve(n);
     let len = out.len();
     let src = buf.as_ptr();
-    // SAFETY: `reserve(SHORT)` leaves at least SHORT >= n writable bytes after `len`; every
-    // copy below reads inside `buf` (offsets 0 and n - w with w <= n) and writes inside
-    // `len..len + n`, the two regions are distinct allocations, and all n bytes are written
-    // before `set_len` makes them part of the vector.
+    // SAFETY: `reserve(n)` leaves at least n writable bytes after `len`; every copy below
+    // reads inside `buf` (offsets 0 and n - w with w <= n) and writes inside `len..len + n`,
+    // the two regions do not overlap (`buf` is borrowed apart from `out`), and all n bytes
+    // are written before `set_len` makes them part of the vector.
     unsafe {
         let dst = out.as_mut_ptr().add(len);
         if n >= 16 {
