@@ -526,19 +526,12 @@ mod tests {
 
     /// Every set, shared or not, as the door would write it and as its map would be.
     fn every_set() -> Vec<Conventions> {
-        let methods = [
-            Method::Zoh,
-            Method::Foh,
-            Method::Impulse,
-            Method::Pulse,
-            Method::Tustin { prewarp: None },
-            Method::Tustin { prewarp: Some(2.0) },
-            Method::Matched,
-            Method::ForwardEuler,
-            Method::BackwardEuler,
-            Method::Simpson,
-        ];
-        let mut all: Vec<Conventions> = methods.into_iter().map(c2d).collect();
+        // every method the API accepts (each alias names one), and a prewarped tustin
+        let methods = crate::api::c2d::METHOD_ALIASES
+            .iter()
+            .map(|&(_, m)| m)
+            .chain([Method::Tustin { prewarp: Some(2.0) }]);
+        let mut all: Vec<Conventions> = methods.map(c2d).collect();
         for b in [false, true] {
             all.extend([
                 feedback(b, "foh", "Y/R"),
