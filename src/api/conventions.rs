@@ -22,14 +22,12 @@ pub type ConventionMap = BTreeMap<Cow<'static, str>, Cow<'static, str>>;
 /// The conventions of a response: a JSON object of convention name -> choice, in name
 /// order. Reads as its map ([`std::ops::Deref`]).
 #[derive(Clone, Debug)]
-pub struct Conventions(Repr);
-
-#[derive(Clone, Debug)]
-enum Repr {
-    /// A set fixed by the variant of the operation, built and rendered once.
-    Shared(&'static Rendered),
+pub struct Conventions {
+    /// A set fixed by the variant of the operation, built and rendered once; when set,
+    /// `own` is empty and unused.
+    shared: Option<&'static Rendered>,
     /// A set with request-dependent text (the hybrid hold), or one edited after building.
-    Owned(ConventionMap),
+    own: ConventionMap,
 }
 
 /// A set and its JSON text (serde_json's encoding of the map).
@@ -42,37 +40,33 @@ struct Rendered {
 impl Conventions {
     /// The set built by `build`, built and rendered once in `cell` (one cell per variant).
     fn shared(cell: &'static OnceLock<Rendered>, build: impl FnOnce() -> ConventionMap) -> Self {
-        Conventions(Repr::Shared(cell.get_or_init(|| {
+        let rendered = cell.get_or_init(|| {
             let map = build();
             let json = serde_json::to_string(&map)
                 .ok()
                 .and_then(|t| RawValue::from_string(t).ok());
             Rendered { map, json }
-        })))
+        });
+        Conventions {
+            shared: Some(rendered),
+            own: ConventionMap::new(),
+        }
     }
 
     /// A set built for this response.
     fn owned(map: ConventionMap) -> Self {
-        Conventions(Repr::Owned(map))
+        Conventions {
+            shared: None,
+            own: map,
+        }
     }
 
     /// The map, to edit (a shared set is copied first).
     pub fn to_mut(&mut self) -> &mut ConventionMap {
-        if let Repr::Shared(r) = self.0 {
-            self.0 = Repr::Owned(r.map.clone());
+        if let Some(r) = self.shared.take() {
+            self.own = r.map.clone();
         }
-        match &mut self.0 {
-            Repr::Owned(m) => m,
-            Repr::Shared(_) => unreachable!("replaced by an owned copy above"),
-        }
-    }
-
-    /// The map, owned.
-    pub fn into_map(self) -> ConventionMap {
-        match self.0 {
-            Repr::Shared(r) => r.map.clone(),
-            Repr::Owned(m) => m,
-        }
+        &mut self.own
     }
 }
 
@@ -80,10 +74,7 @@ impl std::ops::Deref for Conventions {
     type Target = ConventionMap;
 
     fn deref(&self) -> &ConventionMap {
-        match &self.0 {
-            Repr::Shared(r) => &r.map,
-            Repr::Owned(m) => m,
-        }
+        self.shared.map_or(&self.own, |r| &r.map)
     }
 }
 
@@ -93,22 +84,14 @@ impl PartialEq for Conventions {
     }
 }
 
-impl From<ConventionMap> for Conventions {
-    fn from(map: ConventionMap) -> Self {
-        Conventions::owned(map)
-    }
-}
-
 impl Serialize for Conventions {
     /// A shared set writes its remembered text (serde_json, and `serde_json::to_value`,
     /// take it as it is: the same bytes as the map; other formats are not used for
     /// responses), any other set its map.
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        match &self.0 {
-            Repr::Shared(Rendered {
-                json: Some(text), ..
-            }) => text.serialize(s),
-            _ => (**self).serialize(s),
+        match self.shared.and_then(|r| r.json.as_ref()) {
+            Some(text) => text.serialize(s),
+            None => (**self).serialize(s),
         }
     }
 }
