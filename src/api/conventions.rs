@@ -61,6 +61,12 @@ impl Conventions {
         }
     }
 
+    /// Empties the set (a shared set is let go, not copied).
+    pub fn clear(&mut self) {
+        self.shared = None;
+        self.own.clear();
+    }
+
     /// The map, to edit (a shared set is copied first).
     pub fn to_mut(&mut self) -> &mut ConventionMap {
         if let Some(r) = self.shared.take() {
@@ -569,9 +575,18 @@ mod tests {
     #[test]
     fn editing_a_shared_set_leaves_the_shared_one_alone() {
         let mut c = margins();
-        c.to_mut().clear();
+        c.clear();
         assert!(c.is_empty());
-        assert!(!margins().is_empty());
         assert_eq!(serde_json::to_string(&c).unwrap(), "{}");
+        let mut d = step(true);
+        d.to_mut().insert("extra".into(), "x".into());
+        assert_eq!(d["extra"], "x");
+        assert!(
+            serde_json::to_string(&d)
+                .unwrap()
+                .contains(r#""extra":"x""#)
+        );
+        assert!(!margins().is_empty());
+        assert!(!step(true).contains_key("extra"));
     }
 }

@@ -658,7 +658,7 @@ impl Grader<'_> {
             Err(err) => return Ok(invalid(err)),
         };
         // the grade's own conventions include the comparison's
-        cmp.conventions.to_mut().clear();
+        cmp.conventions.clear();
         let message = if cmp.equivalent {
             match cmp.max_relative_difference {
                 Some(d) => format!(
