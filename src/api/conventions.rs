@@ -15,6 +15,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use serde_json::value::RawValue;
 
 use crate::core::discretize::Method;
+use crate::core::interconnect::{LoopInput, LoopOutput};
 
 /// Convention name -> the choice applied (static text: no allocation per response).
 pub type ConventionMap = BTreeMap<Cow<'static, str>, Cow<'static, str>>;
@@ -447,21 +448,31 @@ pub fn c2d(method: Method) -> Conventions {
     Conventions::shared(&cells!(10)[key], || c2d_map(method))
 }
 
-/// The loop transfers a feedback response can name (`loop_transfer`).
-const LOOP_TRANSFERS: [&str; 6] = ["Y/R", "E/R", "U/R", "Y/W", "E/W", "U/W"];
+/// The transfer from `input` to `output` (`Y/R`, `E/W`, ...: `loop_transfer`) and its place
+/// among the six.
+fn loop_transfer(input: LoopInput, output: LoopOutput) -> (usize, &'static str) {
+    match (input, output) {
+        (LoopInput::R, LoopOutput::Y) => (0, "Y/R"),
+        (LoopInput::R, LoopOutput::E) => (1, "E/R"),
+        (LoopInput::R, LoopOutput::U) => (2, "U/R"),
+        (LoopInput::W, LoopOutput::Y) => (3, "Y/W"),
+        (LoopInput::W, LoopOutput::E) => (4, "E/W"),
+        (LoopInput::W, LoopOutput::U) => (5, "U/W"),
+    }
+}
 
-/// feedback conventions for the loop transfer `transfer` (e.g. `Y/R`); shared per transfer
+/// feedback conventions for the loop transfer from `input` to `output`; shared per transfer
 /// when not hybrid (the hybrid set names the hold).
-pub fn feedback(hybrid: bool, hold: &str, transfer: &'static str) -> Conventions {
+pub fn feedback(hybrid: bool, hold: &str, input: LoopInput, output: LoopOutput) -> Conventions {
+    let (key, transfer) = loop_transfer(input, output);
     let with_transfer = |mut c: ConventionMap| {
         c.insert("loop_transfer".into(), transfer.into());
         c
     };
-    match LOOP_TRANSFERS.iter().position(|&t| t == transfer) {
-        Some(key) if !hybrid => {
-            Conventions::shared(&cells!(6)[key], || with_transfer(feedback_map(false, "")))
-        }
-        _ => Conventions::owned(with_transfer(feedback_map(hybrid, hold))),
+    if hybrid {
+        Conventions::owned(with_transfer(feedback_map(true, hold)))
+    } else {
+        Conventions::shared(&cells!(6)[key], || with_transfer(feedback_map(false, "")))
     }
 }
 
@@ -523,8 +534,8 @@ mod tests {
         let mut all: Vec<Conventions> = methods.map(c2d).collect();
         for b in [false, true] {
             all.extend([
-                feedback(b, "foh", "Y/R"),
-                feedback(b, "zoh", "U/W"),
+                feedback(b, "foh", LoopInput::R, LoopOutput::Y),
+                feedback(b, "zoh", LoopInput::W, LoopOutput::U),
                 analyze(b),
                 step(b),
                 simulate(b),
@@ -563,13 +574,24 @@ mod tests {
         assert!(!c2d(Method::Zoh).contains_key("tustin"));
         assert!(step(true).contains_key("discrete_settling"));
         assert!(step(false).contains_key("event_times"));
-        assert_eq!(feedback(true, "foh", "Y/R")["hybrid_hold"], "foh");
-        for t in LOOP_TRANSFERS {
-            assert_eq!(feedback(false, "", t)["loop_transfer"], t);
-            assert_eq!(feedback(true, "zoh", t)["loop_transfer"], t);
+        assert_eq!(
+            feedback(true, "foh", LoopInput::R, LoopOutput::Y)["hybrid_hold"],
+            "foh"
+        );
+        let transfers = [
+            (LoopInput::R, LoopOutput::Y, "Y/R"),
+            (LoopInput::R, LoopOutput::E, "E/R"),
+            (LoopInput::R, LoopOutput::U, "U/R"),
+            (LoopInput::W, LoopOutput::Y, "Y/W"),
+            (LoopInput::W, LoopOutput::E, "E/W"),
+            (LoopInput::W, LoopOutput::U, "U/W"),
+        ];
+        for (i, o, name) in transfers {
+            assert_eq!(feedback(false, "", i, o)["loop_transfer"], name);
+            assert_eq!(feedback(true, "zoh", i, o)["loop_transfer"], name);
         }
         assert_eq!(steady_state(true, "zoh")["hybrid_hold"], "zoh");
-        assert!(!feedback(false, "", "Y/R").contains_key("hybrid_hold"));
+        assert!(!feedback(false, "", LoopInput::R, LoopOutput::Y).contains_key("hybrid_hold"));
     }
 
     #[test]

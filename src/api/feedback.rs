@@ -253,18 +253,6 @@ fn transfer_of(
     Ok((input, output))
 }
 
-/// `Y/R`, `E/W`, ...: the transfer's name for `conventions`.
-fn transfer_name(input: LoopInput, output: LoopOutput) -> &'static str {
-    match (input, output) {
-        (LoopInput::R, LoopOutput::Y) => "Y/R",
-        (LoopInput::R, LoopOutput::E) => "E/R",
-        (LoopInput::R, LoopOutput::U) => "U/R",
-        (LoopInput::W, LoopOutput::Y) => "Y/W",
-        (LoopInput::W, LoopOutput::E) => "E/W",
-        (LoopInput::W, LoopOutput::U) => "U/W",
-    }
-}
-
 /// Runs a feedback request.
 pub fn run(req: &FeedbackRequest, limits: &Limits) -> Result<FeedbackResponse, ApiError> {
     let ValidLoop { spec, hold_name } = build_loop(
@@ -321,6 +309,6 @@ pub fn run(req: &FeedbackRequest, limits: &Limits) -> Result<FeedbackResponse, A
         poles: r.poles.iter().map(|&p| Complex::from(p)).collect(),
         stable: r.stable,
         warnings,
-        conventions: conventions::feedback(r.hybrid, &hold_name, transfer_name(input, output)),
+        conventions: conventions::feedback(r.hybrid, &hold_name, input, output),
     })
 }

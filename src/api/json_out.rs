@@ -24,8 +24,9 @@ const SHORT: usize = 32;
 pub struct JsonOut<'a>(pub &'a mut Vec<u8>);
 
 /// Appends `buf` (at most [`SHORT`] bytes) to `out` with fixed-size copies: the first and
-/// the last `w` bytes of `buf` for the power of two `w <= len < 2 w`, which together cover
-/// it (they overlap when `len` is not `2 w`); below 4 bytes, byte by byte.
+/// the last `w` bytes of `buf` for the largest `w` of 16, 8 and 4 with `w <= len` (then
+/// `len <= 2 w`, so the two cover it, overlapping when `len < 2 w`); below 4 bytes, byte by
+/// byte.
 #[inline(always)]
 fn append_short(out: &mut Vec<u8>, buf: &[u8]) {
     let n = buf.len();
