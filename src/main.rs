@@ -136,7 +136,7 @@ fn batch(input: Option<PathBuf>, output: Option<PathBuf>, limits: LimitArgs) -> 
         },
         None => Box::new(BufReader::new(io::stdin().lock())),
     };
-    let writer: Box<dyn io::Write> = match output {
+    let writer: Box<dyn io::Write + Send> = match output {
         Some(p) => match File::create(&p) {
             Ok(f) => Box::new(BufWriter::new(f)),
             Err(e) => {
@@ -144,7 +144,7 @@ fn batch(input: Option<PathBuf>, output: Option<PathBuf>, limits: LimitArgs) -> 
                 return ExitCode::from(1);
             }
         },
-        None => Box::new(BufWriter::new(io::stdout().lock())),
+        None => Box::new(BufWriter::new(io::stdout())),
     };
     match run_batch(reader, writer, &limits) {
         Ok(s) => {

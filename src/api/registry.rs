@@ -70,14 +70,15 @@ macro_rules! define_operations {
             }
         }
 
-        /// A request of any operation. (Built once per call and consumed; boxing the
-        /// variants would buy nothing.)
+        /// A request of any operation. Each is boxed: the enum is a pointer and a tag, so
+        /// returning it through the decoders' `Result`s and the batch slots moves 16
+        /// bytes, not the largest request (feedback's three systems, about 1 KiB: its
+        /// moves were 5 % of a c2d batch item).
         #[derive(Clone, Debug, PartialEq)]
-        #[allow(clippy::large_enum_variant)]
         pub enum Request {
             $(
                 #[doc = concat!("`", stringify!($module), "`")]
-                $variant(super::$module::$req),
+                $variant(Box<super::$module::$req>),
             )*
         }
 
@@ -95,7 +96,7 @@ macro_rules! define_operations {
             impl Registered for super::$module::$variant {
                 const OP: Op = Op::$variant;
                 fn wrap(req: Self::Request) -> Request {
-                    Request::$variant(req)
+                    Request::$variant(Box::new(req))
                 }
             }
         )*
@@ -113,14 +114,14 @@ macro_rules! define_operations {
             /// with path tracking to name the offending field.
             pub fn from_slice(op: Op, body: &[u8]) -> Result<Request, ApiError> {
                 let fast = match op {
-                    $(Op::$variant => decode_fast(body).map(Request::$variant),)*
+                    $(Op::$variant => decode_fast(body).map(|r| Request::$variant(Box::new(r))),)*
                 };
                 if let Some(r) = fast {
                     return Ok(r);
                 }
                 let mut de = serde_json::Deserializer::from_slice(body);
                 let r = match op {
-                    $(Op::$variant => Request::$variant(decode_from(&mut de)?),)*
+                    $(Op::$variant => Request::$variant(Box::new(decode_from(&mut de)?)),)*
                 };
                 de.end().map_err(json_error)?;
                 Ok(r)
@@ -131,7 +132,7 @@ macro_rules! define_operations {
             /// [`Request::from_value`] gives the error).
             pub fn from_slice_fast(op: Op, body: &[u8]) -> Option<Request> {
                 match op {
-                    $(Op::$variant => decode_fast(body).map(Request::$variant),)*
+                    $(Op::$variant => decode_fast(body).map(|r| Request::$variant(Box::new(r))),)*
                 }
             }
 
@@ -143,18 +144,18 @@ macro_rules! define_operations {
                 d: D,
             ) -> Result<Request, D::Error> {
                 Ok(match op {
-                    $(Op::$variant => Request::$variant(
+                    $(Op::$variant => Request::$variant(Box::new(
                         <super::$module::$req as serde::Deserialize>::deserialize(
                             super::maps_only::MapsOnly(d),
                         )?,
-                    ),)*
+                    )),)*
                 })
             }
 
             /// Decodes an operation's body from a JSON value.
             pub fn from_value(op: Op, v: serde_json::Value) -> Result<Request, ApiError> {
                 Ok(match op {
-                    $(Op::$variant => Request::$variant(decode_value(v)?),)*
+                    $(Op::$variant => Request::$variant(Box::new(decode_value(v)?)),)*
                 })
             }
 

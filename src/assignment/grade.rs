@@ -281,7 +281,7 @@ fn grade_task(
     }
     let graded: Result<GradeResponse, ApiError> = p
         .grade_request(&t.vars, nest(&leaves))
-        .and_then(|req| execute(&Request::Grade(req), limits))
+        .and_then(|req| execute(&Request::Grade(Box::new(req)), limits))
         .and_then(|r| match r {
             Response::Grade(g) => Ok(g),
             _ => Err(ApiError::new(

@@ -522,10 +522,10 @@ impl TryFrom<pb::PlotRequest> for PlotRequest {
             )
         })?;
         let request = match r.request {
-            Some(R::Step(s)) => Request::Step(s.try_into()?),
-            Some(R::Frequency(f)) => Request::Frequency(f.try_into()?),
-            Some(R::Analyze(a)) => Request::Analyze(a.try_into()?),
-            Some(R::Simulate(m)) => Request::Simulate(m.try_into()?),
+            Some(R::Step(s)) => Request::Step(Box::new(s.try_into()?)),
+            Some(R::Frequency(f)) => Request::Frequency(Box::new(f.try_into()?)),
+            Some(R::Analyze(a)) => Request::Analyze(Box::new(a.try_into()?)),
+            Some(R::Simulate(m)) => Request::Simulate(Box::new(m.try_into()?)),
             None => {
                 let name = kind.op().name();
                 return Err(missing(&format!("/{name}"), name));

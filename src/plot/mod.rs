@@ -475,12 +475,12 @@ pub(crate) fn sources(
                 "c2d overlays discretise a continuous system, and /system is discrete (it has ts)",
             ));
         }
-        let req = Request::C2d(C2dRequest {
+        let req = Request::C2d(Box::new(C2dRequest {
             system: main.clone(),
             ts: c.ts,
             method: c.method.clone(),
             prewarp_frequency: c.prewarp_frequency,
-        });
+        }));
         let r: C2dResponse = match execute(&req, limits) {
             Ok(Response::C2d(r)) => r,
             Ok(_) => return Err(mismatch(Op::C2d)),
@@ -523,7 +523,7 @@ pub(crate) fn run_step(
     src: &Source,
     limits: &Limits,
 ) -> Result<StepResponse, ApiError> {
-    match execute(&Request::Step(req), limits) {
+    match execute(&Request::Step(Box::new(req)), limits) {
         Ok(Response::Step(r)) => Ok(r),
         Ok(_) => Err(mismatch(Op::Step)),
         Err(e) => Err(relocate(e, &src.pointer)),
@@ -592,7 +592,7 @@ pub(crate) fn run_frequency(
     src: &Source,
     limits: &Limits,
 ) -> Result<Curve, ApiError> {
-    match execute(&Request::Frequency(req), limits) {
+    match execute(&Request::Frequency(Box::new(req)), limits) {
         Ok(Response::Frequency(r)) => Ok(Curve::of(r)),
         Ok(_) => Err(mismatch(Op::Frequency)),
         Err(e) => Err(relocate(e, &src.pointer)),
@@ -605,7 +605,7 @@ pub(crate) fn run_analyze(
     src: &Source,
     limits: &Limits,
 ) -> Result<AnalyzeResponse, ApiError> {
-    match execute(&Request::Analyze(req), limits) {
+    match execute(&Request::Analyze(Box::new(req)), limits) {
         Ok(Response::Analyze(r)) => Ok(r),
         Ok(_) => Err(mismatch(Op::Analyze)),
         Err(e) => Err(relocate(e, &src.pointer)),
@@ -614,9 +614,9 @@ pub(crate) fn run_analyze(
 
 /// Runs a margins request for one source (the open loop L = the source's system).
 pub(crate) fn run_margins(src: &Source, limits: &Limits) -> Result<MarginsResponse, ApiError> {
-    let req = Request::Margins(MarginsRequest {
+    let req = Request::Margins(Box::new(MarginsRequest {
         system: src.spec.clone(),
-    });
+    }));
     match execute(&req, limits) {
         Ok(Response::Margins(r)) => Ok(r),
         Ok(_) => Err(mismatch(Op::Margins)),

@@ -123,7 +123,7 @@ fn compute(
 ) -> Result<ResponseData, ApiError> {
     let mut srcs = sources(&r.system, o, limits)?;
     let mut src = srcs.swap_remove(0);
-    let run = match execute(&Request::Simulate(r.clone()), limits) {
+    let run = match execute(&Request::Simulate(Box::new(r.clone())), limits) {
         Ok(Response::Simulate(s)) => s,
         Ok(_) => return Err(mismatch(Op::Simulate)),
         Err(e) => return Err(relocate(e, &src.pointer)),
