@@ -233,7 +233,9 @@ impl<'de> serde::de::Visitor<'de> for FastLine {
 /// numbers and strings from the text as from the value tree.
 pub fn parse_line_fast(line: &[u8]) -> Option<(Value, Request)> {
     use serde::Deserializer as _;
-    let mut de = serde_json::Deserializer::from_slice(line);
+    // UTF-8 checked once for the line, not once per string (see `decode_fast`)
+    let text = std::str::from_utf8(line).ok()?;
+    let mut de = serde_json::Deserializer::from_str(text);
     let r = (&mut de).deserialize_map(FastLine).ok()?;
     de.end().ok()?;
     Some(r)

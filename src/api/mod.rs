@@ -187,8 +187,14 @@ pub(crate) fn decode_from<'de, T: DeserializeOwned>(
 }
 
 /// The fast decoding of a body (no path tracking; see [`decode_from`] for the errors).
+///
+/// The body is checked to be UTF-8 once, up front, and read as a `str`: serde then skips
+/// the UTF-8 check of every string and key it reads (2 % of a c2d item, one check per
+/// key). A body that is not UTF-8 is not valid JSON: `None`, and the slow path names the
+/// error.
 pub(crate) fn decode_fast<T: DeserializeOwned>(body: &[u8]) -> Option<T> {
-    let mut de = serde_json::Deserializer::from_slice(body);
+    let text = std::str::from_utf8(body).ok()?;
+    let mut de = serde_json::Deserializer::from_str(text);
     let v = T::deserialize(maps_only::MapsOnly(&mut de)).ok()?;
     de.end().ok()?;
     Some(v)

@@ -282,8 +282,22 @@ fn gm_at(w: f64, mag: f64) -> GainMargin {
 fn rational_phase_crossings(l: &Tf) -> Result<Vec<f64>, CoreError> {
     let tb = l.timebase();
     let (n, d) = axis_pair(l, true);
-    let mut rts = roots(&n)?;
-    rts.extend(roots(&d)?);
+    // the scale comes from the roots of n and d, in that order; for a continuous loop those
+    // are its own zeros and poles, which `magnitude_crossings` has already computed (when
+    // they were given exactly instead, they may differ from the roots in the last bits:
+    // computed afresh, as before)
+    let rts = match tb {
+        Timebase::Continuous if l.roots_given() == (false, false) => {
+            let mut r = l.zeros()?;
+            r.extend(l.poles()?);
+            r
+        }
+        _ => {
+            let mut r = roots(&n)?;
+            r.extend(roots(&d)?);
+            r
+        }
+    };
     let sigma = characteristic_scale(&rts);
     let (nr, ni) = split_jw(&scale_arg(&n, sigma));
     let (dr, di) = split_jw(&scale_arg(&d, sigma));

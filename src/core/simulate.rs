@@ -336,7 +336,7 @@ fn continuous_forced(g: &Tf, input: &Input, dt: f64, count: usize) -> Result<Vec
     if let Signal::Samples { values, hold } = input.signal {
         return held_response(g, values, hold, dt);
     }
-    let ss = realize(&g.without_delay())?;
+    let ss = realize(g)?;
     let n = ss.order();
     let b: Vec<f64> = ss.b.iter().copied().collect();
     let c: Vec<f64> = ss.c.iter().copied().collect();

@@ -690,7 +690,7 @@ fn march<const N: usize>(
 
 impl StepSim {
     fn new(g: &Tf, amp: f64) -> Result<StepSim, CoreError> {
-        let ss = realize(&g.without_delay())?;
+        let ss = realize(g)?;
         let n = ss.order();
         let mut a = vec![0.0; n * n];
         for i in 0..n {

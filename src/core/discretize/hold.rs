@@ -88,7 +88,7 @@ pub fn hold_equivalent(
         ));
     }
     let m = den.degree();
-    let ss = realize(&g.without_delay())?;
+    let ss = realize(g)?;
     let h = markov(&ss.a, &ss.b, &ss.c, ss.d, t, theta, kind, m + 1)?;
     let dc = den.coeffs();
     let mut num = vec![0.0; m + 1];

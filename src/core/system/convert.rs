@@ -43,7 +43,9 @@ pub fn tf_to_zpk(tf: &Tf) -> Result<Zpk, CoreError> {
     })
 }
 
-/// A balanced controllable-canonical realisation of a proper transfer function.
+/// A balanced controllable-canonical realisation of a proper transfer function (of its
+/// rational part: a delay of `tf` is not part of the state space, and is left to the
+/// caller).
 pub fn realize(tf: &Tf) -> Result<Ss, CoreError> {
     if !tf.is_proper() {
         return Err(CoreError::invalid(format!(

@@ -235,6 +235,13 @@ impl Tf {
         self.num.leading()
     }
 
+    /// Whether the poles (`.0`) and the zeros (`.1`) were given exactly (a zpk system, a
+    /// discretisation's `e^{pT}`) rather than computed as the roots of `den` and `num`.
+    /// Computed ones are bit for bit `roots::roots(den)` / `roots::roots(num)`.
+    pub fn roots_given(&self) -> (bool, bool) {
+        self.exact_roots
+    }
+
     /// Poles (roots of `den`, with multiplicity), known exactly or computed once.
     pub fn poles(&self) -> Result<Vec<C64>, CoreError> {
         self.poles
