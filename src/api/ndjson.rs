@@ -58,7 +58,7 @@ impl LineSplitter {
     /// Feeds `data`; every line it completes is appended to `out`.
     pub fn push(&mut self, data: &[u8], out: &mut Vec<Line>) {
         let mut rest = data;
-        while let Some(i) = rest.iter().position(|&b| b == b'\n') {
+        while let Some(i) = memchr::memchr(b'\n', rest) {
             let (head, tail) = rest.split_at(i);
             if !self.skipping {
                 self.pending.extend_from_slice(head);
