@@ -225,7 +225,7 @@ fn write_blocks(
                 slot.output = Vec::new();
             }
         }
-        // the computing thread may have stopped (a read error): nothing left to reuse for
+        // fails only when the computing half is gone: nothing is left to reuse the block
         if free.send(block).is_err() {
             break;
         }

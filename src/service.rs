@@ -219,7 +219,7 @@ impl Service {
     /// exactly as [`Service::run`] would compute it (same limit, metrics and panic
     /// handling); `None` for any other request (then call [`Service::run`]). A caller on
     /// the async runtime saves the future of [`Service::run`], which moves the request
-    /// (about 1 KB) and its answer through several states.
+    /// and its answer through several states.
     pub fn run_light(&self, req: &Request) -> Option<Result<Response, ApiError>> {
         req.is_light()
             .then(|| self.inline(req.op().name(), |limits| execute(req, limits)))

@@ -113,10 +113,7 @@ macro_rules! define_operations {
             /// Valid bodies take the plain serde path; only a failing one is decoded again
             /// with path tracking to name the offending field.
             pub fn from_slice(op: Op, body: &[u8]) -> Result<Request, ApiError> {
-                let fast = match op {
-                    $(Op::$variant => decode_fast(body).map(|r| Request::$variant(Box::new(r))),)*
-                };
-                if let Some(r) = fast {
+                if let Some(r) = Request::from_slice_fast(op, body) {
                     return Ok(r);
                 }
                 let mut de = serde_json::Deserializer::from_slice(body);

@@ -27,7 +27,7 @@ pub async fn operation(
         // a few KB) would otherwise be part of this handler's future, which axum builds and
         // moves for every request, the light ones too (`perf`: a third of a c2d's memcpy)
         Answer::OnPool(req) => {
-            let resp = Box::pin(app.service.run(*req)).await?;
+            let resp = Box::pin(app.service.run(req)).await?;
             Ok(super::json_response_sized(&resp, resp.json_size_hint()))
         }
     }
@@ -37,13 +37,14 @@ pub async fn operation(
 enum Answer {
     /// Answered (a light request, computed on the spot).
     Done(Response),
-    /// Decoded; to be run on the compute pool.
-    OnPool(Box<Request>),
+    /// Decoded; to be run on the compute pool (a `Request` is a pointer: its body is
+    /// boxed already).
+    OnPool(Request),
 }
 
 /// Decodes the body of `POST /v1/{op}`, records the span's fields, and answers a light
-/// request on the spot. A plain function, so that none of its locals (the ~1 KB request)
-/// is kept in the handler's future.
+/// request on the spot. A plain function, so that none of its locals (the light answer,
+/// the decoding's states) is kept in the handler's future.
 fn answer_inline(app: &AppState, op: Op, body: &[u8]) -> Result<Answer, ApiError> {
     let req = Request::from_slice(op, body)?;
     let span = tracing::Span::current();
@@ -63,7 +64,7 @@ fn answer_inline(app: &AppState, op: Op, body: &[u8]) -> Result<Answer, ApiError
             let resp = r?;
             Answer::Done(super::json_response_sized(&resp, resp.json_size_hint()))
         }
-        None => Answer::OnPool(Box::new(req)),
+        None => Answer::OnPool(req),
     })
 }
 

@@ -132,7 +132,7 @@ pub fn panic_response(_err: Box<dyn std::any::Any + Send + 'static>) -> Response
     .into_response()
 }
 
-/// A JSON 200 response (with the outcome for the access span).
+/// A JSON 200 response (no outcome extension: the request frame reads a success as "ok").
 pub fn json_response<T: serde::Serialize>(value: &T) -> Response {
     json_response_sized(value, 1024)
 }
