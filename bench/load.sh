@@ -14,12 +14,17 @@
 #     noop (grpc.health.v1 Check), c2d, step1000, margins against pulso.
 # COMPARE_BIN=other/pulso also measures the pulso rows of a second binary (e.g. the build
 # before a change), labelled before_*, interleaved in the same run.
+# The c=64 points (the targets') are measured in ROUNDS interleaved rounds (default 3): each
+# round measures the baseline and then every route, so each ratio is taken against a baseline
+# measured a few seconds before it; the reported ratio is the median over the rounds (a
+# single round on a shared VM moves by 10-20 %).
 # The machine's load (`uptime`) is recorded before and after. Writes bench/results.json and
 # prints a Markdown table and the ratios against the baselines.
-#   bench/load.sh [SECONDS_PER_POINT]
+#   [ROUNDS=3] bench/load.sh [SECONDS_PER_POINT]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SECS=${1:-8}
+ROUNDS=${ROUNDS:-3}
 if ! command -v wrk >/dev/null 2>&1; then
   echo "installing wrk (apt)"; apt-get update -qq && apt-get install -y -qq wrk >/dev/null
 fi
@@ -60,6 +65,7 @@ to_ms() { # wrk latency like 1.23ms / 456.00us / 1.2s
 }
 LOAD_BEFORE=$(uptime)
 RESULTS="["
+ROUND=1
 run_http() { # name port path concurrency [lua]
   local name=$1 port=$2 path=$3 c=$4 lua=${5:-}
   local t=$(( c < 2 ? 1 : 2 ))
@@ -69,13 +75,13 @@ run_http() { # name port path concurrency [lua]
   local p50=$(to_ms "$(echo "$out" | awk '$1=="50%" {print $2}')")
   local p99=$(to_ms "$(echo "$out" | awk '$1=="99%" {print $2}')")
   local non2xx=$(echo "$out" | awk '/Non-2xx/ {print $4}')
-  RESULTS+="{\"door\":\"http\",\"name\":\"$name\",\"concurrency\":$c,\"rps\":$rps,\"p50_ms\":$p50,\"p99_ms\":$p99,\"non_2xx\":${non2xx:-0}},"
+  RESULTS+="{\"door\":\"http\",\"round\":$ROUND,\"name\":\"$name\",\"concurrency\":$c,\"rps\":$rps,\"p50_ms\":$p50,\"p99_ms\":$p99,\"non_2xx\":${non2xx:-0}},"
   printf '%-6s %-16s c=%-3s %10s req/s  p50 %8s ms  p99 %8s ms  non-2xx %s\n' http "$name" "$c" "$rps" "$p50" "$p99" "${non2xx:-0}"
 }
 run_grpc() { # name port rpc concurrency
   local out
   out=$("$GRPC_LOAD" 127.0.0.1:$2 "$3" "$4" "$SECS")
-  RESULTS+="{\"door\":\"grpc\",\"name\":\"$1\",$(echo "$out" | sed 's/^{//; s/}$//')},"
+  RESULTS+="{\"door\":\"grpc\",\"round\":$ROUND,\"name\":\"$1\",$(echo "$out" | sed 's/^{//; s/}$//')},"
   printf '%-6s %-16s c=%-3s %s\n' grpc "$1" "$4" "$out"
 }
 pulso_http() { # prefix port c
@@ -85,12 +91,16 @@ pulso_http() { # prefix port c
   run_http "${1}step1000" $2 /v1/step $3 "$(post_lua "$STEP")"
   run_http "${1}margins" $2 /v1/margins $3 "$(post_lua "$MARG")"
 }
+rounds_of() { if [ "$1" = 64 ]; then seq 1 "$ROUNDS"; else echo 1; fi; }
 for c in 1 16 64; do
+ for ROUND in $(rounds_of $c); do
   run_http bare $PORT_BH / $c "$(post_lua "$C2D")"
   pulso_http "" $PORT_H $c
   if [ -n "${COMPARE_BIN:-}" ]; then pulso_http before_ $PORT_OH $c; fi
+ done
 done
 for c in 1 16 64; do
+ for ROUND in $(rounds_of $c); do
   run_grpc bare $PORT_BG c2d $c
   run_grpc noop $PORT_G health $c
   run_grpc c2d $PORT_G c2d $c
@@ -100,32 +110,51 @@ for c in 1 16 64; do
     run_grpc before_c2d $PORT_OG c2d $c
     run_grpc before_step1000 $PORT_OG step $c
   fi
+ done
 done
 LOAD_AFTER=$(uptime)
 RESULTS="${RESULTS%,}]"
 python3 - "$RESULTS" "$LOAD_BEFORE" "$LOAD_AFTER" "$SECS" <<'PY'
-import json, sys
+import json, statistics, sys
 rows = json.loads(sys.argv[1])
 json.dump({"load_before": sys.argv[2].strip(), "load_after": sys.argv[3].strip(),
            "seconds_per_point": float(sys.argv[4]), "rows": rows},
           open("bench/results.json", "w"), indent=1)
+def points(door, name, c):
+    return [r for r in rows if r["door"] == door and r["name"] == name and r["concurrency"] == c]
 def get(door, name, c):
-    return next((r for r in rows if r["door"] == door and r["name"] == name and r["concurrency"] == c), None)
+    # the median of the rounds of a point
+    ps = points(door, name, c)
+    if not ps:
+        return None
+    return {k: statistics.median(p[k] for p in ps) for k in ("rps", "p50_ms", "p99_ms")} | {"n": len(ps)}
+def ratio(door, name, c, key):
+    # per round against that round's baseline, then the median over the rounds
+    bare = {p["round"]: p for p in points(door, "bare", c)}
+    rs = [p[key] / bare[p["round"]][key] for p in points(door, name, c) if p["round"] in bare]
+    return (statistics.median(rs), min(rs), max(rs)) if rs else None
 print(f"\nload before: {sys.argv[2].strip()}\nload after:  {sys.argv[3].strip()}")
-print("\n| door | route | c | req/s | p50 ms | p99 ms |\n|---|---|---|---|---|---|")
+print("\nMedians over the rounds (c=64: %s rounds):\n" % max(r["round"] for r in rows))
+print("| door | route | c | req/s | p50 ms | p99 ms |\n|---|---|---|---|---|---|")
+seen = []
 for r in rows:
-    print(f"| {r['door']} | {r['name']} | {r['concurrency']} | {r['rps']:.0f} | {r['p50_ms']:.3f} | {r['p99_ms']:.3f} |")
-print("\nAt c=64, against the bare baseline of the same door (same run):\n")
+    key = (r["door"], r["name"], r["concurrency"])
+    if key in seen:
+        continue
+    seen.append(key)
+    m = get(*key)
+    print(f"| {r['door']} | {r['name']} | {r['concurrency']} | {m['rps']:.0f} | {m['p50_ms']:.3f} | {m['p99_ms']:.3f} |")
+print("\nAt c=64, against the bare baseline of the same door and round (median over the rounds, range in brackets):\n")
 print("| door | route | req/s ratio | p99 ratio | target |\n|---|---|---|---|---|")
 targets = {("http", "noop"): "req/s >= 0.90", ("http", "c2d"): "req/s >= 0.80, p99 <= 1.3",
            ("http", "step1000"): "req/s >= 0.35", ("grpc", "c2d"): "req/s >= 0.70"}
 for door in ("http", "grpc"):
-    bare = get(door, "bare", 64)
     for prefix in ("", "before_"):
         for name in ("health", "noop", "c2d", "step1000", "margins"):
-            r = get(door, prefix + name, 64)
-            if r is None or bare is None:
+            q = ratio(door, prefix + name, 64, "rps")
+            p = ratio(door, prefix + name, 64, "p99_ms")
+            if q is None or p is None:
                 continue
             t = targets.get((door, name), "-") if not prefix else "-"
-            print(f"| {door} | {prefix}{name} | {r['rps']/bare['rps']:.2f} | {r['p99_ms']/bare['p99_ms']:.2f} | {t} |")
+            print(f"| {door} | {prefix}{name} | {q[0]:.2f} ({q[1]:.2f}-{q[2]:.2f}) | {p[0]:.2f} ({p[1]:.2f}-{p[2]:.2f}) | {t} |")
 PY

@@ -146,7 +146,34 @@ pub struct RouteMetrics {
     key_label: &'static str,
     code_label: &'static str,
     histogram: &'static str,
-    routes: LazyLock<RwLock<HashMap<String, RouteEntry>>>,
+    routes: LazyLock<RwLock<HashMap<String, RouteEntry, RouteKeyHasher>>>,
+}
+
+/// FNV-1a for the keys of [`RouteMetrics`]: they are the server's own route templates, gRPC
+/// paths and op names (a few dozen short strings, never a client's text), so SipHash's
+/// flooding resistance buys nothing, and it cost more than the rest of the lookup.
+#[derive(Clone, Copy, Default)]
+struct RouteKeyHasher;
+
+impl std::hash::BuildHasher for RouteKeyHasher {
+    type Hasher = Fnv1a;
+    fn build_hasher(&self) -> Fnv1a {
+        Fnv1a(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+/// The 64-bit FNV-1a state.
+struct Fnv1a(u64);
+
+impl std::hash::Hasher for Fnv1a {
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0 ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    fn finish(&self) -> u64 {
+        self.0
+    }
 }
 
 struct RouteEntry {
@@ -168,7 +195,7 @@ impl RouteMetrics {
             key_label,
             code_label,
             histogram,
-            routes: LazyLock::new(|| RwLock::new(HashMap::new())),
+            routes: LazyLock::new(|| RwLock::new(HashMap::with_hasher(RouteKeyHasher))),
         }
     }
 

@@ -101,16 +101,23 @@ pub fn even_to_x(p: &Poly) -> Poly {
 /// (1 when there are none): the frequency scale that keeps the crossing polynomials
 /// well conditioned.
 pub fn characteristic_scale(roots: &[C64]) -> f64 {
-    let logs: Vec<f64> = roots
-        .iter()
+    characteristic_scale_of(roots)
+}
+
+/// [`characteristic_scale`] of the roots in iteration order (e.g. the poles, then the
+/// zeros, without gathering them). The logarithms are summed left to right from -0.0, as
+/// `Iterator::sum` does, so the scale is bit for bit that of the gathered slice.
+pub fn characteristic_scale_of<'a>(roots: impl IntoIterator<Item = &'a C64>) -> f64 {
+    let (sum, count) = roots
+        .into_iter()
         .map(|z| z.norm())
         .filter(|&m| m > 1e-300 && m.is_finite())
         .map(f64::ln)
-        .collect();
-    if logs.is_empty() {
+        .fold((-0.0_f64, 0usize), |(s, n), l| (s + l, n + 1));
+    if count == 0 {
         return 1.0;
     }
-    let g = (logs.iter().sum::<f64>() / logs.len() as f64).exp();
+    let g = (sum / count as f64).exp();
     2f64.powi(g.log2().round() as i32)
 }
 
@@ -142,8 +149,16 @@ pub(crate) fn axis_to_w(tb: Timebase, u: f64) -> f64 {
 /// q: poles minus zeros at the DC point (s = 0 / z = 1).
 pub fn integrator_count(g: &Tf) -> Result<i64, CoreError> {
     let tb = g.timebase();
-    let p = g.poles()?.iter().filter(|&&z| tb.at_dc_point(z)).count() as i64;
-    let z = g.zeros()?.iter().filter(|&&z| tb.at_dc_point(z)).count() as i64;
+    let p = g
+        .pole_slice()?
+        .iter()
+        .filter(|&&z| tb.at_dc_point(z))
+        .count() as i64;
+    let z = g
+        .zero_slice()?
+        .iter()
+        .filter(|&&z| tb.at_dc_point(z))
+        .count() as i64;
     Ok(p - z)
 }
 
@@ -191,8 +206,8 @@ pub fn freqresp(g: &Tf, w: &[f64]) -> Result<FreqData, CoreError> {
     };
     // the roots on the boundary: the only ones that can make |G| infinite on the axis
     let boundary =
-        |r: Vec<C64>| -> Vec<C64> { r.into_iter().filter(|&p| tb.on_boundary(p)).collect() };
-    let (bpoles, bzeros) = (boundary(g.poles()?), boundary(g.zeros()?));
+        |r: &[C64]| -> Vec<C64> { r.iter().copied().filter(|&p| tb.on_boundary(p)).collect() };
+    let (bpoles, bzeros) = (boundary(g.pole_slice()?), boundary(g.zero_slice()?));
     let near = |r: &[C64], x: C64| {
         r.iter()
             .filter(|&&p| (p - x).norm() <= BOUNDARY_TOL * p.norm().max(1.0))
@@ -270,7 +285,7 @@ fn dc_without_zeros(g: &Tf, m: usize) -> C64 {
 pub fn auto_grid(g: &Tf, n: usize) -> Result<Vec<f64>, CoreError> {
     let tb = g.timebase();
     let mut mags: Vec<f64> = Vec::new();
-    for z in g.poles()?.into_iter().chain(g.zeros()?) {
+    for &z in g.pole_slice()?.iter().chain(g.zero_slice()?) {
         let m = match tb {
             Timebase::Continuous => z.norm(),
             Timebase::Discrete(t) => {
@@ -330,10 +345,10 @@ pub(crate) fn magnitude_crossings(
 ) -> Result<Vec<f64>, CoreError> {
     let tb = g.timebase();
     let (n, d) = axis_pair(g, fold_delay);
-    let mut all_roots = g.poles()?;
-    all_roots.extend(g.zeros()?);
     let sigma = match tb {
-        Timebase::Continuous => characteristic_scale(&all_roots),
+        Timebase::Continuous => {
+            characteristic_scale_of(g.pole_slice()?.iter().chain(g.zero_slice()?))
+        }
         Timebase::Discrete(_) => {
             let mut r = crate::core::roots::roots(&d)?;
             r.extend(crate::core::roots::roots(&n)?);

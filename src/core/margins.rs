@@ -24,8 +24,8 @@
 use crate::core::brent::brent;
 use crate::core::budget;
 use crate::core::freqresp::{
-    axis_pair, axis_to_w, characteristic_scale, even_to_x, magnitude_crossings, polish, scale_arg,
-    split_jw,
+    axis_pair, axis_to_w, characteristic_scale, characteristic_scale_of, even_to_x,
+    magnitude_crossings, polish, scale_arg, split_jw,
 };
 use crate::core::roots::{positive_real_roots, roots};
 use crate::core::system::BOUNDARY_TOL;
@@ -286,19 +286,16 @@ fn rational_phase_crossings(l: &Tf) -> Result<Vec<f64>, CoreError> {
     // are its own zeros and poles, which `magnitude_crossings` has already computed (when
     // they were given exactly instead, they may differ from the roots in the last bits:
     // computed afresh, as before)
-    let rts = match tb {
+    let sigma = match tb {
         Timebase::Continuous if l.roots_given() == (false, false) => {
-            let mut r = l.zeros()?;
-            r.extend(l.poles()?);
-            r
+            characteristic_scale_of(l.zero_slice()?.iter().chain(l.pole_slice()?))
         }
         _ => {
             let mut r = roots(&n)?;
             r.extend(roots(&d)?);
-            r
+            characteristic_scale(&r)
         }
     };
-    let sigma = characteristic_scale(&rts);
     let (nr, ni) = split_jw(&scale_arg(&n, sigma));
     let (dr, di) = split_jw(&scale_arg(&d, sigma));
     // Im(N(ju) D(-ju)) = Ni Dr - Nr Di: odd in u
@@ -348,7 +345,7 @@ fn rational_phase_crossings(l: &Tf) -> Result<Vec<f64>, CoreError> {
 /// gain crossover and 1/tau, and where |L| < 1e-3.
 fn search_limit(l: &Tf, wgc: &[f64]) -> Result<f64, CoreError> {
     let mut m: f64 = 1.0 / l.delay();
-    for z in l.poles()?.into_iter().chain(l.zeros()?) {
+    for &z in l.pole_slice()?.iter().chain(l.zero_slice()?) {
         m = m.max(z.norm());
     }
     for &w in wgc {
@@ -438,7 +435,7 @@ fn delay_grid(l: &Tf, hi: f64) -> Result<Vec<f64>, CoreError> {
     let tau = l.delay();
     let step = std::f64::consts::PI / (8.0 * tau);
     let mut lo = step / 100.0;
-    for z in l.poles()?.into_iter().chain(l.zeros()?) {
+    for &z in l.pole_slice()?.iter().chain(l.zero_slice()?) {
         if z.norm() > 0.0 {
             lo = lo.min(z.norm() / 100.0);
         }
@@ -449,7 +446,7 @@ fn delay_grid(l: &Tf, hi: f64) -> Result<Vec<f64>, CoreError> {
         w += step;
         g.push(w.min(hi));
     }
-    for z in l.poles()?.into_iter().chain(l.zeros()?) {
+    for &z in l.pole_slice()?.iter().chain(l.zero_slice()?) {
         if z.im.abs() > 0.0 && z.im.abs() < hi {
             g.push(z.im.abs());
         }
@@ -517,7 +514,7 @@ type Tracker<'a> = dyn FnMut(&dyn Fn(f64) -> C64, f64, f64, usize) + 'a;
 
 /// Nyquist criterion for a continuous strictly proper loop with delay.
 pub(crate) fn nyquist_stable(l: &Tf) -> Result<bool, CoreError> {
-    let poles = l.poles()?;
+    let poles = l.pole_slice()?;
     let on_axis: Vec<C64> = poles
         .iter()
         .copied()
@@ -531,7 +528,7 @@ pub(crate) fn nyquist_stable(l: &Tf) -> Result<bool, CoreError> {
     let f = |s: C64| C64::new(1.0, 0.0) + lf(s);
     // upper end: |L| < 0.5 beyond every pole and zero
     let mut top: f64 = 1.0 / l.delay();
-    for z in poles.iter().chain(l.zeros()?.iter()) {
+    for z in poles.iter().chain(l.zero_slice()?) {
         top = top.max(z.norm());
     }
     let mut hi = 10.0 * top;

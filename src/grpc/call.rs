@@ -32,7 +32,14 @@ fn request_id(metadata: &MetadataMap) -> String {
                 && s.bytes().all(|b| b.is_ascii_graphic())
         })
         .map(str::to_owned)
-        .unwrap_or_else(|| uuid::Uuid::new_v4().to_string())
+        .unwrap_or_else(|| {
+            // encoded into a buffer: `to_string` goes through the formatting machinery
+            let mut buf = [0u8; uuid::fmt::Hyphenated::LENGTH];
+            uuid::Uuid::new_v4()
+                .hyphenated()
+                .encode_lower(&mut buf)
+                .to_owned()
+        })
 }
 
 pub(crate) fn set_request_id(metadata: &mut MetadataMap, id: &str) {

@@ -26,7 +26,12 @@ pub enum BodyKind {
 /// The media type of a request, lowercased without parameters (None when absent);
 /// borrowed from the header when it is lowercase already (as clients send it).
 pub fn media_type(req_headers: &axum::http::HeaderMap) -> Option<Cow<'_, str>> {
-    let v = req_headers.get(header::CONTENT_TYPE)?.to_str().ok()?;
+    let v = req_headers.get(header::CONTENT_TYPE)?;
+    // what nearly every client sends, answered without the checks and the split below
+    if v.as_bytes() == b"application/json" {
+        return Some(Cow::Borrowed("application/json"));
+    }
+    let v = v.to_str().ok()?;
     let mt = v.split(';').next().unwrap_or("").trim();
     Some(if mt.bytes().any(|b| b.is_ascii_uppercase()) {
         Cow::Owned(mt.to_ascii_lowercase())
@@ -74,10 +79,21 @@ impl FromRequest<AppState> for JsonBody {
     }
 }
 
-/// Reads a whole body, at most `max` bytes, within `timeout`.
+/// Reads a whole body, at most `max` bytes, within `timeout`. A body that has arrived with
+/// its headers (a small request, the common case) is read at the first poll, before any
+/// timer is set: the timeout only guards a body still on its way.
 pub async fn read_body(req: Request, max: usize, timeout: Duration) -> Result<Bytes, ApiError> {
     let body = Limited::new(req.into_body(), max);
-    match tokio::time::timeout(timeout, body.collect()).await {
+    let mut collecting = std::pin::pin!(body.collect());
+    let first = std::future::poll_fn(|cx| {
+        std::task::Poll::Ready(std::future::Future::poll(collecting.as_mut(), cx))
+    })
+    .await;
+    let read = match first {
+        std::task::Poll::Ready(r) => Ok(r),
+        std::task::Poll::Pending => tokio::time::timeout(timeout, collecting).await,
+    };
+    match read {
         Err(_) => Err(ApiError::new(
             ErrorKind::RequestTimeout,
             format!(

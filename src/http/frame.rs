@@ -25,7 +25,7 @@ use tower::{Layer, Service};
 use tracing::Instrument;
 
 use super::observe::{UNMATCHED, finish, parse_traceparent, request_span};
-use super::{AppState, REQUEST_ID, guard, panic_response};
+use super::{AppState, REQUEST_ID, TRACEPARENT, guard, panic_response};
 
 /// The layer of [`Frame`].
 #[derive(Clone)]
@@ -82,18 +82,16 @@ where
 
     fn call(&mut self, mut req: Request) -> Self::Future {
         let start = Instant::now();
+        // (a new id goes into the span and the response, not into the request's headers:
+        // no handler reads it there)
         let request_id = match req.headers().get(REQUEST_ID) {
             Some(v) => v.clone(),
-            None => {
-                let v = new_request_id();
-                req.headers_mut().insert(REQUEST_ID, v.clone());
-                v
-            }
+            None => new_request_id(),
         };
         let route = req.extensions().get::<MatchedPath>().cloned();
         let trace = req
             .headers()
-            .get("traceparent")
+            .get(TRACEPARENT)
             .and_then(|v| v.to_str().ok())
             .and_then(parse_traceparent);
         let span = request_span(

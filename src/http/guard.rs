@@ -54,7 +54,10 @@ pub fn admit(app: &AppState, req: &mut Request) -> Result<(), Response> {
             return Err(refuse(e));
         }
     };
-    tracing::Span::current().record("key", caller.metric_label());
+    let span = tracing::Span::current();
+    if !span.is_disabled() {
+        span.record("key", caller.metric_label());
+    }
     if let Err(e) = app.access.admit_request(&caller) {
         metrics::counter!("pulso_rate_limited_total", "door" => "http", "key" => caller.metric_label().to_string())
             .increment(1);
@@ -64,7 +67,11 @@ pub fn admit(app: &AppState, req: &mut Request) -> Result<(), Response> {
         metrics::counter!("pulso_requests_by_key_total", "door" => "http", "key" => caller.label.clone())
             .increment(1);
     }
-    req.extensions_mut().insert(caller);
+    // an anonymous caller without a rate-limit bucket is what `caller_of` answers for a
+    // request without one: not stored (the extension map is then one entry smaller)
+    if caller != Caller::default() {
+        req.extensions_mut().insert(caller);
+    }
     Ok(())
 }
 

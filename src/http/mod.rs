@@ -86,6 +86,9 @@ impl std::ops::Deref for AppState {
 /// The request-id header.
 pub const REQUEST_ID: HeaderName = HeaderName::from_static("x-request-id");
 
+/// The W3C trace-context header (a parsed name: a lookup by `&str` parses it every time).
+pub const TRACEPARENT: HeaderName = HeaderName::from_static("traceparent");
+
 /// The router with every route and layer.
 pub fn router(state: AppState) -> Router {
     let mut r = Router::new();

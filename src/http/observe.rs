@@ -107,7 +107,7 @@ pub(super) fn finish(
     if let Some((tid, flags)) = trace
         && let Ok(v) = HeaderValue::from_str(&format!("00-{tid}-{}-{flags}", new_span_id()))
     {
-        resp.headers_mut().insert("traceparent", v);
+        resp.headers_mut().insert(super::TRACEPARENT, v);
     }
     HTTP_METRICS.record(route, status.as_str(), elapsed.as_secs_f64());
 }

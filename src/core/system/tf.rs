@@ -244,16 +244,34 @@ impl Tf {
 
     /// Poles (roots of `den`, with multiplicity), known exactly or computed once.
     pub fn poles(&self) -> Result<Vec<C64>, CoreError> {
-        self.poles
-            .get_or_init(|| roots::roots(&self.den).map_err(CoreError::from))
-            .clone()
+        self.pole_slice().map(<[C64]>::to_vec)
     }
 
     /// Zeros (roots of `num`, with multiplicity; none for the zero system).
     pub fn zeros(&self) -> Result<Vec<C64>, CoreError> {
-        self.zeros
+        self.zero_slice().map(<[C64]>::to_vec)
+    }
+
+    /// [`Tf::poles`], borrowed from the system (no copy).
+    pub fn pole_slice(&self) -> Result<&[C64], CoreError> {
+        match self
+            .poles
+            .get_or_init(|| roots::roots(&self.den).map_err(CoreError::from))
+        {
+            Ok(p) => Ok(p),
+            Err(e) => Err(e.clone()),
+        }
+    }
+
+    /// [`Tf::zeros`], borrowed from the system (no copy).
+    pub fn zero_slice(&self) -> Result<&[C64], CoreError> {
+        match self
+            .zeros
             .get_or_init(|| roots::roots(&self.num).map_err(CoreError::from))
-            .clone()
+        {
+            Ok(z) => Ok(z),
+            Err(e) => Err(e.clone()),
+        }
     }
 
     /// The rational part `num(x)/den(x)` at a complex point (no delay).
