@@ -244,3 +244,22 @@ impl RouteMetrics {
         e.duration.record(seconds);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::hash::{BuildHasher, Hasher};
+
+    /// The published FNV-1a 64-bit test vectors.
+    #[test]
+    fn route_key_hasher_is_fnv1a() {
+        let hash = |s: &[u8]| {
+            let mut h = RouteKeyHasher.build_hasher();
+            h.write(s);
+            h.finish()
+        };
+        assert_eq!(hash(b""), 0xcbf2_9ce4_8422_2325);
+        assert_eq!(hash(b"a"), 0xaf63_dc4c_8601_ec8c);
+        assert_eq!(hash(b"foobar"), 0x8594_4171_f739_67e8);
+    }
+}

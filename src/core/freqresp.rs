@@ -465,6 +465,61 @@ mod tests {
         .unwrap()
     }
 
+    /// The scale of the poles then the zeros, taken without gathering them, is bit for bit
+    /// the scale of the gathered roots (the sum runs in the same order), and a power of two
+    /// within a factor sqrt(2) of the geometric mean of the magnitudes that count.
+    #[test]
+    fn scale_of_chained_roots_is_that_of_the_gathered_ones() {
+        let mut state: u64 = 0x2545_f491_4f6c_dd1d;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for case in 0..2000 {
+            let mut draw = |n: usize| -> Vec<C64> {
+                (0..n)
+                    .map(|_| {
+                        let m = 10f64.powf(next() * 24.0 - 12.0);
+                        let a = next() * std::f64::consts::TAU;
+                        match (next() * 20.0) as u32 {
+                            0 => C64::new(0.0, 0.0),
+                            1 => C64::new(f64::INFINITY, 0.0),
+                            2 => C64::new(f64::NAN, 1.0),
+                            _ => C64::from_polar(m, a),
+                        }
+                    })
+                    .collect()
+            };
+            let poles = draw(case % 7);
+            let zeros = draw(case % 5);
+            let gathered: Vec<C64> = poles.iter().chain(&zeros).copied().collect();
+            let chained = characteristic_scale_of(poles.iter().chain(&zeros));
+            let reference = {
+                let logs: Vec<f64> = gathered
+                    .iter()
+                    .map(|z| z.norm())
+                    .filter(|&m| m > 1e-300 && m.is_finite())
+                    .map(f64::ln)
+                    .collect();
+                if logs.is_empty() {
+                    1.0
+                } else {
+                    let g = (logs.iter().sum::<f64>() / logs.len() as f64).exp();
+                    2f64.powi(g.log2().round() as i32)
+                }
+            };
+            assert_eq!(chained.to_bits(), reference.to_bits(), "case {case}");
+            assert_eq!(
+                characteristic_scale(&gathered).to_bits(),
+                reference.to_bits()
+            );
+        }
+        let s = characteristic_scale(&[C64::new(-3.0, 4.0), C64::new(0.0, 0.0)]);
+        assert_eq!(s, 4.0, "|-3+4j| = 5: the power of two nearest is 4");
+    }
+
     #[test]
     fn first_order_bandwidth_is_the_pole() {
         // 1/(s+2): |G| = 1/sqrt(w^2+4) = 10^(-3/20)/2 at w = 2 sqrt(10^(3/10) - 1)

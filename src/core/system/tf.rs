@@ -436,6 +436,30 @@ mod tests {
         assert_eq!(tf.gain(), 1.0);
     }
 
+    /// The borrowed roots are the owned ones, computed once: (s+1)(s+2) over s^2+1.
+    #[test]
+    fn borrowed_roots_are_the_cached_roots() {
+        let tf = Tf::new(
+            Poly::new(vec![1.0, 3.0, 2.0]),
+            Poly::new(vec![1.0, 0.0, 1.0, 0.0]),
+            Timebase::Continuous,
+            0.0,
+        )
+        .unwrap();
+        assert_eq!(tf.pole_slice().unwrap(), tf.poles().unwrap().as_slice());
+        assert_eq!(tf.zero_slice().unwrap(), tf.zeros().unwrap().as_slice());
+        let mut zeros: Vec<f64> = tf.zero_slice().unwrap().iter().map(|z| z.re).collect();
+        zeros.sort_by(f64::total_cmp);
+        assert!((zeros[0] + 2.0).abs() < 1e-14 && (zeros[1] + 1.0).abs() < 1e-14);
+        let poles = tf.pole_slice().unwrap();
+        assert_eq!(poles.len(), 3);
+        assert!(poles.iter().all(|p| p.re.abs() < 1e-14));
+        assert!(
+            std::ptr::eq(poles, tf.pole_slice().unwrap()),
+            "computed once"
+        );
+    }
+
     #[test]
     fn rejects_bad_input() {
         let c = Timebase::Continuous;
