@@ -6,7 +6,7 @@ items through the synchronous batch (POST /v1/batch) and the offline CLI (pulso 
 Usage: jobs.py --base-url URL --label NAME [--bin target/release/pulso] [--sync] [--cli]
 Prints one JSON object per measurement (label, items, seconds, items_per_s; the results
 stream's bytes and MB/s, read again once the job is done; the job / sync batch ratio)."""
-import argparse, json, subprocess, sys, tempfile, time, urllib.request
+import argparse, json, os, subprocess, sys, tempfile, time, urllib.request
 
 def items(n):
     out = []
@@ -73,9 +73,12 @@ def run_cli(binary, its):
         for it in its:
             f.write(json.dumps(it) + "\n")
         path = f.name
-    t0 = time.perf_counter()
-    out = subprocess.run([binary, "batch", "--input", path], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, check=True).stdout
-    dt = time.perf_counter() - t0
+    try:
+        t0 = time.perf_counter()
+        out = subprocess.run([binary, "batch", "--input", path], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, check=True).stdout
+        dt = time.perf_counter() - t0
+    finally:
+        os.unlink(path)
     assert out.count(b"\n") == len(its)
     return dt
 

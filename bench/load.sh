@@ -34,7 +34,8 @@ cargo bench --bench grpc_load --no-run -q 2>/dev/null
 GRPC_LOAD=$(ls -t target/release/deps/grpc_load-* | grep -v '\.d$' | head -1)
 BIN=target/release/pulso
 PIDS=()
-trap 'for p in "${PIDS[@]}"; do kill $p 2>/dev/null; done; for p in "${PIDS[@]}"; do wait $p 2>/dev/null || true; done' EXIT
+TMP=""
+trap 'for p in "${PIDS[@]}"; do kill $p 2>/dev/null; done; for p in "${PIDS[@]}"; do wait $p 2>/dev/null || true; done; if [ -n "$TMP" ]; then rm -rf "$TMP"; fi' EXIT
 start_pulso() { # binary http_port grpc_port
   RUST_LOG=warn "$1" serve --http-addr 127.0.0.1:$2 --grpc-addr 127.0.0.1:$3 --max-concurrency 1024 &
   PIDS+=($!)

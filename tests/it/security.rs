@@ -36,13 +36,24 @@ fn with_keys() -> ServeArgs {
     a
 }
 
+/// Starts a server on `args` (made by [`with_keys`]) and removes its keys file, which the
+/// server reads once at start: no test leaves a file behind in the temporary directory.
+async fn spawn_keyed(args: ServeArgs) -> pulso::server::Running {
+    let keys = args.access.api_keys_file.clone();
+    let srv = spawn(args).await;
+    if let Some(p) = keys {
+        std::fs::remove_file(p).expect("the keys file is removed");
+    }
+    srv
+}
+
 fn c2d() -> Value {
     json!({"system": {"num": [1], "den": [1, 1]}, "ts": 0.1, "method": "zoh"})
 }
 
 #[tokio::test]
 async fn keys_guard_http_and_jobs_belong_to_their_key() {
-    let srv = spawn(with_keys()).await;
+    let srv = spawn_keyed(with_keys()).await;
     let base = format!("http://{}", srv.http_addr);
     let c = client();
     let r = c
@@ -134,7 +145,7 @@ async fn keys_guard_http_and_jobs_belong_to_their_key() {
 #[tokio::test]
 async fn keys_guard_grpc() {
     use pulso::grpc::pb;
-    let srv = spawn(with_keys()).await;
+    let srv = spawn_keyed(with_keys()).await;
     let url = format!("http://{}", srv.grpc_addr);
     let mut a = pb::analysis_service_client::AnalysisServiceClient::connect(url.clone())
         .await
@@ -195,7 +206,7 @@ async fn rate_limits_are_per_key() {
     args.access.rate_limit_rps = 5.0;
     args.access.rate_limit_burst = 5.0;
     args.access.item_rate_limit = 100.0;
-    let srv = spawn(args).await;
+    let srv = spawn_keyed(args).await;
     let base = format!("http://{}", srv.http_addr);
     let c = client();
     let mut statuses = Vec::new();
