@@ -254,24 +254,12 @@ impl Tf {
 
     /// [`Tf::poles`], borrowed from the system (no copy).
     pub fn pole_slice(&self) -> Result<&[C64], CoreError> {
-        match self
-            .poles
-            .get_or_init(|| roots::roots(&self.den).map_err(CoreError::from))
-        {
-            Ok(p) => Ok(p),
-            Err(e) => Err(e.clone()),
-        }
+        cached_roots(&self.poles, &self.den)
     }
 
     /// [`Tf::zeros`], borrowed from the system (no copy).
     pub fn zero_slice(&self) -> Result<&[C64], CoreError> {
-        match self
-            .zeros
-            .get_or_init(|| roots::roots(&self.num).map_err(CoreError::from))
-        {
-            Ok(z) => Ok(z),
-            Err(e) => Err(e.clone()),
-        }
+        cached_roots(&self.zeros, &self.num)
     }
 
     /// The rational part `num(x)/den(x)` at a complex point (no delay).
@@ -415,6 +403,17 @@ fn remove_origin_roots(list: &mut Vec<C64>, k: usize) {
         {
             list.swap_remove(i);
         }
+    }
+}
+
+/// The roots of `p` kept in `cell`: computed on first use, then borrowed.
+fn cached_roots<'a>(
+    cell: &'a OnceLock<Result<Vec<C64>, CoreError>>,
+    p: &Poly,
+) -> Result<&'a [C64], CoreError> {
+    match cell.get_or_init(|| roots::roots(p).map_err(CoreError::from)) {
+        Ok(r) => Ok(r),
+        Err(e) => Err(e.clone()),
     }
 }
 
