@@ -511,6 +511,21 @@ mod tests {
                 }
             };
             assert_eq!(chained.to_bits(), reference.to_bits(), "case {case}");
+            let mags: Vec<f64> = gathered
+                .iter()
+                .map(|z| z.norm())
+                .filter(|&m| m > 1e-300 && m.is_finite())
+                .collect();
+            if !mags.is_empty() {
+                let geo = (mags.iter().map(|m| m.ln()).sum::<f64>() / mags.len() as f64).exp();
+                let r = chained / geo;
+                assert_eq!(chained.log2().fract(), 0.0, "case {case}: a power of two");
+                assert!(
+                    (r - 1.0).abs() <= std::f64::consts::SQRT_2 - 1.0 + 1e-12
+                        || (1.0 / r - 1.0).abs() <= std::f64::consts::SQRT_2 - 1.0 + 1e-12,
+                    "case {case}: {chained} vs the geometric mean {geo}"
+                );
+            }
             assert_eq!(
                 characteristic_scale(&gathered).to_bits(),
                 reference.to_bits()

@@ -435,7 +435,7 @@ mod tests {
         assert_eq!(tf.gain(), 1.0);
     }
 
-    /// The borrowed roots are the owned ones, computed once: (s+1)(s+2) over s^2+1.
+    /// The borrowed roots are the owned ones, computed once: (s+1)(s+2) over s(s^2+1).
     #[test]
     fn borrowed_roots_are_the_cached_roots() {
         let tf = Tf::new(
@@ -453,6 +453,11 @@ mod tests {
         let poles = tf.pole_slice().unwrap();
         assert_eq!(poles.len(), 3);
         assert!(poles.iter().all(|p| p.re.abs() < 1e-14));
+        let mut ims: Vec<f64> = poles.iter().map(|p| p.im).collect();
+        ims.sort_by(f64::total_cmp);
+        assert!(
+            (ims[0] + 1.0).abs() < 1e-14 && ims[1].abs() < 1e-14 && (ims[2] - 1.0).abs() < 1e-14
+        );
         assert!(
             std::ptr::eq(poles, tf.pole_slice().unwrap()),
             "computed once"
