@@ -22,7 +22,7 @@ use pulso::core::timeresp::{StepOptions, step};
 /// The server's allocator, so allocation-heavy steps (a 50 KB response buffer) cost here
 /// what they cost in `pulso serve`.
 #[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+static GLOBAL: pulso::alloc::Allocator = pulso::alloc::Allocator;
 
 fn tf(num: &[f64], den: &[f64], delay: f64) -> Tf {
     Tf::new(

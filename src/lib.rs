@@ -11,6 +11,7 @@
 //! validation and the one dispatch every door calls; [`grpc`] is the gRPC door (tonic).
 
 pub mod access;
+pub mod alloc;
 pub mod api;
 pub mod assignment;
 pub mod cli;

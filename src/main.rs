@@ -10,9 +10,10 @@ use std::time::Duration;
 use clap::{Parser, Subcommand};
 
 /// mimalloc: the server allocates many small short-lived buffers per request (JSON in and
-/// out); glibc malloc cost ~14 % of the CPU of a c2d request in profiles.
+/// out); glibc malloc cost ~14 % of the CPU of a c2d request in profiles. Through
+/// [`pulso::alloc::Allocator`]: plain blocks whenever word alignment suffices.
 #[global_allocator]
-static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+static GLOBAL: pulso::alloc::Allocator = pulso::alloc::Allocator;
 use pulso::cli::run_batch;
 use pulso::config::{LimitArgs, ServeArgs};
 

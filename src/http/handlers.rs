@@ -146,16 +146,24 @@ pub async fn batch(
     Ok(json_response(&BatchResponse { results }))
 }
 
-/// `POST /v1/echo`: parses the JSON body and answers it unchanged. The HTTP + JSON stack
+/// `POST /v1/echo`: parses the JSON body (a `serde_json::Value`, as the load benchmark's
+/// bare baseline does) and answers the bytes it received, unchanged. The HTTP + JSON stack
 /// with no computation: the load benchmark's no-op route, and a cheap end-to-end check.
 pub async fn echo(JsonBody(body): JsonBody) -> Result<Response, ProblemResponse> {
     tracing::Span::current().record("op", "echo");
     // a valid body is read once, without path tracking (which only names a bad field)
-    let v: serde_json::Value = match crate::api::decode_fast(&body) {
-        Some(v) => v,
-        None => decode_slice(&body)?,
-    };
-    Ok(json_response(&v))
+    if crate::api::decode_fast::<serde_json::Value>(&body).is_none() {
+        decode_slice::<serde_json::Value>(&body)?;
+    }
+    // (the received bytes themselves: unchanged byte for byte, and no second encoding)
+    Ok((
+        [(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static("application/json"),
+        )],
+        body,
+    )
+        .into_response())
 }
 
 /// `GET /healthz`: the process is alive.

@@ -336,6 +336,59 @@ async fn request_ids_are_echoed_and_metrics_count() {
     srv.shutdown().await;
 }
 
+/// `/v1/echo` answers the very bytes it received (spacing, number spellings and escapes
+/// kept) once they parse as JSON; a body that does not parse, or is not JSON by its media
+/// type, gets a problem instead.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn echo_answers_the_received_json_unchanged() {
+    let srv = spawn(ServeArgs::ephemeral()).await;
+    let base = format!("http://{}", srv.http_addr);
+    let c = client();
+    let bodies = [
+        r#"{"system":{"num":[1,-2],"den":[1,3,20]},"ts":0.1,"method":"zoh"}"#,
+        " {\"a\" : [1e2, -0.0, 1.50, 12345678901234567890],\n \"b\": \"caf\\u00e9 é\", \"c\": null} ",
+        "[]",
+        "\"just a string\"",
+    ];
+    for body in bodies {
+        let r = c
+            .post(format!("{base}/v1/echo"))
+            .header("content-type", "application/json")
+            .body(body)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status().as_u16(), 200, "{body}");
+        assert_eq!(
+            r.headers().get("content-type").unwrap(),
+            "application/json",
+            "{body}"
+        );
+        assert_eq!(r.headers().get("x-request-id").unwrap().len(), 36);
+        assert_eq!(r.bytes().await.unwrap().as_ref(), body.as_bytes());
+    }
+    for (body, media, status) in [
+        ("{\"a\": 1", "application/json", 400),
+        ("{\"a\": 1} trailing", "application/json", 400),
+        ("{\"a\": 1}", "text/plain", 415),
+    ] {
+        let r = c
+            .post(format!("{base}/v1/echo"))
+            .header("content-type", media)
+            .body(body)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status().as_u16(), status, "{body} as {media}");
+        assert_eq!(
+            r.headers().get("content-type").unwrap(),
+            "application/problem+json",
+            "{body}"
+        );
+    }
+    srv.shutdown().await;
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn graceful_shutdown_finishes_an_in_flight_request() {
     let srv = spawn(ServeArgs::ephemeral()).await;

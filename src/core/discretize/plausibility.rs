@@ -104,7 +104,7 @@ fn suggestion(poles: &[C64], ts: f64, from_ms: bool) -> String {
 /// criteria). Empty when T is plausible or `g` has no time constant.
 pub fn sample_time_warnings(g: &Tf, ts: f64, discrete: &Tf) -> Vec<Warning> {
     let mut out = Vec::new();
-    let poles = g.poles().map(|p| dynamic(&p)).unwrap_or_default();
+    let poles = g.pole_slice().map(dynamic).unwrap_or_default();
     match verdict(&poles, ts) {
         Verdict::Plausible => {}
         Verdict::Long => {
@@ -139,10 +139,13 @@ pub fn sample_time_warnings(g: &Tf, ts: f64, discrete: &Tf) -> Vec<Warning> {
             });
         }
     }
-    let tiny = negligible(discrete.num().coeffs())
-        .into_iter()
-        .chain(negligible(discrete.den().coeffs()))
-        .collect::<Vec<f64>>();
+    // (listed only when there is one: the common answer allocates nothing)
+    let (num, den) = (discrete.num().coeffs(), discrete.den().coeffs());
+    let tiny: Vec<f64> = if any_negligible(num) || any_negligible(den) {
+        negligible(num).into_iter().chain(negligible(den)).collect()
+    } else {
+        Vec::new()
+    };
     let lost = poles.iter().any(|p| p.re * ts < f64::MIN_POSITIVE.ln());
     if !tiny.is_empty() || lost {
         let shown: Vec<String> = tiny.iter().take(4).map(|&c| format_sig(c, 4)).collect();
@@ -187,13 +190,27 @@ pub fn sample_time_warnings(g: &Tf, ts: f64, discrete: &Tf) -> Vec<Warning> {
 /// The non-zero coefficients below [`NEGLIGIBLE_COEFFICIENT`] times the largest (or
 /// subnormal).
 fn negligible(c: &[f64]) -> Vec<f64> {
-    let max = c.iter().map(|x| x.abs()).fold(0.0, f64::max);
+    let max = max_abs(c);
     c.iter()
         .copied()
-        .filter(|&x| {
-            x != 0.0 && (x.abs() < NEGLIGIBLE_COEFFICIENT * max || x.abs() < f64::MIN_POSITIVE)
-        })
+        .filter(|&x| is_negligible(x, max))
         .collect()
+}
+
+/// Whether [`negligible`] of `c` is not empty.
+fn any_negligible(c: &[f64]) -> bool {
+    let max = max_abs(c);
+    c.iter().any(|&x| is_negligible(x, max))
+}
+
+fn max_abs(c: &[f64]) -> f64 {
+    c.iter().map(|x| x.abs()).fold(0.0, f64::max)
+}
+
+/// A nonzero coefficient below [`NEGLIGIBLE_COEFFICIENT`] times the largest `max` of its
+/// polynomial, or below the smallest normal double.
+fn is_negligible(x: f64, max: f64) -> bool {
+    x != 0.0 && (x.abs() < NEGLIGIBLE_COEFFICIENT * max || x.abs() < f64::MIN_POSITIVE)
 }
 
 #[cfg(test)]

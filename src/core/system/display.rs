@@ -82,28 +82,47 @@ pub fn write_sig(out: &mut String, x: f64, sig: usize) {
             break;
         }
     }
+    // the text is assembled in `text` and appended once (a push per character was a third
+    // of this function): sign, integer digits, then `.` and the fraction without its
+    // trailing zeros; `digits` left-padded with zeros to at least decimals + 1 digits and
+    // split before the last `decimals` of them
     let digits = &buf[start..];
-    if x < 0.0 && m > 0.0 {
-        out.push('-');
-    }
-    let push = |out: &mut String, d: &[u8]| d.iter().for_each(|&c| out.push(c as char));
-    if decimals == 0 {
-        push(out, digits);
-        return;
-    }
-    // `digits` left-padded with zeros to at least decimals + 1, split before the last
-    // `decimals` of them; trailing zeros of the fraction dropped
     let pad = (decimals + 1).saturating_sub(digits.len());
-    let int_len = pad + digits.len() - decimals;
-    let digit = |j: usize| if j < pad { b'0' } else { digits[j - pad] };
-    (0..int_len).for_each(|j| out.push(digit(j) as char));
-    let end = (int_len..pad + digits.len())
+    let total = pad + digits.len();
+    // sign + digits + point: at most 22 bytes (m < 1e15 with |x| >= 1e-4 bounds decimals
+    // by 19, so total <= 20); the heap only guards that bound
+    let mut stack = [b'0'; 32];
+    let mut heap;
+    let text: &mut [u8] = if total + 2 <= stack.len() {
+        &mut stack
+    } else {
+        heap = vec![b'0'; total + 2];
+        &mut heap
+    };
+    let mut len = 0;
+    if x < 0.0 && m > 0.0 {
+        text[0] = b'-';
+        len = 1;
+    }
+    let int_len = total - decimals;
+    // the padded digits at `len`: `pad` zeros (already there), then `digits`
+    text[len + pad..len + total].copy_from_slice(digits);
+    // the fraction's last nonzero digit (none: no fraction)
+    let end = (int_len..total)
         .rev()
-        .find(|&j| digit(j) != b'0')
+        .find(|&j| text[len + j] != b'0')
         .map_or(int_len, |j| j + 1);
     if end > int_len {
-        out.push('.');
-        (int_len..end).for_each(|j| out.push(digit(j) as char));
+        // the fraction moves one place right to make room for the point
+        text.copy_within(len + int_len..len + end, len + int_len + 1);
+        text[len + int_len] = b'.';
+        len += end + 1;
+    } else {
+        len += int_len;
+    }
+    // (ASCII digits, sign and point only)
+    if let Ok(t) = std::str::from_utf8(&text[..len]) {
+        out.push_str(t);
     }
 }
 
@@ -149,7 +168,13 @@ fn write_poly(out: &mut String, p: &Poly, var: char) -> bool {
             }
             out.push(var);
             if k > 1 {
-                let _ = write!(out, "^{k}");
+                out.push('^');
+                // (one digit without the formatting machinery: most orders are below 10)
+                if k < 10 {
+                    out.push(char::from(b'0' + k as u8));
+                } else {
+                    let _ = write!(out, "{k}");
+                }
             }
         }
         terms += 1;
@@ -380,7 +405,8 @@ mod tests {
     }
 
     /// Every number shape: zero, signs, each decade from 1e-310 to 1e300, values near a
-    /// rounding carry (0.99996, 9.99996), integers, non-finite values, at 1..=12 digits.
+    /// rounding carry (0.99996, 9.99996), integers, non-finite values, at 0..=17 digits and
+    /// a few up to 60.
     #[test]
     fn write_sig_equals_the_reference() {
         let mut xs = vec![0.0, -0.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
@@ -412,7 +438,7 @@ mod tests {
             123456.0, 999999.5, 1e15, 0.00012345, 0.0746213, 1.5713, 7.0, 100.0, 1e5,
         ]);
         for &x in &xs {
-            for sig in 1..=12 {
+            for sig in (0..=17).chain([20, 30, 40, 41, 45, 60]) {
                 assert_eq!(
                     format_sig(x, sig),
                     ref_format_sig(x, sig),
@@ -435,6 +461,8 @@ mod tests {
             vec![0.07462343352233503, -0.09161657903736814],
             vec![1.0, 0.0, 0.0, -3e-7, 12345678.0],
             vec![-0.5, 1.0, -1.0, 0.0, 1.0],
+            // powers of two digits: z^11, z^10
+            vec![1.0, -2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.5, 3.0],
         ];
         let tbs = [
             Timebase::Continuous,
