@@ -145,7 +145,7 @@ fn batch(input: Option<PathBuf>, output: Option<PathBuf>, limits: LimitArgs) -> 
                 return ExitCode::from(1);
             }
         },
-        None => Box::new(BufWriter::new(io::stdout())),
+        None => Box::new(BufWriter::new(stdout_file())),
     };
     match run_batch(reader, writer, &limits) {
         Ok(s) => {
@@ -163,6 +163,24 @@ fn batch(input: Option<PathBuf>, output: Option<PathBuf>, limits: LimitArgs) -> 
             ExitCode::from(1)
         }
     }
+}
+
+/// Standard output as a plain file (a duplicate of descriptor 1), or `io::stdout()` when
+/// it cannot be duplicated. `Stdout` is line buffered: every write of a result block
+/// searched it for its last newline (`memrchr` over a step result's 37 KB was 1.5 % of a
+/// step item in `pulso batch`), although blocks of whole lines are written anyway.
+#[cfg(unix)]
+fn stdout_file() -> Box<dyn Write + Send> {
+    use std::os::fd::AsFd;
+    match io::stdout().as_fd().try_clone_to_owned() {
+        Ok(fd) => Box::new(File::from(fd)),
+        Err(_) => Box::new(io::stdout()),
+    }
+}
+
+#[cfg(not(unix))]
+fn stdout_file() -> Box<dyn Write + Send> {
+    Box::new(io::stdout())
 }
 
 /// A minimal HTTP/1.1 GET (slim images have no curl).
