@@ -262,6 +262,12 @@ impl Access {
         self.keys.is_some()
     }
 
+    /// Whether [`Access::authenticate`] reads the client's address: without API keys, when
+    /// a rate limit names its buckets by address.
+    pub fn reads_peer(&self) -> bool {
+        self.keys.is_none() && (self.requests.is_some() || self.items.is_some())
+    }
+
     /// The caller of a request with this `Authorization` value, from `peer`.
     pub fn authenticate(
         &self,
@@ -271,11 +277,10 @@ impl Access {
         let Some(keys) = &self.keys else {
             // the address is the bucket's name only when a rate limit reads it (formatting
             // it per request was measurable under load)
-            let limited = self.requests.is_some() || self.items.is_some();
             return Ok(Caller {
                 label: String::new(),
                 bucket: match peer {
-                    Some(p) if limited => p.to_string(),
+                    Some(p) if self.reads_peer() => p.to_string(),
                     _ => String::new(),
                 },
             });
@@ -384,6 +389,27 @@ mod tests {
         assert!(ApiKeys::parse("x:123").is_err());
         assert!(ApiKeys::parse("").is_err());
         assert!(ApiKeys::parse(&format!("a b:{}", hash_key("k"))).is_err());
+    }
+
+    /// The client's address is read (and so recorded per request) exactly when there are no
+    /// keys and a rate limit names its buckets by address.
+    #[test]
+    fn the_peer_is_read_only_for_address_buckets() {
+        let cfg = |keys: bool, rps: f64, items: f64| AccessConfig {
+            keys: keys.then(|| ApiKeys::parse(&format!("a:{}", "ab".repeat(32))).unwrap()),
+            requests_per_second: rps,
+            items_per_second: items,
+            ..AccessConfig::default()
+        };
+        assert!(!Access::new(cfg(false, 0.0, 0.0)).reads_peer());
+        assert!(Access::new(cfg(false, 5.0, 0.0)).reads_peer());
+        assert!(Access::new(cfg(false, 0.0, 5.0)).reads_peer());
+        assert!(!Access::new(cfg(true, 5.0, 5.0)).reads_peer());
+        let a = Access::new(cfg(false, 5.0, 0.0));
+        let peer = Some("127.0.0.2".parse().unwrap());
+        assert_eq!(a.authenticate(None, peer).unwrap().bucket, "127.0.0.2");
+        let open = Access::new(cfg(false, 0.0, 0.0));
+        assert_eq!(open.authenticate(None, peer).unwrap().bucket, "");
     }
 
     #[test]

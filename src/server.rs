@@ -86,10 +86,12 @@ pub async fn start(args: &ServeArgs) -> std::io::Result<Running> {
     });
     let app = router(state);
     let header_timeout = Duration::from_secs(args.header_timeout_seconds.max(1));
+    let record_peer = access.reads_peer();
     let mut tasks = Vec::new();
     tasks.push(tokio::spawn(serve_http(
         http_listener,
         app,
+        record_peer,
         header_timeout,
         shutdown.clone(),
         drain,
@@ -205,10 +207,13 @@ fn stop_signal() -> impl std::future::Future<Output = ()> + Send + 'static {
     }
 }
 
-/// The HTTP accept loop (HTTP/1.1 and h2c) with a header-read timeout and graceful drain.
+/// The HTTP accept loop (HTTP/1.1 and h2c) with a header-read timeout and graceful drain;
+/// each request carries its client's address ([`crate::http::guard::PeerAddr`]) when
+/// `record_peer` (the access check reads it: [`crate::access::Access::reads_peer`]).
 async fn serve_http(
     listener: TcpListener,
     app: axum::Router,
+    record_peer: bool,
     header_timeout: Duration,
     shutdown: CancellationToken,
     drain: Duration,
@@ -232,7 +237,11 @@ async fn serve_http(
                     let svc = TowerToHyperService::new(tower::ServiceExt::map_request(
                         app.clone(),
                         move |mut r: axum::http::Request<hyper::body::Incoming>| {
-                            r.extensions_mut().insert(crate::http::guard::PeerAddr(peer));
+                            // (only for the access check that reads it: an extension is
+                            // an allocation and a map insert per request)
+                            if record_peer {
+                                r.extensions_mut().insert(crate::http::guard::PeerAddr(peer));
+                            }
                             r
                         },
                     ));

@@ -13,7 +13,8 @@ use super::problem::ProblemResponse;
 use crate::access::Caller;
 use crate::error::{ApiError, ErrorKind};
 
-/// The client's address, set per connection by the accept loop.
+/// The client's address, set on each request by the accept loop when the access check
+/// reads it ([`crate::access::Access::reads_peer`]).
 #[derive(Clone, Copy, Debug)]
 pub struct PeerAddr(pub SocketAddr);
 

@@ -254,6 +254,45 @@ async fn rate_limits_are_per_key() {
     srv.shutdown().await;
 }
 
+/// Without keys the request limit holds per client address: a client that used up its
+/// burst is refused while one from another loopback address (127.0.0.2) is served.
+#[tokio::test]
+async fn without_keys_the_rate_limit_is_per_address() {
+    let mut args = ServeArgs::ephemeral();
+    args.access.rate_limit_rps = 0.5;
+    args.access.rate_limit_burst = 3.0;
+    let srv = spawn(args).await;
+    let base = format!("http://{}", srv.http_addr);
+    let from = |ip: &str| {
+        reqwest::Client::builder()
+            .local_address(ip.parse::<std::net::IpAddr>().unwrap())
+            .timeout(Duration::from_secs(30))
+            .build()
+            .unwrap()
+    };
+    let (one, two) = (from("127.0.0.1"), from("127.0.0.2"));
+    let mut statuses = Vec::new();
+    for _ in 0..5 {
+        let r = one
+            .post(format!("{base}/v1/c2d"))
+            .json(&c2d())
+            .send()
+            .await
+            .unwrap();
+        statuses.push(r.status().as_u16());
+    }
+    assert_eq!(&statuses[..3], &[200; 3]);
+    assert!(statuses[3..].contains(&429), "{statuses:?}");
+    let r = two
+        .post(format!("{base}/v1/c2d"))
+        .json(&c2d())
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200, "another address has its own bucket");
+    srv.shutdown().await;
+}
+
 #[tokio::test]
 async fn grpc_batches_count_items_against_the_item_rate() {
     use futures_util::StreamExt;
