@@ -13,7 +13,8 @@
 #              (same path and messages as pulso's, no layers: the baseline)
 #     noop (grpc.health.v1 Check), c2d, step1000, margins against pulso.
 # COMPARE_BIN=other/pulso also measures the pulso rows of a second binary (e.g. the build
-# before a change), labelled before_*, interleaved in the same run.
+# before a change), labelled before_*, interleaved in the same run; the two binaries take
+# turns going first in the rounds.
 # The c=64 points (the targets') are measured in ROUNDS interleaved rounds (default 3): each
 # round measures the baseline and then every route, so each ratio is taken against a baseline
 # measured a few seconds before it; the reported ratio is the median over the rounds (a
@@ -93,24 +94,34 @@ pulso_http() { # prefix port c
   run_http "${1}margins" $2 /v1/margins $3 "$(post_lua "$MARG")"
 }
 rounds_of() { if [ "$1" = 64 ]; then seq 1 "$ROUNDS"; else echo 1; fi; }
+# with COMPARE_BIN, the two binaries take turns going first (odd rounds: this build first;
+# even rounds: the other), so neither is always measured later in a round, when the
+# machine has drifted further from the round's baseline
+compare_first() { [ -n "${COMPARE_BIN:-}" ] && [ $((ROUND % 2)) -eq 0 ]; }
+grpc_pulso() { # c
+  run_grpc noop $PORT_G health $1
+  run_grpc c2d $PORT_G c2d $1
+  run_grpc step1000 $PORT_G step $1
+  run_grpc margins $PORT_G margins $1
+}
+grpc_before() { # c
+  run_grpc before_c2d $PORT_OG c2d $1
+  run_grpc before_step1000 $PORT_OG step $1
+}
 for c in 1 16 64; do
  for ROUND in $(rounds_of $c); do
   run_http bare $PORT_BH / $c "$(post_lua "$C2D")"
+  if compare_first; then pulso_http before_ $PORT_OH $c; fi
   pulso_http "" $PORT_H $c
-  if [ -n "${COMPARE_BIN:-}" ]; then pulso_http before_ $PORT_OH $c; fi
+  if [ -n "${COMPARE_BIN:-}" ] && ! compare_first; then pulso_http before_ $PORT_OH $c; fi
  done
 done
 for c in 1 16 64; do
  for ROUND in $(rounds_of $c); do
   run_grpc bare $PORT_BG c2d $c
-  run_grpc noop $PORT_G health $c
-  run_grpc c2d $PORT_G c2d $c
-  run_grpc step1000 $PORT_G step $c
-  run_grpc margins $PORT_G margins $c
-  if [ -n "${COMPARE_BIN:-}" ]; then
-    run_grpc before_c2d $PORT_OG c2d $c
-    run_grpc before_step1000 $PORT_OG step $c
-  fi
+  if compare_first; then grpc_before $c; fi
+  grpc_pulso $c
+  if [ -n "${COMPARE_BIN:-}" ] && ! compare_first; then grpc_before $c; fi
  done
 done
 LOAD_AFTER=$(uptime)
