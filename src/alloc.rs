@@ -79,10 +79,10 @@ unsafe impl GlobalAlloc for Allocator {
 mod tests {
     use super::*;
 
-    /// Blocks of every size up to 64 KiB (past mimalloc's small, medium and large classes)
-    /// and every alignment up to 4 KiB are aligned as asked, hold their bytes, keep them
-    /// through growing and shrinking reallocations, and come back zeroed from
-    /// `alloc_zeroed`.
+    /// Blocks of every size up to 300 bytes and of sizes around the class boundaries up to
+    /// 64 KiB (mimalloc's fast path ends at 1 KiB), at alignments from 1 to 4 KiB, are
+    /// aligned as asked, hold their bytes, keep them through growing and shrinking
+    /// reallocations, and come back zeroed from `alloc_zeroed`.
     #[test]
     fn blocks_are_aligned_and_keep_their_bytes() {
         let a = Allocator;
