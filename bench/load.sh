@@ -8,6 +8,9 @@
 #     health   GET /healthz;  noop  POST /v1/echo with the c2d body;
 #     c2d      /v1/c2d (zoh, 2nd order); step1000 /v1/step (1 000 points with info);
 #     margins  /v1/margins
+#     work_*   examples/bare_http_work.rs: the bare route doing the work of c2d, step1000 and
+#              margins by pulso's code (decode, api::execute, encode) with nothing else: the
+#              ceiling the work leaves (work/bare), and pulso's own stack cost (pulso/work)
 #   gRPC (the grpc_load bench client, one HTTP/2 connection per worker):
 #     bare     examples/bare_grpc.rs: a bare tonic unary C2d answering a fixed C2dResponse
 #              (same path and messages as pulso's, no layers: the baseline)
@@ -30,7 +33,7 @@ if ! command -v wrk >/dev/null 2>&1; then
   echo "installing wrk (apt)"; apt-get update -qq && apt-get install -y -qq wrk >/dev/null
 fi
 cargo build --release -q
-cargo build --release -q --example bare_http --example bare_grpc
+cargo build --release -q --example bare_http --example bare_http_work --example bare_grpc
 cargo bench --bench grpc_load --no-run -q 2>/dev/null
 GRPC_LOAD=$(ls -t target/release/deps/grpc_load-* | grep -v '\.d$' | head -1)
 BIN=target/release/pulso
@@ -42,9 +45,10 @@ start_pulso() { # binary http_port grpc_port
   PIDS+=($!)
   for _ in $(seq 1 100); do "$BIN" healthcheck --url http://127.0.0.1:$2/healthz 2>/dev/null && break; sleep 0.1; done
 }
-PORT_H=18480; PORT_G=18481; PORT_BH=18490; PORT_BG=18491; PORT_OH=18482; PORT_OG=18483
+PORT_H=18480; PORT_G=18481; PORT_BH=18490; PORT_BG=18491; PORT_BW=18492; PORT_OH=18482; PORT_OG=18483
 start_pulso "$BIN" $PORT_H $PORT_G
 target/release/examples/bare_http 127.0.0.1:$PORT_BH > /dev/null & PIDS+=($!)
+target/release/examples/bare_http_work 127.0.0.1:$PORT_BW > /dev/null & PIDS+=($!)
 target/release/examples/bare_grpc 127.0.0.1:$PORT_BG > /dev/null & PIDS+=($!)
 if [ -n "${COMPARE_BIN:-}" ]; then start_pulso "$COMPARE_BIN" $PORT_OH $PORT_OG; fi
 sleep 0.5
@@ -93,6 +97,11 @@ pulso_http() { # prefix port c
   run_http "${1}step1000" $2 /v1/step $3 "$(post_lua "$STEP")"
   run_http "${1}margins" $2 /v1/margins $3 "$(post_lua "$MARG")"
 }
+work_http() { # c
+  run_http work_c2d $PORT_BW /v1/c2d $1 "$(post_lua "$C2D")"
+  run_http work_step1000 $PORT_BW /v1/step $1 "$(post_lua "$STEP")"
+  run_http work_margins $PORT_BW /v1/margins $1 "$(post_lua "$MARG")"
+}
 rounds_of() { if [ "$1" = 64 ]; then seq 1 "$ROUNDS"; else echo 1; fi; }
 # with COMPARE_BIN, the two binaries take turns going first (odd rounds: this build first;
 # even rounds: the other), so neither is always measured later in a round, when the
@@ -111,9 +120,12 @@ grpc_before() { # c
 for c in 1 16 64; do
  for ROUND in $(rounds_of $c); do
   run_http bare $PORT_BH / $c "$(post_lua "$C2D")"
+  # the work baseline goes before pulso in odd rounds and after it in even ones
+  if [ $((ROUND % 2)) -eq 1 ]; then work_http $c; fi
   if compare_first; then pulso_http before_ $PORT_OH $c; fi
   pulso_http "" $PORT_H $c
   if [ -n "${COMPARE_BIN:-}" ] && ! compare_first; then pulso_http before_ $PORT_OH $c; fi
+  if [ $((ROUND % 2)) -eq 0 ]; then work_http $c; fi
  done
 done
 for c in 1 16 64; do
@@ -140,9 +152,9 @@ def get(door, name, c):
     if not ps:
         return None
     return {k: statistics.median(p[k] for p in ps) for k in ("rps", "p50_ms", "p99_ms")} | {"n": len(ps)}
-def ratio(door, name, c, key):
+def ratio(door, name, c, key, base="bare"):
     # per round against that round's baseline, then the median over the rounds
-    bare = {p["round"]: p for p in points(door, "bare", c)}
+    bare = {p["round"]: p for p in points(door, base, c)}
     rs = [p[key] / bare[p["round"]][key] for p in points(door, name, c) if p["round"] in bare]
     return (statistics.median(rs), min(rs), max(rs)) if rs else None
 print(f"\nload before: {sys.argv[2].strip()}\nload after:  {sys.argv[3].strip()}")
@@ -169,4 +181,16 @@ for door in ("http", "grpc"):
                 continue
             t = targets.get((door, name), "-") if not prefix else "-"
             print(f"| {door} | {prefix}{name} | {q[0]:.2f} ({q[1]:.2f}-{q[2]:.2f}) | {p[0]:.2f} ({p[1]:.2f}-{p[2]:.2f}) | {t} |")
+print("\nAt c=64, the work baseline (examples/bare_http_work.rs): work/bare is the ceiling the work")
+print("leaves of the bare route; pulso/work is pulso's own stack (median over the rounds, range):\n")
+print("| route | work/bare req/s | pulso/work req/s | pulso/work p99 | before/work req/s |\n|---|---|---|---|---|")
+for name in ("c2d", "step1000", "margins"):
+    w = ratio("http", "work_" + name, 64, "rps")
+    s = ratio("http", name, 64, "rps", base="work_" + name)
+    sp = ratio("http", name, 64, "p99_ms", base="work_" + name)
+    b = ratio("http", "before_" + name, 64, "rps", base="work_" + name)
+    if w is None or s is None or sp is None:
+        continue
+    f = lambda q: f"{q[0]:.2f} ({q[1]:.2f}-{q[2]:.2f})" if q else "-"
+    print(f"| {name} | {f(w)} | {f(s)} | {f(sp)} | {f(b)} |")
 PY
