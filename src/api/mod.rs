@@ -21,6 +21,7 @@ pub mod maps_only;
 pub mod margins;
 pub mod ndjson;
 pub mod operation;
+pub mod raw_json;
 pub mod registry;
 pub mod simulate;
 pub mod steady_state;

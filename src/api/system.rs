@@ -6,6 +6,7 @@ use serde::de::{self, MapAccess, SeqAccess, Visitor};
 use serde::{Deserialize, Deserializer, Serialize};
 
 use super::Limits;
+use super::raw_json::JsonText;
 use crate::core::C64;
 use crate::core::CoreError;
 use crate::core::linalg::{Mat, Vector};
@@ -253,8 +254,10 @@ impl DelayOut {
     }
 }
 
-/// The full system object of every response.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, utoipa::ToSchema)]
+/// The full system object of every response. Serialised by hand ([`super::raw_json`]): the
+/// bytes of the derived encoding (the fields in this order), assembled without serde_json's
+/// per-key escaping.
+#[derive(Clone, Debug, Deserialize, PartialEq, utoipa::ToSchema)]
 pub struct SystemOut {
     /// Numerator (leading zeros trimmed), highest power first.
     pub num: Vec<f64>,
@@ -272,6 +275,73 @@ pub struct SystemOut {
     pub gain: f64,
     /// One-line human text; parses back as an `expr`.
     pub display: String,
+}
+
+impl SystemOut {
+    /// Appends the JSON of the object: `{"num":[..],"den":[..],"ts":..,"delay":..,
+    /// "zeros":[{"re":..,"im":..},..],"poles":[..],"gain":..,"display":".."}`, as serde_json
+    /// writes the derived encoding.
+    pub fn write_json(&self, out: &mut JsonText) {
+        // every field, by name: a new field fails to compile here until it is written
+        let SystemOut {
+            num,
+            den,
+            ts,
+            delay,
+            zeros,
+            poles,
+            gain,
+            display,
+        } = self;
+        out.literal("{\"num\":");
+        out.f64_array(num);
+        out.literal(",\"den\":");
+        out.f64_array(den);
+        out.literal(",\"ts\":");
+        out.opt_f64(*ts);
+        out.literal(",\"delay\":");
+        match *delay {
+            DelayOut::Samples(n) => out.u64(n),
+            DelayOut::Seconds(s) => out.f64(s),
+        }
+        out.literal(",\"zeros\":");
+        write_complex_array(out, zeros);
+        out.literal(",\"poles\":");
+        write_complex_array(out, poles);
+        out.literal(",\"gain\":");
+        out.f64(*gain);
+        out.literal(",\"display\":");
+        out.string(display);
+        out.literal("}");
+    }
+
+    /// About the length of [`SystemOut::write_json`]'s text (numbers at 20 bytes).
+    fn json_len_hint(&self) -> usize {
+        let roots = self.zeros.len() + self.poles.len();
+        let numbers = self.num.len() + self.den.len() + 2 * roots;
+        100 + 20 * numbers + 14 * roots + self.display.len()
+    }
+}
+
+impl Serialize for SystemOut {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut text = JsonText::with_capacity(self.json_len_hint());
+        self.write_json(&mut text);
+        text.serialize(s)
+    }
+}
+
+/// Appends `zs` as serde_json writes a `[Complex]` (`[{"re":..,"im":..},..]`).
+fn write_complex_array(out: &mut JsonText, zs: &[Complex]) {
+    out.literal("[");
+    for (i, z) in zs.iter().enumerate() {
+        out.literal(if i > 0 { ",{\"re\":" } else { "{\"re\":" });
+        out.f64(z.re);
+        out.literal(",\"im\":");
+        out.f64(z.im);
+        out.literal("}");
+    }
+    out.literal("]");
 }
 
 /// Builds the output object of a system.
@@ -763,6 +833,168 @@ mod tests {
     use super::*;
     use crate::api::decode_value;
     use serde_json::json;
+
+    /// [`SystemOut`]'s fields under serde's derived encoding: the reference of the hand-written
+    /// one.
+    #[derive(Serialize)]
+    struct DerivedSystemOut<'a> {
+        num: &'a [f64],
+        den: &'a [f64],
+        ts: Option<f64>,
+        delay: DelayOut,
+        zeros: &'a [Complex],
+        poles: &'a [Complex],
+        gain: f64,
+        display: &'a str,
+    }
+
+    fn derived(o: &SystemOut) -> DerivedSystemOut<'_> {
+        DerivedSystemOut {
+            num: &o.num,
+            den: &o.den,
+            ts: o.ts,
+            delay: o.delay,
+            zeros: &o.zeros,
+            poles: &o.poles,
+            gain: o.gain,
+            display: &o.display,
+        }
+    }
+
+    fn assert_encoded_as_derived(o: &SystemOut) {
+        let want = serde_json::to_string(&derived(o)).unwrap();
+        assert_eq!(serde_json::to_string(o).unwrap(), want);
+        // inside other values, through pulso's writer, and into a `Value`
+        #[derive(Serialize)]
+        struct Outer<'a, T> {
+            system: T,
+            list: [T; 2],
+            after: &'a str,
+        }
+        let mut got = Vec::new();
+        crate::api::json_out::write_json(
+            &mut got,
+            &Outer {
+                system: o,
+                list: [o, o],
+                after: "x",
+            },
+        )
+        .unwrap();
+        let d = derived(o);
+        let want_outer = serde_json::to_string(&Outer {
+            system: &d,
+            list: [&d, &d],
+            after: "x",
+        })
+        .unwrap();
+        assert_eq!(String::from_utf8(got).unwrap(), want_outer);
+        assert_eq!(
+            serde_json::to_value(o).unwrap(),
+            serde_json::to_value(derived(o)).unwrap()
+        );
+    }
+
+    #[test]
+    fn the_system_object_is_written_as_the_derived_encoding() {
+        let specials = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.1,
+            1e300,
+            -5e-324,
+            1e16,
+            123456.0,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        struct Rng(u64);
+        impl Rng {
+            fn next(&mut self) -> u64 {
+                self.0 ^= self.0 << 13;
+                self.0 ^= self.0 >> 7;
+                self.0 ^= self.0 << 17;
+                self.0
+            }
+            /// A special value one time in five, else a random mantissa at 1e-20..1e20.
+            fn number(&mut self, specials: &[f64]) -> f64 {
+                let r = self.next();
+                if r % 5 == 0 {
+                    specials[(r >> 8) as usize % specials.len()]
+                } else {
+                    let m = (r >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                    m * 10f64.powi(((r >> 3) % 40) as i32 - 20)
+                }
+            }
+            fn numbers(&mut self, min: usize, specials: &[f64]) -> Vec<f64> {
+                let n = min + (self.next() % 5) as usize;
+                (0..n).map(|_| self.number(specials)).collect()
+            }
+            fn complexes(&mut self, specials: &[f64]) -> Vec<Complex> {
+                let n = (self.next() % 5) as usize;
+                (0..n)
+                    .map(|_| Complex {
+                        re: self.number(specials),
+                        im: self.number(specials),
+                    })
+                    .collect()
+            }
+        }
+        let mut rng = Rng(0x2545_f491_4f6c_dd1d);
+        let displays = [
+            "",
+            "(0.07462 z - 0.09162) / (z^2 - 1.571 z + 0.7408)",
+            "e^(-0.5 s) 2 / (s + 1)",
+            "q\"b\\s/\n\t\u{1}\u{7f}é€😀",
+        ];
+        for case in 0..400 {
+            let o = SystemOut {
+                num: rng.numbers(0, &specials),
+                den: rng.numbers(1, &specials),
+                ts: if case % 3 == 0 {
+                    None
+                } else {
+                    Some(rng.number(&specials))
+                },
+                delay: if case % 2 == 0 {
+                    DelayOut::Samples(rng.next() % 1000)
+                } else {
+                    DelayOut::Seconds(rng.number(&specials))
+                },
+                zeros: rng.complexes(&specials),
+                poles: rng.complexes(&specials),
+                gain: rng.number(&specials),
+                display: displays[case % displays.len()].to_string(),
+            };
+            assert_encoded_as_derived(&o);
+        }
+        // real systems: a discrete one (delay in samples) and a continuous one with a delay
+        let tf = Tf::new(
+            Poly::new(vec![0.07462343352233503, -0.09161657903736814]),
+            Poly::new(vec![1.0, -1.570886765531387, 0.7408182206817179]),
+            Timebase::Discrete(SampleTime::new(0.1).unwrap()),
+            2.0,
+        )
+        .unwrap();
+        assert_encoded_as_derived(&system_out(&tf).unwrap());
+        let tf = Tf::new(
+            Poly::new(vec![2.0]),
+            Poly::new(vec![1.0, 3.0, 2.0]),
+            Timebase::Continuous,
+            0.25,
+        )
+        .unwrap();
+        let o = system_out(&tf).unwrap();
+        assert_encoded_as_derived(&o);
+        // (the bytes of `analyze` for this system before the encoding was hand-written)
+        assert_eq!(
+            serde_json::to_string(&o).unwrap(),
+            r#"{"num":[2.0],"den":[1.0,3.0,2.0],"ts":null,"delay":0.25,"zeros":[],"poles":[{"re":-2.0,"im":0.0},{"re":-1.0,"im":0.0}],"gain":2.0,"display":"exp(-0.25*s) * 2 / (s^2 + 3 s + 2)"}"#
+        );
+    }
 
     #[test]
     fn a_bare_string_is_an_expression() {
