@@ -254,9 +254,8 @@ impl DelayOut {
     }
 }
 
-/// The full system object of every response. Serialised by hand ([`super::raw_json`]): the
-/// bytes of the derived encoding (the fields in this order), assembled without serde_json's
-/// per-key escaping.
+/// The full system object of every response.
+// (serialised by hand: `impl Serialize` below; the doc line above is the OpenAPI description)
 #[derive(Clone, Debug, Deserialize, PartialEq, utoipa::ToSchema)]
 pub struct SystemOut {
     /// Numerator (leading zeros trimmed), highest power first.
@@ -324,6 +323,8 @@ impl SystemOut {
 }
 
 impl Serialize for SystemOut {
+    /// The bytes of the derived encoding (the fields in declaration order) assembled by
+    /// [`SystemOut::write_json`], without serde_json's per-key escaping ([`super::raw_json`]).
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         let mut text = JsonText::with_capacity(self.json_len_hint());
         self.write_json(&mut text);
