@@ -923,7 +923,7 @@ mod tests {
             /// A special value one time in five, else a random mantissa at 1e-20..1e20.
             fn number(&mut self, specials: &[f64]) -> f64 {
                 let r = self.next();
-                if r % 5 == 0 {
+                if r.is_multiple_of(5) {
                     specials[(r >> 8) as usize % specials.len()]
                 } else {
                     let m = (r >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
