@@ -3,9 +3,9 @@
 //!
 //! serde_json escapes every object key byte by byte and sends every value through its
 //! serializer's state machine: for the system object of a 2nd-order c2d (8 keys, 3 complex
-//! numbers of 2 keys each, 13 numbers) that was ~3 000 of a `pulso batch` item's ~29 000
-//! instructions (callgrind). Written here, keys are literals and numbers go straight to the
-//! formatter. The bytes are exactly serde_json's: numbers through serde_json's own
+//! numbers of 2 keys each, 13 numbers) that was ~1 800 instructions of a `pulso batch` item's
+//! ~28 900, on top of the numbers' digits (callgrind, before and after). Written here, keys are
+//! literals and numbers go straight to the formatter. The bytes are exactly serde_json's: numbers through serde_json's own
 //! [`CompactFormatter`] (shortest round-trip digits; `null` for NaN and infinities, as
 //! serde_json writes them), strings through `serde_json::to_writer`, literals in the derived
 //! field order. Each writer is tested against the derived encoding.
