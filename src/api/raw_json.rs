@@ -1,5 +1,6 @@
-//! JSON text assembled by hand for the hottest parts of the answers (the `system` object
-//! every response carries) and spliced into serde_json's output as it is.
+//! JSON text assembled by hand for the hottest parts of the answers (the system object of
+//! the c2d, feedback, analyze, compare and steady_state answers) and spliced into
+//! serde_json's output as it is.
 //!
 //! serde_json escapes every object key byte by byte and sends every value through its
 //! serializer's state machine: for the system object of a 2nd-order c2d (8 keys, 3 complex
